@@ -24,6 +24,13 @@ impl<'a> Reader<'a> {
         self.buf
     }
 
+    /// The next `n` bytes, as a slice.
+    pub fn take(&mut self, n: usize) -> Result<&'a [u8], Short> {
+        let (head, tail) = self.buf.split_at_checked(n).ok_or(Short)?;
+        self.buf = tail;
+        Ok(head)
+    }
+
     pub fn array<const N: usize>(&mut self) -> Result<[u8; N], Short> {
         let (head, tail) = self.buf.split_first_chunk::<N>().ok_or(Short)?;
         self.buf = tail;
@@ -99,7 +106,11 @@ macro_rules! wire_struct {
             fn read(
                 r: &mut $crate::proto::wire::Reader<'_>,
             ) -> Result<Self, $crate::proto::wire::Short> {
-                Ok(Self { $( $field: <$ty as $crate::proto::wire::Wire>::read(r)? ),* })
+                // Take the whole struct at once: the field reads below then work on a
+                // slice of known length, so the optimiser drops their bounds checks.
+                let whole = r.take(<Self as $crate::proto::wire::Wire>::SIZE)?;
+                let mut fields = $crate::proto::wire::Reader::new(whole);
+                Ok(Self { $( $field: <$ty as $crate::proto::wire::Wire>::read(&mut fields)? ),* })
             }
             fn write(&self, out: &mut Vec<u8>) {
                 $( $crate::proto::wire::Wire::write(&self.$field, out); )*

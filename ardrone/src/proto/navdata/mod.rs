@@ -245,9 +245,8 @@ fn write_option_header(out: &mut Vec<u8>, tag: u16, size: usize) {
 
 /// The wrapping 32-bit sum of the bytes, as the firmware computes the checksum.
 pub fn checksum(bytes: &[u8]) -> u32 {
-    bytes
-        .iter()
-        .fold(0u32, |sum, &b| sum.wrapping_add(b as u32))
+    // A u64 sum cannot overflow for any slice, and this form vectorises.
+    bytes.iter().map(|&b| b as u64).sum::<u64>() as u32
 }
 
 /// One decoded navdata packet.
