@@ -1,10 +1,20 @@
 //! A native driver for the Parrot AR.Drone 2.0.
 //!
-//! [`proto`] is the sans-IO protocol core: AT commands, navdata, PaVE video framing,
-//! configuration and the client [`Session`](proto::session::Session) state machine.
-//! The async shell around it (sockets, timers, H.264 decoding) builds on it.
+//! - [`proto`] is the sans-IO protocol core: AT commands, navdata, PaVE video
+//!   framing, configuration and the client [`Session`](proto::session::Session).
+//! - [`drone`] is the thin tokio shell around it: [`Drone`] owns the UDP socket and
+//!   the TCP control connection and pumps the session.
+//! - [`video`] streams TCP 5555 through PaVE framing into FFmpeg's H.264 decoder,
+//!   keeping only the newest picture, and records crash-safely.
 
+pub mod drone;
 pub mod proto;
+pub mod video;
+
+#[cfg(any(test, feature = "testing"))]
+pub mod testing;
+
+pub use drone::{ConnectOptions, Drone, DroneAddr, DroneError, Telemetry};
 
 /// The drone's well-known ports (`SC/config.h`).
 pub mod ports {

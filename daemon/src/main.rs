@@ -6,6 +6,7 @@
 
 mod cli;
 mod commands;
+mod media;
 
 use std::process::ExitCode;
 

@@ -280,11 +280,20 @@ impl PaveDecoder {
     /// keyframe among them, all complete frames are returned.
     pub fn drain_from_latest_keyframe(&mut self) -> Vec<PaveFrame> {
         let mut frames: Vec<PaveFrame> = std::iter::from_fn(|| self.next_frame()).collect();
-        if let Some(last_key) = frames.iter().rposition(|f| f.header.is_keyframe()) {
-            self.stats.dropped_frames += last_key as u64;
-            frames.drain(..last_key);
-        }
+        self.stats.dropped_frames += keep_from_latest_keyframe(&mut frames) as u64;
         frames
+    }
+}
+
+/// Drops the frames before the last keyframe, which a decoder can start from, and
+/// returns how many were dropped; without a keyframe, keeps everything.
+pub fn keep_from_latest_keyframe(frames: &mut Vec<PaveFrame>) -> usize {
+    match frames.iter().rposition(|f| f.header.is_keyframe()) {
+        Some(last_key) => {
+            frames.drain(..last_key);
+            last_key
+        }
+        None => 0,
     }
 }
 

@@ -29,7 +29,7 @@ pub fn decode(file: &Path, as_json: bool) -> anyhow::Result<()> {
 }
 
 /// The `--json` object: the packet as serde writes it, plus the derived names.
-fn to_json(nav: &Navdata, checksum: u32) -> Value {
+pub(super) fn to_json(nav: &Navdata, checksum: u32) -> Value {
     let mut value = serde_json::to_value(nav).unwrap_or(Value::Null);
     if let Value::Object(map) = &mut value {
         map.insert("state_bits".into(), json!(nav.state.names()));

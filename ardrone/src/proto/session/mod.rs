@@ -175,6 +175,8 @@ struct EmergencyToggle {
     /// The EMERGENCY bit the toggle should produce.
     target: bool,
     until: Instant,
+    /// A REF with bit 8 set has gone out for this toggle.
+    rising_sent: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -222,6 +224,9 @@ pub struct Session {
     ref_dirty: bool,
     pcmd: Pcmd,
     emergency_toggle: Option<EmergencyToggle>,
+    /// The last REF sent: the firmware toggles on the rising edge of bit 8, so a new
+    /// toggle right after another must first send the bit clear.
+    last_ref_sent: Option<RefFlags>,
     /// One-shot command groups, in order; each group goes out in one datagram.
     outbox: VecDeque<Vec<AtCommand>>,
     configs: VecDeque<ConfigRequest>,
@@ -248,6 +253,7 @@ impl Session {
             ref_dirty: false,
             pcmd: Pcmd::HOVER,
             emergency_toggle: None,
+            last_ref_sent: None,
             outbox: VecDeque::new(),
             configs: VecDeque::new(),
             active_config: None,
@@ -327,6 +333,7 @@ impl Session {
         self.emergency_toggle = Some(EmergencyToggle {
             target,
             until: now + self.config.emergency_hold,
+            rising_sent: false,
         });
         self.ref_dirty = true;
     }
@@ -499,6 +506,12 @@ impl Session {
         // The latches ride along when they fit, or in the next datagram otherwise.
         if !latched.is_empty() && writer.try_push(&mut self.seq, &latched) == Ok(true) {
             self.stats.at_commands += latched.len() as u64;
+            if let Some(AtCommand::Ref(flags)) = latched.first() {
+                self.last_ref_sent = Some(*flags);
+                if let Some(toggle) = &mut self.emergency_toggle {
+                    toggle.rising_sent |= flags.contains(RefFlags::EMERGENCY);
+                }
+            }
             self.ref_dirty = false;
             self.next_tick = now + self.config.at_interval;
         }
@@ -551,8 +564,16 @@ impl Session {
             FlightIntent::Flying => RefFlags::takeoff(),
         };
         let pcmd = AtCommand::Pcmd(self.pcmd);
-        if self.emergency_toggle.is_some() {
-            flags |= RefFlags::EMERGENCY;
+        if let Some(toggle) = self.emergency_toggle {
+            // Bit 8 rises once per toggle: if it is still up from a previous toggle,
+            // this REF drops it and the next raises it.
+            let bit_still_up = self
+                .last_ref_sent
+                .is_some_and(|r| r.contains(RefFlags::EMERGENCY))
+                && !toggle.rising_sent;
+            if !bit_still_up {
+                flags |= RefFlags::EMERGENCY;
+            }
         } else if self.link != LinkState::Up && !self.intent_set_offline {
             return vec![pcmd];
         }

@@ -1,153 +1,13 @@
 //! The session against a small scripted drone, in virtual time.
 
-use std::collections::{HashMap, VecDeque};
+use std::collections::VecDeque;
 
 use super::*;
 use crate::proto::at::{Numbered, parse_datagram};
-use crate::proto::navdata::{Demo, MajorState};
+use crate::proto::navdata::MajorState;
+use crate::testing::ScriptedDrone;
 
 const STEP: Duration = Duration::from_millis(1);
-
-/// Just enough firmware to exercise the session: the handshake, the ACK bit,
-/// the watchdog bit, REF, navdata numbering.
-struct ScriptedDrone {
-    state: DroneState,
-    nav_seq: u32,
-    last_at_seq: u32,
-    peer: bool,
-    flying: bool,
-    last_ref: Option<RefFlags>,
-    last_command_at: Option<Instant>,
-    config: HashMap<String, String>,
-    /// Every accepted command, in order.
-    received: Vec<Numbered>,
-    /// Drop this many CONFIGs without acknowledging them.
-    ignore_configs: u32,
-}
-
-impl ScriptedDrone {
-    fn new() -> Self {
-        Self {
-            state: DroneState::NAVDATA_BOOTSTRAP,
-            nav_seq: 0,
-            last_at_seq: 0,
-            peer: false,
-            flying: false,
-            last_ref: None,
-            last_command_at: None,
-            config: HashMap::new(),
-            received: Vec::new(),
-            ignore_configs: 0,
-        }
-    }
-
-    fn flying() -> Self {
-        let mut drone = Self::new();
-        drone.flying = true;
-        drone.state = DroneState::NAVDATA_DEMO | DroneState::FLY;
-        drone
-    }
-
-    fn handle(&mut self, now: Instant, t: Transmit) {
-        match t.port {
-            Port::Navdata => self.peer = true,
-            Port::At => self.handle_at(now, &t.payload),
-        }
-    }
-
-    fn handle_at(&mut self, now: Instant, datagram: &[u8]) {
-        for command in parse_datagram(datagram).expect("session datagrams fit") {
-            let command = command.expect("session commands parse");
-            if command.seq <= self.last_at_seq && command.seq != 1 {
-                continue;
-            }
-            self.last_at_seq = command.seq;
-            self.last_command_at = Some(now);
-            match &command.command {
-                AtCommand::Comwdg => self.state.remove(DroneState::COM_WATCHDOG),
-                AtCommand::Ref(flags) => {
-                    let rising = |bit| {
-                        flags.contains(bit) && !self.last_ref.is_some_and(|l| l.contains(bit))
-                    };
-                    if rising(RefFlags::EMERGENCY) {
-                        self.state.toggle(DroneState::EMERGENCY);
-                        self.flying = false;
-                    }
-                    if !self.state.contains(DroneState::EMERGENCY) {
-                        self.flying = flags.contains(RefFlags::TAKEOFF);
-                    }
-                    self.last_ref = Some(*flags);
-                }
-                AtCommand::Config { key, value } => {
-                    if self.ignore_configs > 0 {
-                        self.ignore_configs -= 1;
-                    } else {
-                        self.config.insert(key.to_string(), value.to_string());
-                        if key.as_str() == "general:navdata_demo" {
-                            self.state.remove(DroneState::NAVDATA_BOOTSTRAP);
-                            self.state
-                                .set(DroneState::NAVDATA_DEMO, value.as_str() == "TRUE");
-                        }
-                        self.state.insert(DroneState::COMMAND);
-                    }
-                }
-                AtCommand::Ctrl {
-                    mode: CtrlMode::Ack,
-                    ..
-                } => self.state.remove(DroneState::COMMAND),
-                AtCommand::Ctrl {
-                    mode: CtrlMode::CfgGet,
-                    ..
-                } => self.state.insert(DroneState::COMMAND),
-                _ => {}
-            }
-            self.received.push(command);
-        }
-    }
-
-    /// The packet the drone sends now, if it knows where to.
-    fn navdata(&mut self, now: Instant) -> Option<Vec<u8>> {
-        if !self.peer {
-            return None;
-        }
-        if self
-            .last_command_at
-            .is_some_and(|t| now - t > Duration::from_millis(50))
-            && !self.state.contains(DroneState::COM_WATCHDOG)
-        {
-            // The firmware numbers navdata from 1 again after a watchdog event.
-            self.state.insert(DroneState::COM_WATCHDOG);
-            self.nav_seq = 0;
-        }
-        self.state.set(DroneState::FLY, self.flying);
-        self.nav_seq += 1;
-        let mut nav = Navdata {
-            state: self.state,
-            sequence: self.nav_seq,
-            ..Navdata::default()
-        };
-        if !self.state.contains(DroneState::NAVDATA_BOOTSTRAP) {
-            let major = if self.flying {
-                MajorState::Hovering
-            } else {
-                MajorState::Landed
-            };
-            nav.options.demo = Some(Demo {
-                ctrl_state: ControlState::new(major, 0).raw(),
-                vbat_flying_percentage: 80,
-                ..Demo::default()
-            });
-        }
-        Some(nav.to_bytes())
-    }
-
-    fn refs(&self) -> impl Iterator<Item = RefFlags> + '_ {
-        self.received.iter().filter_map(|c| match c.command {
-            AtCommand::Ref(flags) => Some(flags),
-            _ => None,
-        })
-    }
-}
 
 /// The session and the drone joined by a link that can be cut and delayed.
 struct Harness {
@@ -760,4 +620,21 @@ fn wakeups_repeat_until_the_drone_answers() {
         session.handle_timeout(t);
     }
     assert_eq!(wakeups, 4);
+}
+
+#[test]
+fn a_reset_right_after_an_emergency_still_raises_bit_8_anew() {
+    let mut h = Harness::connected(ScriptedDrone::new());
+    h.session.takeoff();
+    h.run(Duration::from_millis(300));
+    h.session.emergency(h.now);
+    h.run_until(Duration::from_secs(2), |e| {
+        e.contains(&Event::EmergencyChanged { emergency: true })
+    });
+    // At once, before a tick has sent the bit clear: the firmware only toggles on a
+    // rising edge, so the session must drop the bit for one REF first.
+    h.session.reset_emergency(h.now);
+    h.run_until(Duration::from_secs(2), |e| {
+        e.contains(&Event::EmergencyChanged { emergency: false })
+    });
 }

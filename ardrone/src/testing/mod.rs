@@ -1,0 +1,8 @@
+//! Test support (feature `testing`): a scripted drone firmware, sans-IO, and the
+//! same firmware on loopback sockets for driver and end-to-end tests.
+
+mod firmware;
+mod loopback;
+
+pub use firmware::ScriptedDrone;
+pub use loopback::{Knobs, LoopbackDrone, frames_of, unique_loopback_ip};

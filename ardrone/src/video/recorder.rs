@@ -1,0 +1,204 @@
+//! Video recording that survives a crash: the H.264 elementary stream is appended to
+//! `<name>.h264` and flushed frame by frame as it arrives (any player and FFmpeg read
+//! a raw Annex-B stream, truncated or not), and remuxed into an MP4 when recording
+//! ends.
+
+use std::fs::File;
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use ffmpeg_next as ffmpeg;
+
+use crate::proto::pave::PaveFrame;
+use crate::video::h264::init_ffmpeg;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: io::Error },
+    #[error("remuxing {path} to MP4: {source}")]
+    Remux {
+        path: PathBuf,
+        source: ffmpeg::Error,
+    },
+    #[error("no keyframe arrived, so nothing was recorded")]
+    Empty,
+}
+
+/// What a finished recording holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recording {
+    pub mp4: PathBuf,
+    pub raw: PathBuf,
+    pub frames: u64,
+    /// Frames received before the first keyframe, which cannot be decoded.
+    pub skipped_before_keyframe: u64,
+    /// The frame rate written into the MP4, from the PaVE timestamps.
+    pub fps: f64,
+}
+
+/// Appends a drone's video to disk as it arrives.
+#[derive(Debug)]
+pub struct Recorder {
+    mp4: PathBuf,
+    raw: PathBuf,
+    out: BufWriter<File>,
+    frames: u64,
+    skipped: u64,
+    first_ts: Option<u32>,
+    last_ts: u32,
+    last_sync: Instant,
+}
+
+/// How often the raw stream is forced to the disk (it is flushed to the OS on
+/// every frame, which survives a killed process; a sync survives a power cut).
+const SYNC_EVERY: Duration = Duration::from_secs(1);
+
+impl Recorder {
+    /// The raw stream goes to `<mp4>.h264` beside the MP4 it will become.
+    pub fn create(mp4: &Path) -> Result<Self, RecordError> {
+        let raw = raw_path(mp4);
+        let file = File::create(&raw).map_err(|source| RecordError::Io {
+            path: raw.clone(),
+            source,
+        })?;
+        Ok(Self {
+            mp4: mp4.to_owned(),
+            raw,
+            out: BufWriter::with_capacity(256 * 1024, file),
+            frames: 0,
+            skipped: 0,
+            first_ts: None,
+            last_ts: 0,
+            last_sync: Instant::now(),
+        })
+    }
+
+    pub fn raw_path(&self) -> &Path {
+        &self.raw
+    }
+
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+
+    /// Appends one PaVE frame's payload; frames before the first keyframe are
+    /// skipped, since nothing can decode them.
+    pub fn write(&mut self, frame: &PaveFrame) -> Result<(), RecordError> {
+        if self.frames == 0 && !frame.header.is_keyframe() {
+            self.skipped += 1;
+            return Ok(());
+        }
+        if frame.payload.is_empty() {
+            return Ok(());
+        }
+        let io = |source| RecordError::Io {
+            path: self.raw.clone(),
+            source,
+        };
+        self.out.write_all(&frame.payload).map_err(io)?;
+        self.out.flush().map_err(io)?;
+        if self.last_sync.elapsed() >= SYNC_EVERY {
+            self.out.get_ref().sync_data().map_err(io)?;
+            self.last_sync = Instant::now();
+        }
+        self.first_ts.get_or_insert(frame.header.timestamp);
+        self.last_ts = frame.header.timestamp;
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// The frame rate the timestamps imply (30 fps, the drone's default, if unknown).
+    fn fps(&self) -> f64 {
+        let span_ms = self
+            .last_ts
+            .wrapping_sub(self.first_ts.unwrap_or(self.last_ts));
+        if self.frames >= 2 && span_ms > 0 {
+            ((self.frames - 1) as f64 * 1000.0 / span_ms as f64).clamp(1.0, 120.0)
+        } else {
+            30.0
+        }
+    }
+
+    /// Flushes the raw stream and remuxes it into the MP4. The raw file is kept.
+    pub fn finish(mut self) -> Result<Recording, RecordError> {
+        let io = |source| RecordError::Io {
+            path: self.raw.clone(),
+            source,
+        };
+        self.out.flush().map_err(io)?;
+        self.out.get_ref().sync_all().map_err(io)?;
+        if self.frames == 0 {
+            return Err(RecordError::Empty);
+        }
+        let fps = self.fps();
+        remux_to_mp4(&self.raw, &self.mp4, fps)?;
+        Ok(Recording {
+            mp4: self.mp4,
+            raw: self.raw,
+            frames: self.frames,
+            skipped_before_keyframe: self.skipped,
+            fps,
+        })
+    }
+}
+
+/// `<path>.h264`.
+pub fn raw_path(mp4: &Path) -> PathBuf {
+    let mut name = mp4.as_os_str().to_owned();
+    name.push(".h264");
+    PathBuf::from(name)
+}
+
+/// Copies a raw H.264 stream into an MP4 container at `fps`, without re-encoding.
+/// Also the way to recover a recording whose process was killed.
+pub fn remux_to_mp4(raw: &Path, mp4: &Path, fps: f64) -> Result<u64, RecordError> {
+    let remux = |source| RecordError::Remux {
+        path: raw.to_owned(),
+        source,
+    };
+    init_ffmpeg().map_err(remux)?;
+    let mut input = ffmpeg::format::input(&raw).map_err(remux)?;
+    let (index, parameters, in_time_base) = {
+        let stream = input
+            .streams()
+            .best(ffmpeg::media::Type::Video)
+            .ok_or(ffmpeg::Error::StreamNotFound)
+            .map_err(remux)?;
+        (stream.index(), stream.parameters(), stream.time_base())
+    };
+    let mut output = ffmpeg::format::output(&mp4).map_err(remux)?;
+    {
+        let mut stream = output
+            .add_stream(ffmpeg::encoder::find(ffmpeg::codec::Id::None))
+            .map_err(remux)?;
+        // A raw stream has no codec tag, so the MP4 muxer picks its own (`avc1`).
+        stream.set_parameters(parameters);
+        stream.set_time_base(ffmpeg::Rational::new(1, 90_000));
+    }
+    output.write_header().map_err(remux)?;
+    let out_time_base = output
+        .stream(0)
+        .map(|s| s.time_base())
+        .unwrap_or(in_time_base);
+    let ticks_per_frame =
+        f64::from(out_time_base.denominator()) / f64::from(out_time_base.numerator()) / fps;
+    let mut written = 0u64;
+    for (stream, mut packet) in input.packets() {
+        if stream.index() != index {
+            continue;
+        }
+        // A raw stream carries no timestamps: number the frames at the measured rate.
+        let ts = (written as f64 * ticks_per_frame).round() as i64;
+        packet.set_pts(Some(ts));
+        packet.set_dts(Some(ts));
+        packet.set_duration(ticks_per_frame.round() as i64);
+        packet.set_stream(0);
+        packet.set_position(-1);
+        packet.write_interleaved(&mut output).map_err(remux)?;
+        written += 1;
+    }
+    output.write_trailer().map_err(remux)?;
+    Ok(written)
+}

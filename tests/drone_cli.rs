@@ -1,0 +1,256 @@
+//! `mrocs drone` end to end: the real binary against a scripted drone on loopback.
+
+#![allow(clippy::unwrap_used)]
+
+use std::process::{Command, Output};
+use std::time::Duration;
+
+use ardrone::proto::navdata::DroneState;
+use ardrone::testing::{LoopbackDrone, frames_of, unique_loopback_ip};
+
+const PAVE: &[u8] = include_bytes!("fixtures/pave-68.bin");
+
+async fn mrocs(args: Vec<String>) -> Output {
+    tokio::task::spawn_blocking(move || {
+        Command::new(env!("CARGO_BIN_EXE_mrocs"))
+            .args(args)
+            .output()
+            .unwrap()
+    })
+    .await
+    .unwrap()
+}
+
+fn drone_args(fake: &LoopbackDrone, rest: &[&str]) -> Vec<String> {
+    let mut args = vec![
+        "drone".to_owned(),
+        "--addr".to_owned(),
+        fake.addr.ip.to_string(),
+    ];
+    args.extend(rest.iter().map(|s| s.to_string()));
+    args
+}
+
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("mrocs-drone-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn stdout(out: &Output) -> String {
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout.clone()).unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn status_json_reports_the_drone() {
+    let fake = LoopbackDrone::start(unique_loopback_ip(), Vec::new())
+        .await
+        .unwrap();
+    let out = mrocs(drone_args(&fake, &["status", "--json"])).await;
+    let v: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
+    assert_eq!(v["link"], "up");
+    assert_eq!(v["flight_state"], "LANDED");
+    assert_eq!(v["battery_percent"], 80);
+    assert_eq!(v["altitude_m"], 0.0);
+    assert_eq!(v["firmware_version"], "2.4.8");
+    assert!(v["attitude_deg"]["pitch"].is_number());
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn takeoff_land_and_emergency() {
+    let fake = LoopbackDrone::start(unique_loopback_ip(), Vec::new())
+        .await
+        .unwrap();
+    let out = mrocs(drone_args(&fake, &["takeoff"])).await;
+    assert!(stdout(&out).contains("airborne"));
+    assert!(fake.firmware().flying);
+    let out = mrocs(drone_args(&fake, &["land"])).await;
+    assert!(stdout(&out).contains("landed"));
+    assert!(!fake.firmware().flying);
+    mrocs(drone_args(&fake, &["takeoff"])).await;
+    let out = mrocs(drone_args(&fake, &["emergency"])).await;
+    assert!(stdout(&out).contains("emergency"));
+    assert!(fake.firmware().state.contains(DroneState::EMERGENCY));
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_new_cli_session_does_not_land_a_flying_drone() {
+    let fake = LoopbackDrone::start(unique_loopback_ip(), Vec::new())
+        .await
+        .unwrap();
+    mrocs(drone_args(&fake, &["takeoff"])).await;
+    let refs_before = fake.firmware().refs().count();
+    stdout(&mrocs(drone_args(&fake, &["status"])).await);
+    let fw = fake.firmware();
+    assert!(fw.flying);
+    assert!(
+        fw.refs()
+            .skip(refs_before)
+            .all(|r| r.contains(ardrone::proto::at::RefFlags::TAKEOFF))
+    );
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn config_get_and_set() {
+    let fake = LoopbackDrone::start(unique_loopback_ip(), Vec::new())
+        .await
+        .unwrap();
+    let out = mrocs(drone_args(
+        &fake,
+        &["config", "set", "control:altitude_max", "2200"],
+    ))
+    .await;
+    assert!(stdout(&out).contains("acknowledged"));
+    let out = mrocs(drone_args(
+        &fake,
+        &["config", "get", "control:altitude_max"],
+    ))
+    .await;
+    assert_eq!(stdout(&out).trim(), "2200");
+    let out = mrocs(drone_args(&fake, &["config", "get", "--json"])).await;
+    let v: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
+    assert_eq!(v["general:navdata_demo"], true);
+    let out = mrocs(drone_args(&fake, &["config", "get", "no:such_key"])).await;
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no key no:such_key"), "{err}");
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn an_unanswering_drone_is_a_clear_error() {
+    let ip = unique_loopback_ip().to_string();
+    let args: Vec<String> = ["drone", "--addr", &ip, "--timeout", "0.5", "status"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let out = mrocs(args).await;
+    assert!(!out.status.success());
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("no navdata from"), "{err}");
+    let args: Vec<String> = [
+        "drone",
+        "--addr",
+        &ip,
+        "--timeout",
+        "0.5",
+        "video",
+        "record",
+        "/tmp/never.mp4",
+        "--seconds",
+        "1",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    let out = mrocs(args).await;
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no video from"));
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn navdata_record_writes_json_lines() {
+    let fake = LoopbackDrone::start(unique_loopback_ip(), Vec::new())
+        .await
+        .unwrap();
+    let file = scratch("nav.jsonl");
+    let out = mrocs(drone_args(
+        &fake,
+        &[
+            "navdata",
+            "record",
+            file.to_str().unwrap(),
+            "--seconds",
+            "1",
+        ],
+    ))
+    .await;
+    assert!(stdout(&out).contains("navdata packets"));
+    let text = std::fs::read_to_string(&file).unwrap();
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    // ~15 Hz for one second.
+    assert!((8..=25).contains(&lines.len()), "{} lines", lines.len());
+    let seqs: Vec<u64> = lines
+        .iter()
+        .map(|l| l["sequence"].as_u64().unwrap())
+        .collect();
+    assert!(seqs.windows(2).all(|w| w[1] > w[0]));
+    assert!(lines[0]["options"]["demo"].is_object());
+    assert!(lines[0]["t"].as_f64().unwrap() >= 0.0);
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn video_record_gives_a_playable_mp4() {
+    let fake = LoopbackDrone::start(unique_loopback_ip(), frames_of(PAVE))
+        .await
+        .unwrap();
+    let file = scratch("video.mp4");
+    let out = mrocs(drone_args(
+        &fake,
+        &["video", "record", file.to_str().unwrap(), "--seconds", "1"],
+    ))
+    .await;
+    assert!(stdout(&out).contains("frames"));
+    let args = vec![
+        "video".to_owned(),
+        "decode".to_owned(),
+        file.to_str().unwrap().to_owned(),
+        "--out".to_owned(),
+        scratch("video-frames").to_str().unwrap().to_owned(),
+        "--json".to_owned(),
+    ];
+    let v: serde_json::Value = serde_json::from_str(&stdout(&mrocs(args).await)).unwrap();
+    assert!(v["frames_decoded"].as_u64().unwrap() >= 20, "{v}");
+    assert_eq!(
+        (v["width"].as_u64(), v["height"].as_u64()),
+        (Some(640), Some(360))
+    );
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_killed_recording_stays_playable() {
+    let fake = LoopbackDrone::start(unique_loopback_ip(), frames_of(PAVE))
+        .await
+        .unwrap();
+    let file = scratch("killed.mp4");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mrocs"))
+        .args(drone_args(
+            &fake,
+            &["video", "record", file.to_str().unwrap(), "--seconds", "30"],
+        ))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let raw = ardrone::video::recorder::raw_path(&file);
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
+    while std::fs::metadata(&raw).map(|m| m.len()).unwrap_or(0) < 100_000 {
+        assert!(
+            tokio::time::Instant::now() < deadline,
+            "recording did not grow"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    // The raw stream written so far decodes, with FFmpeg's own demuxer.
+    let args = vec![
+        "video".to_owned(),
+        "decode".to_owned(),
+        raw.to_str().unwrap().to_owned(),
+        "--out".to_owned(),
+        scratch("killed-frames").to_str().unwrap().to_owned(),
+        "--json".to_owned(),
+    ];
+    let v: serde_json::Value = serde_json::from_str(&stdout(&mrocs(args).await)).unwrap();
+    assert!(v["frames_decoded"].as_u64().unwrap() >= 5, "{v}");
+    assert_eq!(v["width"], 640);
+}

@@ -1,0 +1,125 @@
+//! `mrocs video decode` end to end on the real capture and on bad input.
+
+#![allow(clippy::unwrap_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn mrocs(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mrocs"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir()
+        .join(format!("mrocs-video-cli-{}", std::process::id()))
+        .join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/fixtures")
+        .join(name)
+}
+
+#[test]
+fn pave_capture_decodes_to_five_frames() {
+    let out_dir = scratch("pave");
+    let out = mrocs(&[
+        "video",
+        "decode",
+        fixture("pave-68.bin").to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["frames_decoded"], 5);
+    assert_eq!(v["width"], 640);
+    assert_eq!(v["height"], 360);
+    assert_eq!(v["skipped_before_keyframe"], 0);
+    assert_eq!(v["first_frame_number"], 245401);
+    assert_eq!(v["last_frame_number"], 245405);
+    let mut pngs: Vec<_> = std::fs::read_dir(&out_dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    pngs.sort();
+    assert_eq!(
+        pngs,
+        [
+            "frame-000001.png",
+            "frame-000002.png",
+            "frame-000003.png",
+            "frame-000004.png",
+            "frame-000005.png"
+        ]
+    );
+    let img = image::open(out_dir.join("frame-000001.png")).unwrap();
+    assert_eq!((img.width(), img.height()), (640, 360));
+}
+
+#[test]
+fn a_capture_starting_on_p_frames_skips_to_the_keyframe() {
+    // Frames 2..5 first (P-frames), then the whole capture: the decoder starts at
+    // the IDR.
+    let capture = std::fs::read(fixture("pave-68.bin")).unwrap();
+    let first_len = 68 + 10180;
+    let mut shuffled = capture[first_len..].to_vec();
+    shuffled.extend_from_slice(&capture);
+    let dir = scratch("shuffled");
+    std::fs::create_dir_all(&dir).unwrap();
+    let input = dir.join("p-first.pave");
+    std::fs::write(&input, &shuffled).unwrap();
+    let out_dir = dir.join("frames");
+    let out = mrocs(&[
+        "video",
+        "decode",
+        input.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["skipped_before_keyframe"], 4);
+    assert_eq!(v["frames_decoded"], 5);
+    assert_eq!(v["first_frame_number"], 245401);
+}
+
+#[test]
+fn bad_input_is_refused_in_one_line() {
+    let dir = scratch("bad");
+    std::fs::create_dir_all(&dir).unwrap();
+    let junk = dir.join("junk.bin");
+    std::fs::write(&junk, b"this is not a video at all").unwrap();
+    for input in [
+        junk.to_str().unwrap(),
+        "/nonexistent/video.mp4",
+        fixture("navdata-2012.bin").to_str().unwrap(),
+    ] {
+        let out = mrocs(&[
+            "video",
+            "decode",
+            input,
+            "--out",
+            dir.join("o").to_str().unwrap(),
+        ]);
+        assert!(!out.status.success(), "{input} was accepted");
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    }
+}
