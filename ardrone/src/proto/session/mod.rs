@@ -513,7 +513,14 @@ impl Session {
                 }
             }
             self.ref_dirty = false;
-            self.next_tick = now + self.config.at_interval;
+            if tick_due {
+                // A fixed rate: lateness in one wake-up must not push every later
+                // tick back. After a long stall, start afresh rather than burst.
+                self.next_tick += self.config.at_interval;
+                if self.next_tick <= now {
+                    self.next_tick = now + self.config.at_interval;
+                }
+            }
         }
         if writer.is_empty() {
             return None;
