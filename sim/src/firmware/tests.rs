@@ -1,0 +1,430 @@
+//! The real client session flying the simulated firmware, in virtual time.
+
+use std::time::{Duration, Instant};
+
+use ardrone::proto::at::{AtCommand, Pcmd, parse_datagram};
+use ardrone::proto::config::{ConfigDump, ConfigIds, ConfigValue};
+use ardrone::proto::navdata::{DroneState, MajorState, Navdata};
+use ardrone::proto::session::{Event, Port, Session, SessionConfig};
+
+use super::*;
+
+const STEP: Duration = Duration::from_millis(5);
+
+struct Rig {
+    now: Instant,
+    session: Session,
+    firmware: Firmware,
+    body: Body,
+    events: Vec<Event>,
+    /// Drop everything the client sends while set.
+    mute_client: bool,
+}
+
+impl Rig {
+    fn new() -> Self {
+        Self::with(FirmwareConfig::default(), SessionConfig::default(), 1)
+    }
+
+    fn with(fw: FirmwareConfig, session: SessionConfig, seed: u64) -> Self {
+        let now = Instant::now();
+        Self {
+            now,
+            session: Session::new(session, now),
+            firmware: Firmware::new(fw, now, seed),
+            body: Body::default(),
+            events: Vec::new(),
+            mute_client: false,
+        }
+    }
+
+    fn connected() -> Self {
+        let mut rig = Self::new();
+        rig.run_until(Duration::from_secs(3), |r| {
+            r.events.contains(&Event::Connected)
+        });
+        rig
+    }
+
+    fn step(&mut self) {
+        self.now += STEP;
+        let now = self.now;
+        while let Some(t) = self.session.poll_transmit(now) {
+            if self.mute_client {
+                continue;
+            }
+            match t.port {
+                Port::Navdata => self.firmware.wake_up(now),
+                Port::At => self.firmware.handle_at(now, &t.payload, &self.body),
+            }
+        }
+        self.firmware
+            .update(now, STEP.as_secs_f64(), &mut self.body);
+        while let Some(packet) = self.firmware.poll_navdata(now, &self.body) {
+            let _ = self.session.handle_navdata(now, &packet);
+        }
+        if self.session.poll_timeout().is_some_and(|t| t <= now) {
+            self.session.handle_timeout(now);
+        }
+        while let Some(e) = self.session.poll_event() {
+            self.events.push(e);
+        }
+    }
+
+    fn run(&mut self, d: Duration) {
+        let end = self.now + d;
+        while self.now < end {
+            self.step();
+        }
+    }
+
+    fn run_until(&mut self, limit: Duration, cond: impl Fn(&Self) -> bool) {
+        let end = self.now + limit;
+        while !cond(self) {
+            assert!(
+                self.now < end,
+                "not reached: phase {:?}, body {:?}",
+                self.firmware.phase(),
+                self.body
+            );
+            self.step();
+        }
+    }
+
+    fn nav(&self) -> &Navdata {
+        self.session.latest().expect("navdata")
+    }
+
+    fn airborne(&mut self) {
+        self.session.takeoff();
+        self.run_until(Duration::from_secs(8), |r| {
+            r.firmware.phase() == Phase::Hovering
+        });
+    }
+
+    fn config_acked(&mut self, key: &str, value: &str) {
+        let id = self.session.set_config(key, value);
+        self.run_until(Duration::from_secs(3), |r| {
+            r.events.contains(&Event::ConfigAcked { id })
+        });
+    }
+}
+
+#[test]
+fn bootstrap_until_navdata_demo_then_demo_at_15_hz() {
+    let mut rig = Rig::new();
+    rig.firmware.wake_up(rig.now);
+    let first = rig.firmware.poll_navdata(rig.now, &rig.body).unwrap();
+    let nav = Navdata::decode(&first).unwrap();
+    assert!(nav.state.contains(DroneState::NAVDATA_BOOTSTRAP));
+    assert_eq!(nav.options.names().len(), 0, "header and checksum only");
+    rig.run_until(Duration::from_secs(3), |r| {
+        r.events.contains(&Event::Connected)
+    });
+    assert!(rig.nav().state.contains(DroneState::NAVDATA_DEMO));
+    assert!(rig.nav().options.demo.is_some());
+    let before = rig.firmware.stats().navdata_sent;
+    rig.run(Duration::from_secs(2));
+    let rate = (rig.firmware.stats().navdata_sent - before) as f64 / 2.0;
+    assert!((14.0..=16.0).contains(&rate), "{rate} Hz");
+}
+
+#[test]
+fn full_navdata_at_200_hz_with_every_option() {
+    let session = SessionConfig {
+        navdata_demo: false,
+        ..SessionConfig::default()
+    };
+    let mut rig = Rig::with(FirmwareConfig::default(), session, 1);
+    rig.run_until(Duration::from_secs(3), |r| {
+        r.events.contains(&Event::Connected)
+    });
+    let before = rig.firmware.stats().navdata_sent;
+    rig.run(Duration::from_secs(1));
+    let rate = rig.firmware.stats().navdata_sent - before;
+    assert!((190..=210).contains(&rate), "{rate} Hz");
+    assert_eq!(rig.nav().options.names().len(), 28);
+}
+
+#[test]
+fn takeoff_climbs_to_about_a_metre_and_hovers() {
+    let mut rig = Rig::connected();
+    rig.airborne();
+    rig.run(Duration::from_secs(2));
+    let z = rig.body.altitude();
+    assert!((0.85..1.2).contains(&z), "{z} m");
+    let demo = rig.nav().options.demo.unwrap();
+    assert!((demo.altitude - (z * 1000.0) as i32).abs() < 60);
+    assert_eq!(
+        rig.nav().control_state().unwrap().major,
+        MajorState::Hovering
+    );
+    assert!(rig.nav().state.contains(DroneState::FLY));
+}
+
+#[test]
+fn pcmd_moves_and_hover_brakes() {
+    let mut rig = Rig::connected();
+    rig.airborne();
+    rig.session.set_pcmd(Pcmd::progressive(0.0, -0.5, 0.0, 0.0));
+    rig.run(Duration::from_secs(2));
+    assert_eq!(rig.firmware.phase(), Phase::Flying);
+    assert!(
+        rig.body.position[0] > 1.0,
+        "moved forward: {:?}",
+        rig.body.position
+    );
+    assert!(rig.body.position[1].abs() < 0.3);
+    let demo = rig.nav().options.demo.unwrap();
+    assert!(
+        demo.vx > 500.0,
+        "body-frame forward speed in navdata: {}",
+        demo.vx
+    );
+    rig.session.hover();
+    rig.run(Duration::from_secs(6));
+    assert_eq!(rig.firmware.phase(), Phase::Hovering);
+    let speed = rig.body.velocity[0].hypot(rig.body.velocity[1]);
+    assert!(speed < 0.2, "braked to {speed} m/s");
+}
+
+#[test]
+fn yaw_turns_clockwise_and_gaz_climbs() {
+    let mut rig = Rig::connected();
+    rig.airborne();
+    rig.session.set_pcmd(Pcmd::progressive(0.0, 0.0, 0.5, 0.5));
+    rig.run(Duration::from_secs(1));
+    assert!(rig.body.yaw > 0.5, "yaw {}", rig.body.yaw);
+    assert!(rig.body.altitude() > 1.2);
+    assert!(rig.nav().options.demo.unwrap().psi > 20_000.0);
+}
+
+#[test]
+fn euler_angle_max_scales_pcmd() {
+    let speed_with = |max: &str| {
+        let mut rig = Rig::connected();
+        // A USER key: it needs multiconfig.
+        let steps = rig
+            .session
+            .activate_multiconfig(ConfigIds::generate("t", "1", "u", 7));
+        rig.run_until(Duration::from_secs(5), |r| {
+            r.events.contains(&Event::ConfigAcked { id: steps[2] })
+        });
+        rig.config_acked("control:euler_angle_max", max);
+        rig.airborne();
+        rig.session.set_pcmd(Pcmd::progressive(0.0, -1.0, 0.0, 0.0));
+        rig.run(Duration::from_secs(2));
+        rig.body.velocity[0]
+    };
+    let (slow, fast) = (speed_with("0.1"), speed_with("0.3"));
+    assert!(fast > 2.0 * slow, "{slow} vs {fast}");
+}
+
+#[test]
+fn altitude_max_is_a_ceiling() {
+    let mut rig = Rig::connected();
+    rig.config_acked("control:altitude_max", "1800");
+    rig.airborne();
+    rig.session.set_pcmd(Pcmd::progressive(0.0, 0.0, 1.0, 0.0));
+    rig.run(Duration::from_secs(8));
+    assert!(rig.body.altitude() < 1.9, "{}", rig.body.altitude());
+}
+
+#[test]
+fn land_descends_to_the_ground() {
+    let mut rig = Rig::connected();
+    rig.airborne();
+    rig.session.land();
+    rig.run_until(Duration::from_secs(6), |r| {
+        r.firmware.phase() == Phase::Landed
+    });
+    assert_eq!(rig.body.altitude(), 0.0);
+    rig.run(Duration::from_millis(200));
+    assert!(!rig.nav().state.contains(DroneState::FLY));
+}
+
+#[test]
+fn emergency_cuts_the_motors_and_a_reset_lands() {
+    let mut rig = Rig::connected();
+    rig.airborne();
+    rig.session.emergency(rig.now);
+    rig.run_until(Duration::from_secs(2), |r| {
+        r.firmware.phase() == Phase::Emergency
+    });
+    rig.run_until(Duration::from_secs(2), |r| r.body.on_ground());
+    rig.run(Duration::from_millis(300));
+    assert!(rig.nav().state.contains(DroneState::EMERGENCY));
+    rig.session.reset_emergency(rig.now);
+    rig.run_until(Duration::from_secs(2), |r| {
+        r.firmware.phase() == Phase::Landed
+    });
+    rig.run(Duration::from_millis(300));
+    assert!(!rig.nav().state.contains(DroneState::EMERGENCY));
+    assert_eq!(
+        rig.firmware.phase(),
+        Phase::Landed,
+        "no restart after the reset"
+    );
+}
+
+#[test]
+fn silence_sets_the_watchdog_then_com_lost_hover_then_landing() {
+    let mut rig = Rig::connected();
+    rig.airborne();
+    rig.session.set_pcmd(Pcmd::progressive(0.0, -0.3, 0.0, 0.0));
+    rig.run(Duration::from_millis(500));
+    rig.mute_client = true;
+    rig.run(Duration::from_millis(100));
+    assert!(rig.firmware.state().contains(DroneState::COM_WATCHDOG));
+    rig.run(Duration::from_millis(2000));
+    assert!(rig.firmware.state().contains(DroneState::COM_LOST));
+    assert_eq!(rig.firmware.phase(), Phase::Hovering, "stops flying blind");
+    assert_eq!(rig.firmware.control_state().minor_name(), Some("LOST_COM"));
+    rig.run_until(Duration::from_secs(6), |r| {
+        r.firmware.phase() == Phase::Landing
+    });
+    rig.run_until(Duration::from_secs(6), |r| {
+        r.firmware.phase() == Phase::Landed
+    });
+}
+
+#[test]
+fn at_sequence_rules_and_malformed_commands() {
+    let mut fw = Firmware::new(FirmwareConfig::default(), Instant::now(), 1);
+    let body = Body::default();
+    let now = Instant::now();
+    fw.handle_at(now, b"AT*REF=10,290718208\r", &body);
+    assert_eq!(fw.phase(), Phase::TakingOff);
+    // A lower sequence is ignored...
+    fw.handle_at(now, b"AT*REF=5,290717696\r", &body);
+    assert_eq!(fw.phase(), Phase::TakingOff);
+    assert_eq!(fw.stats().at_stale, 1);
+    // ...but 1 starts afresh.
+    fw.handle_at(now, b"AT*REF=1,290717696\r", &body);
+    assert_eq!(fw.phase(), Phase::Landing);
+    fw.handle_at(now, b"AT*PCMD=2,1,zz\rAT*COMWDG=3\rgarbage\r", &body);
+    assert_eq!(fw.stats().at_malformed, 2);
+    assert_eq!(fw.stats().at_accepted, 3);
+    fw.handle_at(now, &[b'A'; 1025], &body);
+    assert_eq!(fw.stats().at_oversized, 1);
+}
+
+#[test]
+fn config_ack_bit_and_dump() {
+    let mut rig = Rig::connected();
+    rig.config_acked("control:altitude_max", "2500");
+    let id = rig.session.request_config_dump();
+    rig.run(Duration::from_millis(300));
+    let dump = rig.firmware.take_dump().expect("a dump was queued");
+    rig.session.config_dump_received(rig.now);
+    rig.run(Duration::from_millis(200));
+    assert!(rig.events.contains(&Event::ConfigAcked { id }));
+    let dump = ConfigDump::parse(&dump[..dump.len() - 1]).unwrap();
+    assert_eq!(
+        dump.get("control:altitude_max"),
+        Some(&ConfigValue::Int(2500))
+    );
+    assert_eq!(
+        dump.get("general:navdata_demo"),
+        Some(&ConfigValue::Bool(true))
+    );
+    assert!(dump.len() >= 90, "the full key set: {}", dump.len());
+    assert!(!rig.firmware.state().contains(DroneState::COMMAND));
+}
+
+#[test]
+fn multiconfig_keys_need_matching_ids() {
+    let mut rig = Rig::connected();
+    // Without multiconfig a SESSION key is acknowledged but ignored.
+    rig.config_acked("video:video_codec", "131");
+    assert_eq!(
+        rig.firmware.config().get("video:video_codec"),
+        Some(&ConfigValue::Int(129))
+    );
+    assert_eq!(rig.firmware.stats().config_gated, 1);
+    let ids = ConfigIds::generate("mrocs", "1.0", "pilot", 0xBEEF);
+    let steps = rig.session.activate_multiconfig(ids);
+    rig.run_until(Duration::from_secs(5), |r| {
+        r.events.contains(&Event::ConfigAcked { id: steps[2] })
+    });
+    rig.config_acked("video:video_codec", "131");
+    assert_eq!(
+        rig.firmware.config().get("video:video_codec"),
+        Some(&ConfigValue::Int(131))
+    );
+    // navdata_options is an APPLI key: honoured now.
+    rig.config_acked(
+        "general:navdata_options",
+        &((1 << 0) | (1 << 2) | (1 << 10)).to_string(),
+    );
+    rig.run(Duration::from_millis(300));
+    assert_eq!(
+        rig.nav().options.names(),
+        ["demo", "raw_measures", "altitude"]
+    );
+}
+
+#[test]
+fn flat_trim_only_when_landed() {
+    let mut rig = Rig::connected();
+    rig.session.send(AtCommand::Ftrim);
+    rig.run(Duration::from_millis(50));
+    assert_eq!(rig.firmware.stats().flat_trims, 1);
+    rig.airborne();
+    rig.session.send(AtCommand::Ftrim);
+    rig.run(Duration::from_millis(50));
+    assert_eq!(rig.firmware.stats().flat_trims, 1);
+}
+
+#[test]
+fn low_battery_refuses_takeoff_and_critical_lands() {
+    let mut rig = Rig::connected();
+    rig.firmware.set_battery(15.0);
+    rig.session.takeoff();
+    rig.run(Duration::from_millis(500));
+    assert_eq!(rig.firmware.phase(), Phase::Landed);
+    assert!(rig.nav().state.contains(DroneState::VBAT_LOW));
+    let mut rig = Rig::connected();
+    rig.airborne();
+    rig.firmware.set_battery(7.0);
+    rig.run_until(Duration::from_secs(6), |r| {
+        r.firmware.phase() == Phase::Landed
+    });
+}
+
+#[test]
+fn battery_drains_while_flying() {
+    let mut rig = Rig::connected();
+    rig.airborne();
+    let before = rig.firmware.battery();
+    rig.run(Duration::from_secs(10));
+    let used = before - rig.firmware.battery();
+    assert!((1.0..2.0).contains(&used), "{used} % in 10 s");
+}
+
+#[test]
+fn deterministic_under_a_seed() {
+    let trace = |seed| {
+        let mut rig = Rig::with(FirmwareConfig::default(), SessionConfig::default(), seed);
+        rig.run_until(Duration::from_secs(3), |r| {
+            r.events.contains(&Event::Connected)
+        });
+        rig.airborne();
+        rig.run(Duration::from_secs(5));
+        rig.body.position
+    };
+    assert_eq!(trace(9), trace(9));
+    assert_ne!(trace(9), trace(10), "the drift depends on the seed");
+}
+
+#[test]
+fn reboot_returns_to_bootstrap_and_the_session_handshakes_again() {
+    let mut rig = Rig::connected();
+    rig.firmware.reboot(rig.now);
+    rig.firmware.wake_up(rig.now);
+    rig.run_until(Duration::from_secs(5), |r| {
+        r.events.iter().filter(|e| **e == Event::Connected).count() >= 2
+    });
+    assert!(rig.nav().state.contains(DroneState::NAVDATA_DEMO));
+    let _ = parse_datagram(b"");
+}
