@@ -1,6 +1,6 @@
 //! The command-line contract (see `docs/architecture.md`).
 
-use std::net::IpAddr;
+use std::net::{IpAddr, Ipv4Addr};
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
@@ -20,6 +20,8 @@ pub struct Cli {
 pub enum Command {
     /// Talk to one drone directly.
     Drone(DroneArgs),
+    /// Run simulated AR.Drone 2.0s on loopback addresses until interrupted.
+    Sim(SimArgs),
     /// Work with captured navdata.
     Navdata {
         #[command(subcommand)]
@@ -33,9 +35,45 @@ pub enum Command {
 }
 
 #[derive(Debug, Args)]
+pub struct SimArgs {
+    /// How many drones. The first is a forager 5 m in front of the second, a
+    /// follower facing it; more stand in a row beside the follower.
+    #[arg(long, default_value_t = 2)]
+    pub drones: usize,
+    /// The first drone's address; the others take the next ones. Loopback only.
+    #[arg(long, default_value = "127.0.0.2")]
+    pub addr: Ipv4Addr,
+    /// `indoor` (a textured room) or `outdoor` (grass and sky).
+    #[arg(long, default_value = "indoor")]
+    pub env: String,
+    /// Fixes drift, noise and textures: the same seed gives the same run.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// A starting pose, `INDEX=x,y,z,yaw_degrees` (metres; x north, y east, z up;
+    /// yaw clockwise from north). Repeat for several drones.
+    #[arg(long = "pose", value_name = "INDEX=X,Y,Z,YAW")]
+    pub poses: Vec<String>,
+    /// Faults for one drone, `INDEX=KEY:VALUE,...` with keys navdata-loss,
+    /// navdata-dup, navdata-reorder, navdata-delay-ms, at-loss, at-dup, at-reorder,
+    /// at-delay-ms (probabilities 0..1, delays in ms), corrupt (checksum
+    /// probability) and video-stall (true/false). Repeat for several drones.
+    #[arg(long = "fault", value_name = "INDEX=KEY:VALUE,...")]
+    pub faults: Vec<String>,
+    /// Write every drone's true pose at 20 Hz to this CSV.
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    /// Do not render or stream video.
+    #[arg(long)]
+    pub no_video: bool,
+    /// Stop after this many seconds instead of waiting for Ctrl-C.
+    #[arg(long)]
+    pub seconds: Option<f64>,
+}
+
+#[derive(Debug, Args)]
 pub struct DroneArgs {
-    /// The drone's IP address (there is no default: a real AR.Drone is usually
-    /// 192.168.1.1, a simulated one 127.0.0.2 and up).
+    /// The drone's IP address. There is no default: a real AR.Drone answers on its
+    /// own Wi-Fi network (see the README), a simulated one on 127.0.0.2 and up.
     #[arg(long)]
     pub addr: IpAddr,
     #[arg(long, default_value_t = ardrone::ports::NAVDATA)]

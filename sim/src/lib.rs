@@ -3,8 +3,22 @@
 //! - [`firmware`]: the sans-IO firmware (AT in; navdata and config dumps out; the
 //!   inner flight controller), built on `ardrone::proto`, so both ends share one codec.
 //! - [`dynamics`]: the tum_ardrone flight model, ground contact, hover drift.
+//! - [`camera`] and [`render`]: the calibrated front camera and a ray-cast view of
+//!   the shared world (room or outdoors, the other drones at true size, LEDs,
+//!   exposure and noise).
+//! - [`encoder`]: libx264 through ffmpeg-next, framed as PaVE.
+//! - [`faults`]: seeded packet loss, duplication, reordering, delay.
+//! - [`server`]: the I/O shell, every drone on its own loopback address with the
+//!   real ports, stepped in real time.
 //! - [`rng`]: a seeded random source, so every run is reproducible.
 
+pub mod camera;
 pub mod dynamics;
+pub mod encoder;
+pub mod faults;
 pub mod firmware;
+pub mod render;
 pub mod rng;
+pub mod server;
+
+pub use server::{DroneSpec, SimConfig, Simulator};

@@ -12,6 +12,7 @@ use serde_json::json;
 
 use crate::cli::{ConfigCommand, DroneArgs, DroneCommand, RecordCommand};
 use crate::commands::navdata::to_json;
+use crate::commands::shutdown_signal;
 
 /// How long flight-state changes (take-off, landing) may take.
 const FLIGHT_CHANGE_TIMEOUT: Duration = Duration::from_secs(15);
@@ -263,16 +264,4 @@ async fn record_video(
         stats.garbage_bytes,
     );
     Ok(())
-}
-
-/// Resolves on SIGINT or SIGTERM.
-async fn shutdown_signal() {
-    let mut term = match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-        Ok(term) => term,
-        Err(_) => return std::future::pending().await,
-    };
-    tokio::select! {
-        _ = tokio::signal::ctrl_c() => {}
-        _ = term.recv() => {}
-    }
 }

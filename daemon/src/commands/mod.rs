@@ -2,6 +2,7 @@
 
 mod drone;
 mod navdata;
+mod sim;
 mod video;
 
 use crate::cli::{Cli, Command, NavdataCommand, VideoCommand};
@@ -9,6 +10,7 @@ use crate::cli::{Cli, Command, NavdataCommand, VideoCommand};
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Drone(args) => runtime()?.block_on(drone::run(args)),
+        Command::Sim(args) => runtime()?.block_on(sim::run(args)),
         Command::Navdata {
             command: NavdataCommand::Decode { file, json },
         } => navdata::decode(&file, json),
@@ -22,4 +24,17 @@ fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
     Ok(tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?)
+}
+
+/// Resolves on SIGINT or SIGTERM.
+pub(crate) async fn shutdown_signal() {
+    use tokio::signal::unix::{SignalKind, signal};
+    let Ok(mut term) = signal(SignalKind::terminate()) else {
+        let _ = tokio::signal::ctrl_c().await;
+        return;
+    };
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => {}
+        _ = term.recv() => {}
+    }
 }

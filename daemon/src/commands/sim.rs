@@ -1,0 +1,192 @@
+//! `mrocs sim`: simulated drones for any AR.Drone client.
+
+use std::time::Duration;
+
+use anyhow::{Context, bail};
+use sim::dynamics::Body;
+use sim::faults::Faults;
+use sim::render::Environment;
+use sim::{SimConfig, Simulator};
+
+use crate::cli::SimArgs;
+use crate::commands::shutdown_signal;
+
+pub async fn run(args: SimArgs) -> anyhow::Result<()> {
+    if !args.addr.is_loopback() {
+        bail!(
+            "--addr {}: the simulator only listens on loopback addresses (127.0.0.0/8)",
+            args.addr
+        );
+    }
+    if args.drones == 0 {
+        bail!("--drones must be at least 1");
+    }
+    let last = u32::from(args.addr) + args.drones as u32 - 1;
+    if last >> 24 != 127 {
+        bail!(
+            "{} drones from {} run past the loopback range",
+            args.drones,
+            args.addr
+        );
+    }
+    let env: Environment = args.env.parse().map_err(anyhow::Error::msg)?;
+    let mut config = SimConfig::fleet(args.drones, args.addr, env, args.seed);
+    for pose in &args.poses {
+        let (index, body) = parse_pose(pose).with_context(|| format!("--pose {pose}"))?;
+        let drone = config
+            .drones
+            .get_mut(index)
+            .with_context(|| format!("--pose {pose}: there are only {} drones", args.drones))?;
+        drone.start = body;
+    }
+    config.truth_log = args.truth.clone();
+    config.video = !args.no_video;
+    let mut faults = Vec::new();
+    for spec in &args.faults {
+        let (index, f) = parse_faults(spec).with_context(|| format!("--fault {spec}"))?;
+        if index >= args.drones {
+            bail!("--fault {spec}: there are only {} drones", args.drones);
+        }
+        faults.push((index, f));
+    }
+    let simulator = Simulator::start(config.clone()).await?;
+    for (index, f) in faults {
+        simulator.set_faults(index, f);
+        println!("  {} has faults: {f:?}", config.drones[index].name);
+    }
+    println!(
+        "simulating {} AR.Drone 2.0 ({env:?}, seed {}):",
+        args.drones, args.seed
+    );
+    for d in &config.drones {
+        let [x, y, z] = d.start.position;
+        println!(
+            "  {:<9} {:<15} navdata udp/{} video tcp/{} at udp/{} control tcp/{}  start ({x:.2}, {y:.2}, {z:.2}) m, yaw {:.0}°",
+            d.name,
+            d.addr.ip,
+            d.addr.navdata,
+            d.addr.video,
+            d.addr.at,
+            d.addr.control,
+            d.start.yaw.to_degrees()
+        );
+    }
+    if let Some(truth) = &args.truth {
+        println!("ground truth: {}", truth.display());
+    }
+    match args.seconds {
+        Some(s) => {
+            println!("running for {s} s");
+            tokio::select! {
+                () = tokio::time::sleep(Duration::from_secs_f64(s.max(0.0))) => {}
+                () = shutdown_signal() => {}
+            }
+        }
+        None => {
+            println!("running until interrupted (Ctrl-C)");
+            shutdown_signal().await;
+        }
+    }
+    drop(simulator);
+    println!("stopped");
+    Ok(())
+}
+
+/// `INDEX=x,y,z,yaw_degrees`.
+fn parse_pose(text: &str) -> anyhow::Result<(usize, Body)> {
+    let (index, rest) = text.split_once('=').context("expected INDEX=x,y,z,yaw")?;
+    let index: usize = index.trim().parse().context("the index is not a number")?;
+    let values: Vec<f64> = rest
+        .split(',')
+        .map(|v| v.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .context("x, y, z and yaw must be numbers")?;
+    let [x, y, z, yaw] = values[..] else {
+        bail!("expected four numbers, x,y,z,yaw");
+    };
+    if z < 0.0 {
+        bail!("z is below the ground");
+    }
+    Ok((index, Body::at([x, y, z], yaw.to_radians())))
+}
+
+/// `INDEX=key:value,...` (see `--fault`).
+fn parse_faults(text: &str) -> anyhow::Result<(usize, Faults)> {
+    let (index, rest) = text
+        .split_once('=')
+        .context("expected INDEX=key:value,...")?;
+    let index: usize = index.trim().parse().context("the index is not a number")?;
+    let mut f = Faults::default();
+    for item in rest.split(',').filter(|s| !s.trim().is_empty()) {
+        let (key, value) = item
+            .split_once(':')
+            .with_context(|| format!("{item:?} is not key:value"))?;
+        let number = || {
+            value
+                .trim()
+                .parse::<f64>()
+                .with_context(|| format!("{key}: {value:?} is not a number"))
+        };
+        let probability = || {
+            let p = number()?;
+            if (0.0..=1.0).contains(&p) {
+                Ok(p)
+            } else {
+                bail!("{key}: {p} is not a probability (0..1)")
+            }
+        };
+        let delay = || number().map(|ms| std::time::Duration::from_secs_f64(ms.max(0.0) / 1000.0));
+        match key.trim() {
+            "navdata-loss" => f.navdata.loss = probability()?,
+            "navdata-dup" => f.navdata.duplicate = probability()?,
+            "navdata-reorder" => f.navdata.reorder = probability()?,
+            "navdata-delay-ms" => f.navdata.delay = delay()?,
+            "at-loss" => f.at.loss = probability()?,
+            "at-dup" => f.at.duplicate = probability()?,
+            "at-reorder" => f.at.reorder = probability()?,
+            "at-delay-ms" => f.at.delay = delay()?,
+            "corrupt" => f.corrupt_checksum = probability()?,
+            "video-stall" => {
+                f.video_stall = value.trim().parse().context("video-stall: true or false")?
+            }
+            other => bail!("unknown fault {other:?}"),
+        }
+    }
+    Ok((index, f))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn poses_parse_and_bad_ones_say_why() {
+        let (i, body) = parse_pose("1=2,3.5,0,90").unwrap();
+        assert_eq!(i, 1);
+        assert_eq!(body.position, [2.0, 3.5, 0.0]);
+        assert!((body.yaw - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        for bad in ["1=2,3", "x=1,2,3,4", "1=a,b,c,d", "0=0,0,-1,0", "1,2,3,4"] {
+            assert!(parse_pose(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn faults_parse_and_bad_ones_say_why() {
+        let (i, f) =
+            parse_faults("1=navdata-loss:0.2,at-delay-ms:30,corrupt:0.05,video-stall:true")
+                .unwrap();
+        assert_eq!(i, 1);
+        assert_eq!(f.navdata.loss, 0.2);
+        assert_eq!(f.at.delay, std::time::Duration::from_millis(30));
+        assert_eq!(f.corrupt_checksum, 0.05);
+        assert!(f.video_stall);
+        for bad in [
+            "1=navdata-loss:2",
+            "1=bogus:1",
+            "1=at-loss",
+            "x=at-loss:0.1",
+        ] {
+            assert!(parse_faults(bad).is_err(), "{bad}");
+        }
+    }
+}

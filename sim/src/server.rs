@@ -1,0 +1,526 @@
+//! The simulator's I/O shell: every simulated drone on its own loopback address
+//! with the real ports (UDP 5554 navdata, UDP 5556 AT, TCP 5555 video, TCP 5559
+//! control), one shared world stepped in real time, a video thread per drone that
+//! renders and encodes only while a client watches, fault injection and a
+//! ground-truth log.
+
+use std::io::Write;
+use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+
+use ardrone::DroneAddr;
+use image::RgbImage;
+use tokio::io::AsyncWriteExt;
+use tokio::net::{TcpListener, UdpSocket};
+use tokio::sync::mpsc;
+use tokio::task::JoinHandle;
+
+use crate::camera::{Camera, Pose};
+use crate::dynamics::Body;
+use crate::encoder::{EncoderConfig, VideoEncoder};
+use crate::faults::{Faults, FaultyLink};
+use crate::firmware::{Firmware, FirmwareConfig, Phase};
+use crate::render::{DroneLook, Environment, Imaging, Scene, render};
+use crate::rng::Rng;
+
+/// One simulated drone: where it listens and where it starts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DroneSpec {
+    pub name: String,
+    pub addr: DroneAddr,
+    pub start: Body,
+}
+
+/// A whole simulation.
+#[derive(Debug, Clone)]
+pub struct SimConfig {
+    pub drones: Vec<DroneSpec>,
+    pub environment: Environment,
+    pub seed: u64,
+    pub firmware: FirmwareConfig,
+    /// A CSV of every drone's true pose at 20 Hz.
+    pub truth_log: Option<PathBuf>,
+    /// Render and stream video (off for tests that only fly).
+    pub video: bool,
+}
+
+impl SimConfig {
+    /// `n` drones on consecutive addresses from `first`. The first is a forager 5 m
+    /// north of the second, a follower facing it; more drones stand in a row to the
+    /// east of the follower, facing north.
+    pub fn fleet(n: usize, first: Ipv4Addr, environment: Environment, seed: u64) -> Self {
+        let base = u32::from(first);
+        let drones = (0..n)
+            .map(|i| {
+                let ip = Ipv4Addr::from(base + i as u32);
+                let (name, start) = match i {
+                    0 if n > 1 => (
+                        "forager".to_owned(),
+                        Body::at([5.0, 0.0, 0.0], std::f64::consts::PI),
+                    ),
+                    0 => ("drone-0".to_owned(), Body::at([0.0, 0.0, 0.0], 0.0)),
+                    1 => ("follower".to_owned(), Body::at([0.0, 0.0, 0.0], 0.0)),
+                    i => (
+                        format!("drone-{i}"),
+                        Body::at([0.0, 1.5 * (i - 1) as f64, 0.0], 0.0),
+                    ),
+                };
+                DroneSpec {
+                    name,
+                    addr: DroneAddr::new(IpAddr::V4(ip)),
+                    start,
+                }
+            })
+            .collect();
+        Self {
+            drones,
+            environment,
+            seed,
+            firmware: FirmwareConfig::default(),
+            truth_log: None,
+            video: true,
+        }
+    }
+}
+
+/// A simulated drone's whole state.
+#[derive(Debug)]
+pub struct SimDrone {
+    pub name: String,
+    pub addr: DroneAddr,
+    pub firmware: Firmware,
+    pub body: Body,
+    pub faults: Faults,
+    /// Until then nothing crosses the link, in either direction.
+    pub cut_until: Option<Instant>,
+    nav_peer: Option<SocketAddr>,
+    nav_link: FaultyLink,
+    at_link: FaultyLink,
+    rng: Rng,
+    /// A video client is connected.
+    watching: Arc<AtomicBool>,
+    /// A new client connected: the next frame is an IDR, so it can start at once.
+    keyframe_wanted: Arc<AtomicBool>,
+}
+
+impl SimDrone {
+    fn cut(&self, now: Instant) -> bool {
+        self.cut_until.is_some_and(|t| now < t)
+    }
+
+    /// How this drone looks to the others' cameras.
+    pub fn look(&self, t: f64) -> DroneLook {
+        let mut look = DroneLook::standard(self.body);
+        let blink = (t * 2.0).fract() < 0.5;
+        match (self.firmware.phase(), self.firmware.led_animation()) {
+            (Phase::Emergency, _) => look.front_leds = look.rear_leds,
+            (_, 1) if !blink => look.front_leds = [0; 3],
+            (_, 2) if !blink => look.rear_leds = [0; 3],
+            _ => {}
+        }
+        look
+    }
+}
+
+/// The shared world.
+#[derive(Debug)]
+pub struct World {
+    pub scene: Arc<Scene>,
+    pub drones: Vec<SimDrone>,
+    started: Instant,
+}
+
+impl World {
+    /// Seconds since the simulation started.
+    pub fn time(&self, now: Instant) -> f64 {
+        now.duration_since(self.started).as_secs_f64()
+    }
+}
+
+/// A running simulation. Dropping it stops everything.
+#[derive(Debug)]
+pub struct Simulator {
+    world: Arc<Mutex<World>>,
+    addrs: Vec<DroneAddr>,
+    tasks: Vec<JoinHandle<()>>,
+    stop: Arc<AtomicBool>,
+}
+
+impl Drop for Simulator {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for t in &self.tasks {
+            t.abort();
+        }
+    }
+}
+
+fn lock(world: &Mutex<World>) -> MutexGuard<'_, World> {
+    world
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+impl Simulator {
+    /// Binds every drone's ports and starts the world.
+    pub async fn start(config: SimConfig) -> std::io::Result<Self> {
+        let now = Instant::now();
+        let mut seeds = Rng::new(config.seed);
+        let mut sockets = Vec::new();
+        let mut drones = Vec::new();
+        for (i, spec) in config.drones.iter().enumerate() {
+            let addr = spec.addr;
+            let bind = |what: &str, e: std::io::Error| {
+                std::io::Error::new(
+                    e.kind(),
+                    format!("{} {what} on {}: {e}", spec.name, addr.ip),
+                )
+            };
+            let navdata = UdpSocket::bind(addr.navdata_addr())
+                .await
+                .map_err(|e| bind("navdata", e))?;
+            let at = UdpSocket::bind(addr.at_addr())
+                .await
+                .map_err(|e| bind("AT", e))?;
+            let video = TcpListener::bind(addr.video_addr())
+                .await
+                .map_err(|e| bind("video", e))?;
+            let control = TcpListener::bind(addr.control_addr())
+                .await
+                .map_err(|e| bind("control", e))?;
+            sockets.push((Arc::new(navdata), at, video, control));
+            let mut rng = seeds.fork(i as u64);
+            drones.push(SimDrone {
+                name: spec.name.clone(),
+                addr,
+                firmware: Firmware::new(config.firmware.clone(), now, rng.next_u64()),
+                body: spec.start,
+                faults: Faults::default(),
+                cut_until: None,
+                nav_peer: None,
+                nav_link: FaultyLink::new(rng.next_u64()),
+                at_link: FaultyLink::new(rng.next_u64()),
+                rng,
+                watching: Arc::new(AtomicBool::new(false)),
+                keyframe_wanted: Arc::new(AtomicBool::new(false)),
+            });
+        }
+        let scene = Arc::new(Scene::new(config.environment, config.seed));
+        let world = Arc::new(Mutex::new(World {
+            scene,
+            drones,
+            started: now,
+        }));
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut tasks = Vec::new();
+        let nav_sockets: Vec<Arc<UdpSocket>> = sockets.iter().map(|s| s.0.clone()).collect();
+        tasks.push(tokio::spawn(physics(
+            world.clone(),
+            nav_sockets,
+            config.truth_log.clone(),
+        )));
+        for (i, (navdata, at, video, control)) in sockets.into_iter().enumerate() {
+            tasks.push(tokio::spawn(serve_navdata(world.clone(), i, navdata)));
+            tasks.push(tokio::spawn(serve_at(world.clone(), i, at)));
+            tasks.push(tokio::spawn(serve_control(world.clone(), i, control)));
+            if config.video {
+                let (frames_tx, frames_rx) = mpsc::channel(8);
+                let flags = {
+                    let w = lock(&world);
+                    (
+                        w.drones[i].watching.clone(),
+                        w.drones[i].keyframe_wanted.clone(),
+                    )
+                };
+                tasks.push(tokio::spawn(serve_video(
+                    world.clone(),
+                    i,
+                    video,
+                    frames_rx,
+                    flags,
+                )));
+                let (world, stop) = (world.clone(), stop.clone());
+                std::thread::Builder::new()
+                    .name(format!("sim-video-{i}"))
+                    .spawn(move || video_thread(&world, i, &frames_tx, &stop))?;
+            }
+        }
+        let addrs = config.drones.iter().map(|d| d.addr).collect();
+        Ok(Self {
+            world,
+            addrs,
+            tasks,
+            stop,
+        })
+    }
+
+    pub fn addrs(&self) -> &[DroneAddr] {
+        &self.addrs
+    }
+
+    /// Runs `f` on the world (poses, firmware, faults) under its lock.
+    pub fn with_world<R>(&self, f: impl FnOnce(&mut World) -> R) -> R {
+        f(&mut lock(&self.world))
+    }
+
+    /// The true state of drone `i`.
+    pub fn body(&self, i: usize) -> Body {
+        self.with_world(|w| w.drones[i].body)
+    }
+
+    pub fn set_faults(&self, i: usize, faults: Faults) {
+        self.with_world(|w| w.drones[i].faults = faults);
+    }
+
+    /// Cuts drone `i`'s link (navdata, AT, video) for `duration`.
+    pub fn cut_link(&self, i: usize, duration: Duration) {
+        self.with_world(|w| w.drones[i].cut_until = Some(Instant::now() + duration));
+    }
+
+    /// Power-cycles drone `i`'s firmware (the airframe drops if it was flying).
+    pub fn reboot(&self, i: usize) {
+        self.with_world(|w| {
+            let d = &mut w.drones[i];
+            d.firmware.reboot(Instant::now());
+            d.nav_peer = None;
+        });
+    }
+}
+
+/// Steps the world at 200 Hz in real time and sends navdata as it falls due.
+async fn physics(
+    world: Arc<Mutex<World>>,
+    nav_sockets: Vec<Arc<UdpSocket>>,
+    truth: Option<PathBuf>,
+) {
+    let mut truth = truth.and_then(|path| match std::fs::File::create(&path) {
+        Ok(f) => {
+            let mut w = std::io::BufWriter::new(f);
+            let _ = writeln!(w, "t,drone,name,x,y,z,roll,pitch,yaw,phase");
+            Some(w)
+        }
+        Err(e) => {
+            tracing::error!("ground truth log {}: {e}", path.display());
+            None
+        }
+    });
+    let mut tick = tokio::time::interval(Duration::from_millis(5));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut last = Instant::now();
+    let mut next_truth = 0.0;
+    let mut outgoing = Vec::new();
+    loop {
+        tick.tick().await;
+        let now = Instant::now();
+        // Real time; a stall (a loaded machine) is absorbed in a few bounded steps.
+        let dt = now.duration_since(last).as_secs_f64().min(0.05);
+        last = now;
+        {
+            let mut w = lock(&world);
+            let t = w.time(now);
+            for (i, d) in w.drones.iter_mut().enumerate() {
+                while let Some(datagram) = d.at_link.pop_due(now) {
+                    if !d.cut(now) {
+                        d.firmware.handle_at(now, &datagram, &d.body);
+                    }
+                }
+                d.firmware.update(now, dt, &mut d.body);
+                while let Some(mut packet) = d.firmware.poll_navdata(now, &d.body) {
+                    if d.rng.chance(d.faults.corrupt_checksum) {
+                        let last = packet.len() - 1;
+                        packet[last] ^= 0x5A;
+                    }
+                    let faults = d.faults.navdata;
+                    d.nav_link.push(now, &faults, packet);
+                }
+                while let Some(packet) = d.nav_link.pop_due(now) {
+                    if let (Some(peer), false) = (d.nav_peer, d.cut(now)) {
+                        outgoing.push((i, peer, packet));
+                    }
+                }
+            }
+            if let Some(log) = &mut truth {
+                if t >= next_truth {
+                    next_truth = t + 0.05;
+                    for (i, d) in w.drones.iter().enumerate() {
+                        let b = &d.body;
+                        let _ = writeln!(
+                            log,
+                            "{t:.3},{i},{},{:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:?}",
+                            d.name,
+                            b.position[0],
+                            b.position[1],
+                            b.position[2],
+                            b.roll,
+                            b.pitch,
+                            b.yaw,
+                            d.firmware.phase()
+                        );
+                    }
+                    let _ = log.flush();
+                }
+            }
+        }
+        for (i, peer, packet) in outgoing.drain(..) {
+            let _ = nav_sockets[i].try_send_to(&packet, peer);
+        }
+    }
+}
+
+async fn serve_navdata(world: Arc<Mutex<World>>, i: usize, socket: Arc<UdpSocket>) {
+    let mut buf = [0u8; 1500];
+    while let Ok((_, from)) = socket.recv_from(&mut buf).await {
+        let now = Instant::now();
+        let mut w = lock(&world);
+        let d = &mut w.drones[i];
+        if !d.cut(now) {
+            // Navdata goes to whoever sent the latest wake-up.
+            d.nav_peer = Some(from);
+            d.firmware.wake_up(now);
+        }
+    }
+}
+
+async fn serve_at(world: Arc<Mutex<World>>, i: usize, socket: UdpSocket) {
+    let mut buf = [0u8; 4096];
+    while let Ok((n, _)) = socket.recv_from(&mut buf).await {
+        let now = Instant::now();
+        let mut w = lock(&world);
+        let d = &mut w.drones[i];
+        let faults = d.faults.at;
+        d.at_link.push(now, &faults, buf[..n].to_vec());
+    }
+}
+
+async fn serve_control(world: Arc<Mutex<World>>, i: usize, listener: TcpListener) {
+    // The newest connection is the one served, as a drone serves one client.
+    let newest = Arc::new(AtomicU32::new(0));
+    while let Ok((mut stream, _)) = listener.accept().await {
+        let generation = newest.fetch_add(1, Ordering::SeqCst) + 1;
+        let (world, newest) = (world.clone(), newest.clone());
+        tokio::spawn(async move {
+            let mut probe = [0u8; 64];
+            while newest.load(Ordering::SeqCst) == generation {
+                if matches!(stream.try_read(&mut probe), Ok(0)) {
+                    return;
+                }
+                let dump = lock(&world).drones[i].firmware.take_dump();
+                match dump {
+                    Some(bytes) => {
+                        if stream.write_all(&bytes).await.is_err() {
+                            return;
+                        }
+                    }
+                    None => tokio::time::sleep(Duration::from_millis(10)).await,
+                }
+            }
+        });
+    }
+}
+
+async fn serve_video(
+    world: Arc<Mutex<World>>,
+    i: usize,
+    listener: TcpListener,
+    mut frames: mpsc::Receiver<Vec<u8>>,
+    (watching, keyframe_wanted): (Arc<AtomicBool>, Arc<AtomicBool>),
+) {
+    while let Ok((mut stream, _)) = listener.accept().await {
+        let _ = stream.set_nodelay(true);
+        // Frames rendered before anyone watched are stale.
+        while frames.try_recv().is_ok() {}
+        keyframe_wanted.store(true, Ordering::Relaxed);
+        watching.store(true, Ordering::Relaxed);
+        while let Some(bytes) = frames.recv().await {
+            let (stalled, cut) = {
+                let w = lock(&world);
+                let d = &w.drones[i];
+                (d.faults.video_stall, d.cut(Instant::now()))
+            };
+            if stalled || cut {
+                continue;
+            }
+            if stream.write_all(&bytes).await.is_err() {
+                break;
+            }
+        }
+        watching.store(false, Ordering::Relaxed);
+    }
+}
+
+/// Renders and encodes drone `i`'s front camera at 30 fps while someone watches.
+fn video_thread(world: &Mutex<World>, i: usize, frames: &mpsc::Sender<Vec<u8>>, stop: &AtomicBool) {
+    let camera = Camera::ardrone_front();
+    let config = EncoderConfig::default();
+    let mut encoder = match VideoEncoder::new(config) {
+        Ok(e) => e,
+        Err(e) => {
+            tracing::error!("drone {i}: no video: {e}");
+            return;
+        }
+    };
+    let (watching, keyframe_wanted, scene) = {
+        let w = lock(world);
+        let d = &w.drones[i];
+        (
+            d.watching.clone(),
+            d.keyframe_wanted.clone(),
+            w.scene.clone(),
+        )
+    };
+    let period = Duration::from_secs_f64(1.0 / f64::from(config.fps));
+    let mut image = RgbImage::new(camera.width, camera.height);
+    let mut next = Instant::now();
+    let mut frame = 0u64;
+    let phase = (i as f64 + 1.0) * 1.7;
+    while !stop.load(Ordering::Relaxed) && !frames.is_closed() {
+        if !watching.load(Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_millis(50));
+            next = Instant::now();
+            continue;
+        }
+        let now = Instant::now();
+        if now < next {
+            std::thread::sleep(next - now);
+        }
+        next += period;
+        if next < Instant::now() {
+            // Fell behind (a loaded machine): drop frames rather than queue them.
+            next = Instant::now() + period;
+        }
+        let (pose, others, t) = {
+            let w = lock(world);
+            let t = w.time(Instant::now());
+            let pose = Pose::front_camera(&w.drones[i].body);
+            let others: Vec<DroneLook> = w
+                .drones
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| *j != i)
+                .map(|(_, d)| d.look(t))
+                .collect();
+            (pose, others, t)
+        };
+        // Auto-exposure breathing slowly, and fresh sensor noise every frame.
+        let imaging = Imaging {
+            exposure: (1.0 + 0.06 * (t * 0.9 + phase).sin() + 0.03 * (t * 2.3).sin()) as f32,
+            noise: 2.5,
+            frame_seed: frame ^ ((i as u64) << 40),
+        };
+        render(&camera, &scene, &pose, &others, &imaging, &mut image);
+        frame += 1;
+        let keyframe = keyframe_wanted.swap(false, Ordering::Relaxed);
+        match encoder.encode(&image, (t * 1000.0) as u32, keyframe) {
+            Ok(encoded) => {
+                for f in encoded {
+                    // A full channel means the socket is behind: drop, never queue.
+                    let _ = frames.try_send(f.to_bytes());
+                }
+            }
+            Err(e) => tracing::warn!("drone {i}: encoding failed: {e}"),
+        }
+    }
+}
