@@ -16,7 +16,7 @@ use image::RgbImage;
 use sim::camera::{Camera, Pose};
 use sim::faults::{Faults, LinkFaults};
 use sim::firmware::Phase;
-use sim::render::{Environment, Imaging, render};
+use sim::render::{Environment, Imaging, changed_pixels, render};
 use sim::{SimConfig, Simulator};
 
 /// A fleet on addresses of its own (127.x.y.2 and up), so tests run in parallel.
@@ -159,21 +159,6 @@ async fn config_ack_dump_multiconfig_and_emergency() {
     until(Duration::from_secs(3), || phase(&sim, 0) == Phase::Landed).await;
 }
 
-/// Pixels that differ strongly between two images, and their centroid.
-fn blob(a: &RgbImage, b: &RgbImage, threshold: u8) -> (usize, [f64; 2]) {
-    let mut n = 0;
-    let mut sum = [0.0; 2];
-    for (x, y, p) in a.enumerate_pixels() {
-        let q = b.get_pixel(x, y);
-        if p.0.iter().zip(q.0).any(|(u, v)| u.abs_diff(v) > threshold) {
-            n += 1;
-            sum[0] += f64::from(x);
-            sum[1] += f64::from(y);
-        }
-    }
-    (n, [sum[0] / n.max(1) as f64, sum[1] / n.max(1) as f64])
-}
-
 #[tokio::test(flavor = "multi_thread")]
 async fn the_follower_sees_the_forager_where_it_really_is() {
     let sim = fleet(2, true).await;
@@ -213,7 +198,7 @@ async fn the_follower_sees_the_forager_where_it_really_is() {
         },
         &mut empty,
     );
-    let (n, centroid) = blob(&frame.frame.image, &empty, 60);
+    let (n, centroid) = changed_pixels(&frame.frame.image, &empty, 60);
     let expected = camera.project(pose.to_camera(truth.position)).unwrap();
     assert!(n > 100, "forager not visible: {n} pixels");
     let err = (centroid[0] - expected[0]).hypot(centroid[1] - expected[1]);

@@ -20,19 +20,12 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../tests/fixtures")
-        .join(name)
-}
-
-#[test]
-fn pave_capture_decodes_to_five_frames() {
-    let out_dir = scratch("pave");
+/// `mrocs video decode INPUT --out OUT --json`, which must succeed.
+fn decode_json(input: &Path, out_dir: &Path) -> serde_json::Value {
     let out = mrocs(&[
         "video",
         "decode",
-        fixture("pave-68.bin").to_str().unwrap(),
+        input.to_str().unwrap(),
         "--out",
         out_dir.to_str().unwrap(),
         "--json",
@@ -42,7 +35,19 @@ fn pave_capture_decodes_to_five_frames() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/fixtures")
+        .join(name)
+}
+
+#[test]
+fn pave_capture_decodes_to_five_frames() {
+    let out_dir = scratch("pave");
+    let v = decode_json(&fixture("pave-68.bin"), &out_dir);
     assert_eq!(v["frames_decoded"], 5);
     assert_eq!(v["width"], 640);
     assert_eq!(v["height"], 360);
@@ -80,21 +85,7 @@ fn a_capture_starting_on_p_frames_skips_to_the_keyframe() {
     std::fs::create_dir_all(&dir).unwrap();
     let input = dir.join("p-first.pave");
     std::fs::write(&input, &shuffled).unwrap();
-    let out_dir = dir.join("frames");
-    let out = mrocs(&[
-        "video",
-        "decode",
-        input.to_str().unwrap(),
-        "--out",
-        out_dir.to_str().unwrap(),
-        "--json",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = decode_json(&input, &dir.join("frames"));
     assert_eq!(v["skipped_before_keyframe"], 4);
     assert_eq!(v["frames_decoded"], 5);
     assert_eq!(v["first_frame_number"], 245401);

@@ -507,6 +507,24 @@ fn screen_bounds(camera: &Camera, pose: &Pose, centre: [f64; 3]) -> Option<[u32;
     ])
 }
 
+/// Where two pictures of the same view differ: the count of pixels whose channels
+/// differ by more than `threshold`, and their centroid. With a render of the scene
+/// alone as `b`, this finds the drones in `a` (how the tests check what a camera
+/// shows against the ground truth).
+pub fn changed_pixels(a: &RgbImage, b: &RgbImage, threshold: u8) -> (usize, [f64; 2]) {
+    let mut n = 0;
+    let mut sum = [0.0; 2];
+    for (x, y, p) in a.enumerate_pixels() {
+        let q = b.get_pixel(x, y);
+        if p.0.iter().zip(q.0).any(|(u, v)| u.abs_diff(v) > threshold) {
+            n += 1;
+            sum[0] += f64::from(x);
+            sum[1] += f64::from(y);
+        }
+    }
+    (n, [sum[0] / n.max(1) as f64, sum[1] / n.max(1) as f64])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -529,19 +547,8 @@ mod tests {
         out
     }
 
-    /// Pixels that differ between two renders, and their centroid.
     fn difference(a: &RgbImage, b: &RgbImage) -> (usize, [f64; 2]) {
-        let mut n = 0;
-        let mut sum = [0.0; 2];
-        for (x, y, p) in a.enumerate_pixels() {
-            let q = b.get_pixel(x, y);
-            if p.0.iter().zip(q.0).any(|(u, v)| u.abs_diff(v) > 20) {
-                n += 1;
-                sum[0] += f64::from(x);
-                sum[1] += f64::from(y);
-            }
-        }
-        (n, [sum[0] / n.max(1) as f64, sum[1] / n.max(1) as f64])
+        changed_pixels(a, b, 20)
     }
 
     #[test]
@@ -610,47 +617,20 @@ mod tests {
         let viewer = Body::at([0.0, 0.0, 1.0], 0.0);
         let camera = Camera::ardrone_front();
         let pose = Pose::front_camera(&viewer);
-        let mut a = RgbImage::new(1, 1);
-        let mut b = RgbImage::new(1, 1);
-        render(
-            &camera,
-            &scene,
-            &pose,
-            &[],
-            &Imaging {
-                exposure: 1.0,
+        let shot = |exposure: f32, frame_seed: u64| {
+            let mut img = RgbImage::new(1, 1);
+            let imaging = Imaging {
+                exposure,
                 noise: 3.0,
-                frame_seed: 1,
-            },
-            &mut a,
-        );
-        render(
-            &camera,
-            &scene,
-            &pose,
-            &[],
-            &Imaging {
-                exposure: 1.0,
-                noise: 3.0,
-                frame_seed: 2,
-            },
-            &mut b,
-        );
+                frame_seed,
+            };
+            render(&camera, &scene, &pose, &[], &imaging, &mut img);
+            img
+        };
+        let (a, b) = (shot(1.0, 1), shot(1.0, 2));
         assert_ne!(a, b, "noise differs per frame");
         let mean =
             |img: &RgbImage| img.pixels().map(|p| f64::from(p.0[1])).sum::<f64>() / 230_400.0;
-        render(
-            &camera,
-            &scene,
-            &pose,
-            &[],
-            &Imaging {
-                exposure: 0.8,
-                noise: 3.0,
-                frame_seed: 1,
-            },
-            &mut b,
-        );
-        assert!(mean(&b) < mean(&a) * 0.85);
+        assert!(mean(&shot(0.8, 1)) < mean(&a) * 0.85);
     }
 }
