@@ -1,7 +1,47 @@
 //! Pattern recognition from video, as pure functions on frames (no ffmpeg, no tokio).
 //!
-//! This crate will own the paper's pipeline (a MATLAB-compatible GMM foreground
-//! detector, the 7×7 majority filter, OR fusion, `imfill`, region properties and the
-//! Extent thresholds) and the robust recogniser that beats it (a MOG2-style
-//! background model, blob tracking and a trajectory classifier), plus evaluation
-//! metrics. See the "Vision" issue.
+//! Built so far, the paper's pipeline (MRoCS §4.2, Algorithm 1):
+//! - [`background::gmm`]: a MATLAB-compatible Gaussian-mixture foreground detector;
+//! - [`filter`]: the 7×7 binary median as an exact, fast majority vote;
+//! - [`region`]: `imfill` holes, 8-connected regions, `regionprops` Extent;
+//! - [`paper`]: the whole pipeline and the paper's Extent thresholds;
+//! - [`synth`]: synthetic shapes and videos for tests and evaluation.
+//!
+//! Still to come (the "Vision" issue): the robust recogniser (a MOG2-style model,
+//! blob tracking and a trajectory classifier), evaluation metrics.
+
+pub mod background;
+pub mod filter;
+pub mod mask;
+pub mod paper;
+pub mod region;
+pub mod synth;
+
+pub use mask::Mask;
+
+/// What a dance means geometrically.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Pattern {
+    Triangle,
+    Circle,
+    Rectangle,
+    /// No pattern: hovering, an open arc, a line, random motion.
+    None,
+}
+
+impl Pattern {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Triangle => "triangle",
+            Self::Circle => "circle",
+            Self::Rectangle => "rectangle",
+            Self::None => "none",
+        }
+    }
+}
+
+impl std::fmt::Display for Pattern {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}

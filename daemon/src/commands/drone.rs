@@ -172,7 +172,11 @@ async fn record_navdata(drone: &Drone, file: &Path, seconds: f64) -> anyhow::Res
     let mut telemetry = drone.telemetry();
     let start = tokio::time::Instant::now();
     let end = start + Duration::from_secs_f64(seconds.max(0.0));
-    eprintln!("recording navdata from {} to {} for {seconds} s", drone.addr(), file.display());
+    eprintln!(
+        "recording navdata from {} to {} for {seconds} s",
+        drone.addr(),
+        file.display()
+    );
     let mut packets = 0u64;
     let mut last_seq = None;
     let mut missed = 0u64;

@@ -1,0 +1,3 @@
+//! Background models: foreground masks from a static camera's frames.
+
+pub mod gmm;

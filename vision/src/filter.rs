@@ -1,0 +1,141 @@
+//! The paper's 7×7 median on a binary mask, computed exactly as a majority vote.
+//!
+//! On a 0/1 mask the median of a 7×7 window is 1 exactly when at least 25 of its 49
+//! pixels are 1. MATLAB's `medfilt2` pads with zeros, so pixels outside the frame
+//! count as 0 here too (OpenCV's `medianBlur` replicates the border instead; the two
+//! differ only within 3 pixels of the edge).
+
+use crate::mask::Mask;
+
+/// The window's half-size (7×7).
+const R: usize = 3;
+/// Votes needed out of 49.
+const MAJORITY: u16 = 25;
+
+/// Reusable buffers for [`majority_7x7`], so filtering allocates nothing per frame.
+#[derive(Debug, Default, Clone)]
+pub struct MajorityFilter {
+    columns: Vec<u16>,
+}
+
+impl MajorityFilter {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Writes the filtered `input` into `output` (resized to match).
+    pub fn apply(&mut self, input: &Mask, output: &mut Mask) {
+        let (w, h) = (input.width(), input.height());
+        if (output.width(), output.height()) != (w, h) {
+            *output = Mask::new(w, h);
+        }
+        // columns[x] = ones in column x over rows y-3..=y+3 (zero outside).
+        self.columns.clear();
+        self.columns.resize(w, 0);
+        let src = input.as_bytes();
+        for y in 0..R.min(h) {
+            for (c, &b) in self.columns.iter_mut().zip(&src[y * w..(y + 1) * w]) {
+                *c += u16::from(b);
+            }
+        }
+        let out = output.as_bytes_mut();
+        for y in 0..h {
+            // Slide the vertical window down: add row y+3, drop row y-4.
+            if y + R < h {
+                for (c, &b) in self
+                    .columns
+                    .iter_mut()
+                    .zip(&src[(y + R) * w..(y + R + 1) * w])
+                {
+                    *c += u16::from(b);
+                }
+            }
+            if y > R {
+                for (c, &b) in self
+                    .columns
+                    .iter_mut()
+                    .zip(&src[(y - R - 1) * w..(y - R) * w])
+                {
+                    *c -= u16::from(b);
+                }
+            }
+            // A horizontal running sum of the column counts.
+            let row = &mut out[y * w..(y + 1) * w];
+            let mut sum: u16 = self.columns[..(R + 1).min(w)].iter().sum();
+            for (x, out) in row.iter_mut().enumerate() {
+                *out = u8::from(sum >= MAJORITY);
+                if x + R + 1 < w {
+                    sum += self.columns[x + R + 1];
+                }
+                if x >= R {
+                    sum -= self.columns[x - R];
+                }
+            }
+        }
+    }
+}
+
+/// The 7×7 binary median of `input`, zero-padded (MATLAB `medfilt2(bw, [7 7])`).
+pub fn majority_7x7(input: &Mask) -> Mask {
+    let mut out = Mask::new(input.width(), input.height());
+    MajorityFilter::new().apply(input, &mut out);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The textbook definition: sort the 49 values (zero outside) and take the middle.
+    fn true_median(m: &Mask, x: usize, y: usize) -> bool {
+        let mut values = Vec::with_capacity(49);
+        for dy in -3i64..=3 {
+            for dx in -3i64..=3 {
+                let (px, py) = (x as i64 + dx, y as i64 + dy);
+                let inside =
+                    px >= 0 && py >= 0 && (px as usize) < m.width() && (py as usize) < m.height();
+                values.push(inside && m.get(px as usize, py as usize));
+            }
+        }
+        values.sort();
+        values[24]
+    }
+
+    proptest! {
+        #[test]
+        fn equals_a_true_median_everywhere(
+            w in 1usize..40,
+            h in 1usize..30,
+            density in 0.0f64..1.0,
+            seed in any::<u64>(),
+        ) {
+            let mut state = seed | 1;
+            let m = Mask::from_fn(w, h, |_, _| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                (state % 1000) as f64 / 1000.0 < density
+            });
+            let filtered = majority_7x7(&m);
+            for y in 0..h {
+                for x in 0..w {
+                    prop_assert_eq!(filtered.get(x, y), true_median(&m, x, y), "at ({}, {})", x, y);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn removes_speckle_and_keeps_blobs() {
+        let m = Mask::from_fn(60, 40, |x, y| {
+            let blob = (x as i64 - 30).pow(2) + (y as i64 - 20).pow(2) < 100;
+            let speckle = (x * 7 + y * 13) % 17 == 0;
+            blob || speckle
+        });
+        let f = majority_7x7(&m);
+        assert!(f.get(30, 20));
+        assert!(!f.get(2, 2) && !f.get(55, 35));
+        assert!(f.count() < m.count());
+    }
+}
