@@ -7,8 +7,11 @@
 //! - [`paper`]: the whole pipeline and the paper's Extent thresholds;
 //! - [`synth`]: synthetic shapes and videos for tests and evaluation.
 //!
-//! Still to come (the "Vision" issue): the robust recogniser (a MOG2-style model,
-//! blob tracking and a trajectory classifier), evaluation metrics.
+//! And the robust recogniser's classifier:
+//! - [`trajectory`]: affine-invariant tests on a tracked path, with a real `none`.
+//!
+//! Still to come (the "Vision" issue): the MOG2-style background model and the blob
+//! tracker that feed the trajectory classifier, `mrocs recognize` and `mrocs eval`.
 
 pub mod background;
 pub mod filter;
@@ -16,6 +19,7 @@ pub mod mask;
 pub mod paper;
 pub mod region;
 pub mod synth;
+pub mod trajectory;
 
 pub use mask::Mask;
 

@@ -1,0 +1,410 @@
+//! The robust classifier: the shape of the *track* a flying drone leaves, with
+//! affine-invariant tests, so rotation, viewing angles up to 60°, rounded corners,
+//! jitter, pauses and partial occlusion do not fool it, and a real `none` class.
+//!
+//! 1. Reject what is not a dance: too few points, too small (hovering), a loop that
+//!    does not close, or winds less than 270° (arcs, lines, figure-eights), or
+//!    crosses itself (low solidity).
+//! 2. Close the observed points into a polygon (straight across occlusions),
+//!    resample it by arc length and smooth it.
+//! 3. Compare its convex hull with the largest triangle and quadrilateral inscribed
+//!    in it (area ratios are affine-invariant: a triangle scores 1 and 0.5, a
+//!    parallelogram 0.5 and 1, an ellipse 0.41 and 0.64), and fit a conic to the
+//!    observed points only (a circle seen at an angle is still an ellipse).
+
+use crate::Pattern;
+
+/// One tracked position (pixels); `visible` is false where the tracker coasted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackPoint {
+    pub x: f64,
+    pub y: f64,
+    pub visible: bool,
+}
+
+impl TrackPoint {
+    pub fn seen(x: f64, y: f64) -> Self {
+        Self {
+            x,
+            y,
+            visible: true,
+        }
+    }
+}
+
+/// The features the decision used.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Features {
+    /// Visible points.
+    pub points: usize,
+    /// Bounding-box diagonal of the visible points, pixels.
+    pub size: f64,
+    /// Distance from the last visible point to the first, over the perimeter.
+    pub closure_gap: f64,
+    /// Total turning of the closed path, degrees.
+    pub winding: f64,
+    /// Path area over hull area.
+    pub solidity: f64,
+    /// Largest inscribed triangle area over hull area.
+    pub triangularity: f64,
+    /// Largest inscribed quadrilateral area over hull area.
+    pub quadrilaterality: f64,
+    /// 90th percentile of the conic fit's normalised distance.
+    pub ellipse_residual: f64,
+    /// The axis-aligned Extent of the hull (the paper's feature, for reference).
+    pub extent: f64,
+    /// Fraction of the track the tracker coasted.
+    pub occluded: f64,
+}
+
+/// A decision and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Classification {
+    pub pattern: Pattern,
+    /// 0..1: how far inside its class's thresholds the decisive feature was.
+    pub confidence: f64,
+    pub features: Features,
+    /// For `none`: which test rejected it.
+    pub reason: Option<&'static str>,
+}
+
+/// Tunables; the defaults are those the stress tests were run with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClassifierConfig {
+    pub min_points: usize,
+    /// A path smaller than this (bounding-box diagonal, pixels) is hovering.
+    pub min_size: f64,
+    pub max_closure_gap: f64,
+    pub min_winding: f64,
+    pub min_solidity: f64,
+    pub triangle: f64,
+    pub quadrilateral: f64,
+    pub circle_residual: f64,
+}
+
+impl Default for ClassifierConfig {
+    fn default() -> Self {
+        Self {
+            min_points: 20,
+            min_size: 30.0,
+            max_closure_gap: 0.2,
+            min_winding: 270.0,
+            min_solidity: 0.8,
+            triangle: 0.7,
+            quadrilateral: 0.75,
+            circle_residual: 0.05,
+        }
+    }
+}
+
+const RESAMPLED: usize = 256;
+
+/// Classifies a track.
+pub fn classify(track: &[TrackPoint], config: &ClassifierConfig) -> Classification {
+    let visible: Vec<[f64; 2]> = track
+        .iter()
+        .filter(|p| p.visible)
+        .map(|p| [p.x, p.y])
+        .collect();
+    let mut f = Features {
+        points: visible.len(),
+        occluded: 1.0 - visible.len() as f64 / track.len().max(1) as f64,
+        ..Features::default()
+    };
+    let none = |f: Features, reason| Classification {
+        pattern: Pattern::None,
+        confidence: 1.0,
+        features: f,
+        reason: Some(reason),
+    };
+    if visible.len() < config.min_points {
+        return none(f, "too few points");
+    }
+    let (lo, hi) = bounds(&visible);
+    f.size = (hi[0] - lo[0]).hypot(hi[1] - lo[1]);
+    if f.size < config.min_size {
+        return none(f, "too small: hovering");
+    }
+    let path_length: f64 = visible.windows(2).map(|w| dist(w[0], w[1])).sum();
+    let gap = dist(visible[visible.len() - 1], visible[0]);
+    f.closure_gap = gap / (path_length + gap);
+    if f.closure_gap > config.max_closure_gap {
+        return none(f, "not closed");
+    }
+    let smooth = smoothed(&resample(&visible, RESAMPLED), 0.012 * RESAMPLED as f64);
+    f.winding = winding(&smooth).to_degrees();
+    if f.winding.abs() < config.min_winding {
+        return none(f, "winds less than 270 degrees");
+    }
+    let hull = convex_hull(&smooth);
+    let hull_area = polygon_area(&hull).abs();
+    if hull_area <= 0.0 {
+        return none(f, "degenerate");
+    }
+    f.solidity = polygon_area(&smooth).abs() / hull_area;
+    let (hlo, hhi) = bounds(&hull);
+    f.extent = hull_area / ((hhi[0] - hlo[0]) * (hhi[1] - hlo[1])).max(1e-9);
+    if f.solidity < config.min_solidity {
+        return none(f, "crosses itself");
+    }
+    let sparse = thin(&hull, 96);
+    f.triangularity = max_inscribed_triangle(&sparse) / hull_area;
+    f.quadrilaterality = max_inscribed_quad(&sparse) / hull_area;
+    // Fit the conic to what was seen, not to chords drawn across occlusions.
+    f.ellipse_residual = ellipse_residual(&smoothed(&resample(&visible, RESAMPLED), 2.0));
+    let scaled = |v: f64, lo: f64, hi: f64| ((v - lo) / (hi - lo)).clamp(0.0, 1.0);
+    // Ellipses score 0.41 and 0.64 on the inscribed-polygon ratios, so those two
+    // tests come first; a rounded rectangle that passes neither can still be told
+    // from an ellipse by how badly a conic fits it.
+    let (pattern, confidence) = if f.triangularity >= config.triangle {
+        (
+            Pattern::Triangle,
+            scaled(f.triangularity, config.triangle, 1.0),
+        )
+    } else if f.quadrilaterality >= config.quadrilateral
+        && f.ellipse_residual > config.circle_residual * 0.6
+    {
+        (
+            Pattern::Rectangle,
+            scaled(f.quadrilaterality, config.quadrilateral, 1.0),
+        )
+    } else if f.ellipse_residual <= config.circle_residual {
+        (
+            Pattern::Circle,
+            1.0 - scaled(f.ellipse_residual, 0.0, config.circle_residual),
+        )
+    } else {
+        return none(f, "no shape fits");
+    };
+    Classification {
+        pattern,
+        confidence: 0.5 + 0.5 * confidence,
+        features: f,
+        reason: None,
+    }
+}
+
+fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+fn bounds(points: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {
+    points.iter().fold(
+        ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]),
+        |(lo, hi), p| {
+            (
+                [lo[0].min(p[0]), lo[1].min(p[1])],
+                [hi[0].max(p[0]), hi[1].max(p[1])],
+            )
+        },
+    )
+}
+
+/// `n` points evenly spaced along the closed polygon through `points`.
+fn resample(points: &[[f64; 2]], n: usize) -> Vec<[f64; 2]> {
+    crate::synth::along(points, n)
+}
+
+/// Circular Gaussian smoothing with standard deviation `sigma` samples.
+fn smoothed(points: &[[f64; 2]], sigma: f64) -> Vec<[f64; 2]> {
+    let n = points.len();
+    let radius = (3.0 * sigma).ceil() as i64;
+    let weights: Vec<f64> = (-radius..=radius)
+        .map(|k| (-(k as f64).powi(2) / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let total: f64 = weights.iter().sum();
+    (0..n)
+        .map(|i| {
+            let mut acc = [0.0; 2];
+            for (k, w) in (-radius..=radius).zip(&weights) {
+                let p = points[(i as i64 + k).rem_euclid(n as i64) as usize];
+                acc[0] += w * p[0];
+                acc[1] += w * p[1];
+            }
+            [acc[0] / total, acc[1] / total]
+        })
+        .collect()
+}
+
+/// The total signed turning angle of a closed polygon, radians.
+fn winding(points: &[[f64; 2]]) -> f64 {
+    let n = points.len();
+    (0..n)
+        .map(|i| {
+            let (a, b, c) = (points[i], points[(i + 1) % n], points[(i + 2) % n]);
+            let (u, v) = ([b[0] - a[0], b[1] - a[1]], [c[0] - b[0], c[1] - b[1]]);
+            (u[0] * v[1] - u[1] * v[0]).atan2(u[0] * v[0] + u[1] * v[1])
+        })
+        .sum()
+}
+
+/// Shoelace area (signed).
+fn polygon_area(points: &[[f64; 2]]) -> f64 {
+    let n = points.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (points[i], points[(i + 1) % n]);
+            a[0] * b[1] - a[1] * b[0]
+        })
+        .sum::<f64>()
+        / 2.0
+}
+
+/// Andrew's monotone chain, counter-clockwise.
+fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut p = points.to_vec();
+    p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    p.dedup();
+    if p.len() < 3 {
+        return p;
+    }
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    let mut hull: Vec<[f64; 2]> = Vec::with_capacity(p.len() * 2);
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
+        for &q in iter {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(q);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+/// At most `n` of the hull's vertices, evenly by index (a dense hull of a smooth
+/// curve loses almost no area).
+fn thin(hull: &[[f64; 2]], n: usize) -> Vec<[f64; 2]> {
+    if hull.len() <= n {
+        return hull.to_vec();
+    }
+    (0..n).map(|i| hull[i * hull.len() / n]).collect()
+}
+
+fn triangle_area(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
+    ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])).abs() / 2.0
+}
+
+/// The largest triangle on the convex polygon's vertices.
+fn max_inscribed_triangle(hull: &[[f64; 2]]) -> f64 {
+    let n = hull.len();
+    let mut best: f64 = 0.0;
+    for i in 0..n {
+        for j in i + 1..n {
+            for k in j + 1..n {
+                best = best.max(triangle_area(hull[i], hull[j], hull[k]));
+            }
+        }
+    }
+    best
+}
+
+/// The largest quadrilateral on the convex polygon's vertices: for each diagonal,
+/// the farthest vertex on either side.
+fn max_inscribed_quad(hull: &[[f64; 2]]) -> f64 {
+    let n = hull.len();
+    let mut best: f64 = 0.0;
+    for i in 0..n {
+        for k in i + 2..n {
+            let left = (i + 1..k)
+                .map(|j| triangle_area(hull[i], hull[j], hull[k]))
+                .fold(0.0, f64::max);
+            let right = (k + 1..n + i)
+                .map(|j| triangle_area(hull[i], hull[j % n], hull[k]))
+                .fold(0.0, f64::max);
+            best = best.max(left + right);
+        }
+    }
+    best
+}
+
+/// Fits a conic `A x² + B xy + C y² + D x + E y + F = 0` (with `A + C = 1`) by least
+/// squares and returns the 90th percentile of the points' Sampson distances over
+/// the fitted ellipse's mean radius; infinity if the best conic is not an ellipse.
+fn ellipse_residual(points: &[[f64; 2]]) -> f64 {
+    let n = points.len() as f64;
+    let c = points
+        .iter()
+        .fold([0.0; 2], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n]);
+    let scale = (points
+        .iter()
+        .map(|p| (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt()
+        .max(1e-9);
+    let q: Vec<[f64; 2]> = points
+        .iter()
+        .map(|p| [(p[0] - c[0]) / scale, (p[1] - c[1]) / scale])
+        .collect();
+    // Unknowns [A, B, D, E, F]; C = 1 − A:  A(x² − y²) + Bxy + Dx + Ey + F = −y².
+    let mut ata = [[0.0; 5]; 5];
+    let mut atb = [0.0; 5];
+    for &[x, y] in &q {
+        let row = [x * x - y * y, x * y, x, y, 1.0];
+        for i in 0..5 {
+            for j in 0..5 {
+                ata[i][j] += row[i] * row[j];
+            }
+            atb[i] += row[i] * -(y * y);
+        }
+    }
+    let Some([a, b, d, e, f]) = solve5(ata, atb) else {
+        return f64::INFINITY;
+    };
+    let cc = 1.0 - a;
+    if b * b - 4.0 * a * cc >= 0.0 {
+        return f64::INFINITY;
+    }
+    let mut distances: Vec<f64> = q
+        .iter()
+        .map(|&[x, y]| {
+            let value = a * x * x + b * x * y + cc * y * y + d * x + e * y + f;
+            let gx = 2.0 * a * x + b * y + d;
+            let gy = b * x + 2.0 * cc * y + e;
+            value.abs() / gx.hypot(gy).max(1e-12)
+        })
+        .collect();
+    distances.sort_by(f64::total_cmp);
+    // Coordinates were scaled by the RMS radius: distances are already relative.
+    distances[(distances.len() - 1) * 9 / 10]
+}
+
+/// Gaussian elimination with partial pivoting on a 5×5 system.
+fn solve5(mut m: [[f64; 5]; 5], mut v: [f64; 5]) -> Option<[f64; 5]> {
+    for col in 0..5 {
+        let pivot = (col..5).max_by(|&a, &b| m[a][col].abs().total_cmp(&m[b][col].abs()))?;
+        if m[pivot][col].abs() < 1e-12 {
+            return None;
+        }
+        m.swap(col, pivot);
+        v.swap(col, pivot);
+        for row in col + 1..5 {
+            let k = m[row][col] / m[col][col];
+            let pivot_row = m[col];
+            for (a, b) in m[row][col..].iter_mut().zip(&pivot_row[col..]) {
+                *a -= k * b;
+            }
+            v[row] -= k * v[col];
+        }
+    }
+    let mut x = [0.0; 5];
+    for row in (0..5).rev() {
+        let s: f64 = (row + 1..5).map(|j| m[row][j] * x[j]).sum();
+        x[row] = (v[row] - s) / m[row][row];
+    }
+    Some(x)
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,335 @@
+//! The classifier on synthetic tracks, one test per nuisance.
+
+use super::*;
+use crate::synth::{Shape, along};
+
+/// A tiny deterministic generator.
+struct Rand(u64);
+
+impl Rand {
+    fn unit(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn gauss(&mut self, sigma: f64) -> f64 {
+        ((0..4).map(|_| self.unit()).sum::<f64>() - 2.0) * sigma * 3f64.sqrt()
+    }
+}
+
+const CENTRE: [f64; 2] = [320.0, 180.0];
+
+fn outline(shape: Shape, rotation: f64) -> Vec<[f64; 2]> {
+    shape.outline(CENTRE, 110.0, rotation)
+}
+
+fn track(points: &[[f64; 2]]) -> Vec<TrackPoint> {
+    points
+        .iter()
+        .map(|p| TrackPoint::seen(p[0], p[1]))
+        .collect()
+}
+
+fn check(shape: Shape, points: &[TrackPoint], what: &str) {
+    let c = classify(points, &ClassifierConfig::default());
+    assert_eq!(
+        c.pattern,
+        shape.pattern(),
+        "{what}: {shape:?} read as {:?} ({:?}) {:#?}",
+        c.pattern,
+        c.reason,
+        c.features
+    );
+    assert!(c.confidence > 0.5 && c.confidence <= 1.0);
+}
+
+fn check_none(points: &[TrackPoint], what: &str) {
+    let c = classify(points, &ClassifierConfig::default());
+    assert_eq!(
+        c.pattern,
+        Pattern::None,
+        "{what}: read as {:?} {:#?}",
+        c.pattern,
+        c.features
+    );
+}
+
+/// Views a shape's plane tilted by `tilt` about the image's horizontal axis from a
+/// pinhole camera (f = 500 px, 5 m away, the shape about 1 m across).
+fn tilted(points: &[[f64; 2]], tilt: f64) -> Vec<[f64; 2]> {
+    let metres_per_px = 1.0 / 220.0;
+    points
+        .iter()
+        .map(|p| {
+            let (x, y) = (
+                (p[0] - CENTRE[0]) * metres_per_px,
+                (p[1] - CENTRE[1]) * metres_per_px,
+            );
+            let z = 5.0 + y * tilt.sin();
+            [
+                CENTRE[0] + 500.0 * x / z * 2.2,
+                CENTRE[1] + 500.0 * y * tilt.cos() / z * 2.2,
+            ]
+        })
+        .collect()
+}
+
+/// A box filter over `fraction` of the loop: corners become arcs.
+fn rounded(points: &[[f64; 2]], fraction: f64) -> Vec<[f64; 2]> {
+    let n = points.len();
+    let half = ((n as f64 * fraction) / 2.0).max(1.0) as i64;
+    (0..n)
+        .map(|i| {
+            let mut acc = [0.0; 2];
+            for k in -half..=half {
+                let p = points[(i as i64 + k).rem_euclid(n as i64) as usize];
+                acc[0] += p[0];
+                acc[1] += p[1];
+            }
+            let m = (2 * half + 1) as f64;
+            [acc[0] / m, acc[1] / m]
+        })
+        .collect()
+}
+
+#[test]
+fn ideal_shapes() {
+    for shape in Shape::ALL {
+        check(shape, &track(&along(&outline(shape, 0.0), 300)), "ideal");
+    }
+}
+
+#[test]
+fn in_plane_rotation() {
+    for shape in Shape::ALL {
+        for k in 0..12 {
+            let r = k as f64 * std::f64::consts::PI / 12.0;
+            check(
+                shape,
+                &track(&along(&outline(shape, r), 300)),
+                &format!("rotated {r:.2}"),
+            );
+        }
+    }
+}
+
+#[test]
+fn viewing_angles_up_to_60_degrees() {
+    for shape in Shape::ALL {
+        for deg in [0.0f64, 20.0, 40.0, 50.0, 60.0] {
+            for rot in [0.0, 0.4] {
+                let pts = tilted(&along(&outline(shape, rot), 300), deg.to_radians());
+                check(shape, &track(&pts), &format!("tilt {deg}° rot {rot}"));
+            }
+        }
+    }
+}
+
+#[test]
+fn rounded_corners() {
+    for shape in Shape::ALL {
+        for fraction in [0.05, 0.1, 0.15] {
+            let pts = rounded(&along(&outline(shape, 0.3), 300), fraction);
+            check(shape, &track(&pts), &format!("rounded {fraction}"));
+        }
+    }
+}
+
+#[test]
+fn jitter_and_drift() {
+    let mut rng = Rand(11);
+    for shape in Shape::ALL {
+        for _ in 0..10 {
+            let pts: Vec<[f64; 2]> = along(&outline(shape, 0.2), 300)
+                .into_iter()
+                .enumerate()
+                .map(|(i, p)| {
+                    [
+                        p[0] + rng.gauss(2.0) + i as f64 * 0.01,
+                        p[1] + rng.gauss(2.0),
+                    ]
+                })
+                .collect();
+            check(shape, &track(&pts), "jitter");
+        }
+    }
+}
+
+#[test]
+fn pauses_at_vertices() {
+    for shape in [Shape::Triangle, Shape::Rectangle] {
+        let corners = outline(shape, 0.1);
+        let mut pts = Vec::new();
+        let per_edge = along(&corners, 300);
+        for (i, p) in per_edge.iter().enumerate() {
+            // A second at every vertex: 30 frames on the same spot.
+            let at_vertex = corners.iter().any(|c| dist(*c, *p) < 2.0);
+            let repeats = if at_vertex { 30 } else { 1 };
+            pts.extend(std::iter::repeat_n(*p, repeats));
+            let _ = i;
+        }
+        check(shape, &track(&pts), "pauses");
+    }
+    // A circle flown with a pause is still a circle.
+    let mut pts = along(&outline(Shape::Circle, 0.0), 300);
+    let stop = pts[100];
+    pts.splice(100..100, std::iter::repeat_n(stop, 40));
+    check(Shape::Circle, &track(&pts), "pause on a circle");
+}
+
+#[test]
+fn tracker_noise_outliers() {
+    let mut rng = Rand(5);
+    for shape in Shape::ALL {
+        let pts: Vec<[f64; 2]> = along(&outline(shape, 0.5), 300)
+            .into_iter()
+            .map(|p| {
+                if rng.unit() < 0.02 {
+                    [p[0] + rng.gauss(6.0), p[1] + rng.gauss(6.0)]
+                } else {
+                    p
+                }
+            })
+            .collect();
+        check(shape, &track(&pts), "outliers");
+    }
+}
+
+#[test]
+fn up_to_15_percent_occluded() {
+    for shape in Shape::ALL {
+        for start in [0.0, 0.3, 0.55, 0.8] {
+            let pts = along(&outline(shape, 0.25), 300);
+            let (a, b) = ((start * 300.0) as usize, (start * 300.0) as usize + 45);
+            let t: Vec<TrackPoint> = pts
+                .iter()
+                .enumerate()
+                .map(|(i, p)| TrackPoint {
+                    x: p[0],
+                    y: p[1],
+                    visible: !(a..b).contains(&i),
+                })
+                .collect();
+            check(shape, &t, &format!("occluded from {start}"));
+        }
+    }
+}
+
+#[test]
+fn everything_at_once() {
+    let mut rng = Rand(99);
+    for shape in Shape::ALL {
+        for k in 0..6 {
+            let rot = k as f64 * 0.5;
+            let tilt = (10.0 + 8.0 * k as f64).to_radians();
+            let pts = tilted(&rounded(&along(&outline(shape, rot), 300), 0.1), tilt);
+            let t: Vec<TrackPoint> = pts
+                .iter()
+                .enumerate()
+                .map(|(i, p)| TrackPoint {
+                    x: p[0] + rng.gauss(1.5),
+                    y: p[1] + rng.gauss(1.5),
+                    visible: !(100..130).contains(&i),
+                })
+                .collect();
+            check(shape, &t, &format!("all nuisances, k={k}"));
+        }
+    }
+}
+
+#[test]
+fn none_open_arcs() {
+    for turns in [0.8, 1.0, 1.2, 1.3] {
+        let pts: Vec<[f64; 2]> = (0..200)
+            .map(|i| {
+                let a = i as f64 / 199.0 * turns * std::f64::consts::PI;
+                [CENTRE[0] + 100.0 * a.cos(), CENTRE[1] + 100.0 * a.sin()]
+            })
+            .collect();
+        check_none(&track(&pts), &format!("arc of {turns} pi"));
+    }
+}
+
+#[test]
+fn none_lines_and_back_and_forth() {
+    let line: Vec<[f64; 2]> = (0..200)
+        .map(|i| [100.0 + i as f64 * 2.0, 180.0 + i as f64 * 0.3])
+        .collect();
+    check_none(&track(&line), "a line");
+    let back: Vec<[f64; 2]> = (0..300)
+        .map(|i| {
+            let t = (i % 100) as f64 / 100.0;
+            let x = if (i / 100) % 2 == 0 { t } else { 1.0 - t };
+            [100.0 + 300.0 * x, 180.0]
+        })
+        .collect();
+    check_none(&track(&back), "back and forth");
+}
+
+#[test]
+fn none_hovering() {
+    let mut rng = Rand(3);
+    let pts: Vec<[f64; 2]> = (0..300)
+        .map(|_| [CENTRE[0] + rng.gauss(3.0), CENTRE[1] + rng.gauss(3.0)])
+        .collect();
+    check_none(&track(&pts), "hovering");
+}
+
+#[test]
+fn none_random_motion_and_figure_eights() {
+    let mut rng = Rand(17);
+    for _ in 0..10 {
+        let mut p = CENTRE;
+        let mut v = [0.0, 0.0];
+        let walk: Vec<[f64; 2]> = (0..300)
+            .map(|_| {
+                v = [v[0] * 0.9 + rng.gauss(3.0), v[1] * 0.9 + rng.gauss(3.0)];
+                p = [p[0] + v[0], p[1] + v[1]];
+                p
+            })
+            .collect();
+        let c = classify(&track(&walk), &ClassifierConfig::default());
+        assert_eq!(
+            c.pattern,
+            Pattern::None,
+            "random walk read as {:?} {:#?}",
+            c.pattern,
+            c.features
+        );
+    }
+    let eight: Vec<[f64; 2]> = (0..300)
+        .map(|i| {
+            let a = i as f64 / 300.0 * std::f64::consts::TAU;
+            [
+                CENTRE[0] + 120.0 * a.sin(),
+                CENTRE[1] + 60.0 * (2.0 * a).sin(),
+            ]
+        })
+        .collect();
+    check_none(&track(&eight), "figure eight");
+}
+
+#[test]
+fn features_of_ideal_shapes_match_theory() {
+    let f = |shape| {
+        classify(
+            &track(&along(&outline(shape, 0.0), 400)),
+            &ClassifierConfig::default(),
+        )
+        .features
+    };
+    let (tri, circle, square) = (f(Shape::Triangle), f(Shape::Circle), f(Shape::Rectangle));
+    assert!(tri.triangularity > 0.9, "{tri:?}");
+    assert!(
+        (circle.triangularity - 3.0 * 3f64.sqrt() / (4.0 * std::f64::consts::PI)).abs() < 0.02,
+        "{circle:?}"
+    );
+    assert!((circle.quadrilaterality - 2.0 / std::f64::consts::PI).abs() < 0.02);
+    assert!(
+        square.quadrilaterality > 0.9 && (square.triangularity - 0.5).abs() < 0.05,
+        "{square:?}"
+    );
+    assert!(circle.ellipse_residual < 0.01);
+    assert!((circle.winding.abs() - 360.0).abs() < 1.0);
+}
