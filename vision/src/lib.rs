@@ -7,17 +7,18 @@
 //! - [`paper`]: the whole pipeline and the paper's Extent thresholds;
 //! - [`synth`]: synthetic shapes and videos for tests and evaluation.
 //!
-//! And the robust recogniser's classifier:
-//! - [`trajectory`]: affine-invariant tests on a tracked path, with a real `none`.
-//!
-//! Still to come (the "Vision" issue): the MOG2-style background model and the blob
-//! tracker that feed the trajectory classifier, `mrocs recognize` and `mrocs eval`.
+//! And the robust recogniser that beats it:
+//! - [`background::mog2`]: a MOG2-style model with warm-up, exposure compensation,
+//!   shake tolerance and frozen regions;
+//! - [`robust`]: blobs, a gated constant-velocity tracker, the whole pipeline;
+//! - [`trajectory`]: affine-invariant tests on the tracked path, with a real `none`.
 
 pub mod background;
 pub mod filter;
 pub mod mask;
 pub mod paper;
 pub mod region;
+pub mod robust;
 pub mod synth;
 pub mod trajectory;
 

@@ -1,0 +1,428 @@
+//! A MOG2-style background model (Zivkovic 2004/2006) on grey levels, built for a
+//! hovering follower's camera:
+//!
+//! - a variable number of modes per pixel (most sky or wall pixels need one or two),
+//!   structure-of-arrays storage, one insertion step to keep modes sorted;
+//! - a warm-up: the first frames only learn, so the empty model's "everything is
+//!   new" first frame never reaches the output (the OpenCV gotcha that saturates an
+//!   OR-fusion);
+//! - exposure compensation: each frame is divided by its median ratio to the
+//!   background before it is compared;
+//! - shake tolerance: a foreground pixel that matches the background of a
+//!   neighbour within one pixel is background (a one-pixel image shift);
+//! - optional frozen regions (the tracked blob), so a drone pausing at a vertex is
+//!   not absorbed into the background.
+
+use image::GrayImage;
+
+use crate::mask::Mask;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mog2Config {
+    pub modes: usize,
+    pub history: u32,
+    /// Background test threshold on d²/σ² (OpenCV's varThreshold, 4σ).
+    pub var_threshold: f32,
+    /// Mode-fit threshold on d²/σ² (varThresholdGen, 3σ).
+    pub var_threshold_gen: f32,
+    /// Cumulative weight of the modes that count as background.
+    pub background_ratio: f32,
+    pub var_init: f32,
+    pub var_min: f32,
+    pub var_max: f32,
+    /// Complexity reduction prior.
+    pub ct: f32,
+    /// Frames that only learn.
+    pub warm_up: u32,
+    pub compensate_exposure: bool,
+    pub shake_radius: usize,
+}
+
+impl Default for Mog2Config {
+    fn default() -> Self {
+        Self {
+            modes: 5,
+            history: 500,
+            var_threshold: 16.0,
+            var_threshold_gen: 9.0,
+            background_ratio: 0.9,
+            var_init: 15.0,
+            var_min: 4.0,
+            var_max: 75.0,
+            ct: 0.05,
+            warm_up: 30,
+            compensate_exposure: true,
+            shake_radius: 1,
+        }
+    }
+}
+
+/// A pixel rectangle, inclusive.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Rect {
+    pub x0: usize,
+    pub y0: usize,
+    pub x1: usize,
+    pub y1: usize,
+}
+
+#[derive(Debug, Clone)]
+pub struct Mog2 {
+    config: Mog2Config,
+    width: usize,
+    height: usize,
+    weight: Vec<f32>,
+    mean: Vec<f32>,
+    var: Vec<f32>,
+    used: Vec<u8>,
+    frames: u32,
+    /// The last exposure gain applied.
+    gain: f32,
+    normalised: Vec<f32>,
+}
+
+impl Mog2 {
+    pub fn new(width: usize, height: usize, config: Mog2Config) -> Self {
+        let n = width * height * config.modes;
+        Self {
+            config,
+            width,
+            height,
+            weight: vec![0.0; n],
+            mean: vec![0.0; n],
+            var: vec![0.0; n],
+            used: vec![0; width * height],
+            frames: 0,
+            gain: 1.0,
+            normalised: vec![0.0; width * height],
+        }
+    }
+
+    pub fn frames(&self) -> u32 {
+        self.frames
+    }
+
+    /// Whether the model is still only learning.
+    pub fn warming_up(&self) -> bool {
+        self.frames < self.config.warm_up
+    }
+
+    pub fn exposure_gain(&self) -> f32 {
+        self.gain
+    }
+
+    /// Learns `frame` (except inside `frozen`) and writes its foreground into
+    /// `mask` (all background while warming up).
+    pub fn apply(&mut self, frame: &GrayImage, frozen: &[Rect], mask: &mut Mask) {
+        let (w, h) = (self.width, self.height);
+        assert_eq!(
+            frame.dimensions(),
+            (w as u32, h as u32),
+            "frame size changed"
+        );
+        if (mask.width(), mask.height()) != (w, h) {
+            *mask = Mask::new(w, h);
+        }
+        self.frames += 1;
+        let alpha = 1.0 / (2 * self.frames).min(self.config.history) as f32;
+        self.gain = if self.config.compensate_exposure && self.frames > 1 {
+            self.estimate_gain(frame)
+        } else {
+            1.0
+        };
+        let inv_gain = 1.0 / self.gain;
+        for (n, &p) in self.normalised.iter_mut().zip(frame.as_raw()) {
+            *n = f32::from(p) * inv_gain;
+        }
+        let warming = self.warming_up();
+        let out = mask.as_bytes_mut();
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                let learn = !frozen
+                    .iter()
+                    .any(|r| (r.x0..=r.x1).contains(&x) && (r.y0..=r.y1).contains(&y));
+                let background = self.update_pixel(i, self.normalised[i], alpha, learn);
+                out[i] = u8::from(!background && !warming);
+            }
+        }
+        if !warming && self.config.shake_radius > 0 {
+            self.suppress_shake(out);
+        }
+    }
+
+    /// The median ratio of this frame to the dominant background mean, on a grid.
+    fn estimate_gain(&self, frame: &GrayImage) -> f32 {
+        let k = self.config.modes;
+        let pixels = frame.as_raw();
+        let mut ratios: Vec<f32> = (0..self.width * self.height)
+            .step_by(37)
+            .filter(|&i| self.used[i] > 0 && self.mean[i * k] > 20.0)
+            .map(|i| f32::from(pixels[i]) / self.mean[i * k])
+            .collect();
+        if ratios.len() < 16 {
+            return 1.0;
+        }
+        let mid = ratios.len() / 2;
+        let (_, median, _) = ratios.select_nth_unstable_by(mid, f32::total_cmp);
+        median.clamp(0.5, 2.0)
+    }
+
+    /// One pixel's Zivkovic update; returns whether `x` is background.
+    fn update_pixel(&mut self, i: usize, x: f32, alpha: f32, learn: bool) -> bool {
+        let c = self.config;
+        let base = i * c.modes;
+        let used = self.used[i] as usize;
+        let prune = -alpha * c.ct;
+        let mut total = 0.0;
+        let mut background = false;
+        let mut fitted = false;
+        let mut k = 0;
+        while k < used {
+            let j = base + k;
+            let d = x - self.mean[j];
+            let d2 = d * d;
+            let var = self.var[j];
+            if !fitted {
+                if total < c.background_ratio && d2 < c.var_threshold * var {
+                    background = true;
+                }
+                if d2 < c.var_threshold_gen * var {
+                    fitted = true;
+                    if learn {
+                        let weight = (1.0 - alpha) * self.weight[j] + prune + alpha;
+                        self.weight[j] = weight;
+                        let k1 = alpha / weight.max(f32::EPSILON);
+                        self.mean[j] += k1 * d;
+                        self.var[j] = (var + k1 * (d2 - var)).clamp(c.var_min, c.var_max);
+                        // Only this mode rose: one insertion step keeps the order.
+                        let mut m = k;
+                        while m > 0 && self.weight[base + m] > self.weight[base + m - 1] {
+                            self.swap(base + m, base + m - 1);
+                            m -= 1;
+                        }
+                    }
+                    // Later modes need no background test: this one decided it.
+                    k += 1;
+                    continue;
+                }
+            }
+            if learn {
+                self.weight[j] = (1.0 - alpha) * self.weight[j] + prune;
+            }
+            total += self.weight[j];
+            k += 1;
+        }
+        if !learn {
+            return background;
+        }
+        // Drop modes whose weight went negative (the complexity prior at work).
+        let mut kept = 0;
+        for k in 0..used {
+            let j = base + k;
+            if self.weight[j] > 0.0 {
+                if kept != k {
+                    self.swap(base + kept, j);
+                }
+                kept += 1;
+            }
+        }
+        let mut used = kept;
+        if !fitted {
+            let slot = if used == c.modes { used - 1 } else { used };
+            if slot == used {
+                used += 1;
+            }
+            let j = base + slot;
+            self.weight[j] = if used == 1 { 1.0 } else { alpha };
+            self.mean[j] = x;
+            self.var[j] = c.var_init;
+        }
+        self.used[i] = used as u8;
+        let sum: f32 = self.weight[base..base + used].iter().sum();
+        if sum > 0.0 {
+            let inv = 1.0 / sum;
+            for w in &mut self.weight[base..base + used] {
+                *w *= inv;
+            }
+        }
+        background
+    }
+
+    fn swap(&mut self, a: usize, b: usize) {
+        self.weight.swap(a, b);
+        self.mean.swap(a, b);
+        self.var.swap(a, b);
+    }
+
+    /// Clears foreground pixels whose value matches a neighbour's dominant
+    /// background mode: the scene moved by a pixel, nothing entered it.
+    fn suppress_shake(&self, out: &mut [u8]) {
+        let (w, h, k, r) = (
+            self.width,
+            self.height,
+            self.config.modes,
+            self.config.shake_radius,
+        );
+        let candidates: Vec<usize> = out
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| **v != 0)
+            .map(|(i, _)| i)
+            .collect();
+        for i in candidates {
+            let (x, y) = (i % w, i / w);
+            let value = self.normalised[i];
+            let matches_neighbour = (y.saturating_sub(r)..=(y + r).min(h - 1)).any(|ny| {
+                (x.saturating_sub(r)..=(x + r).min(w - 1)).any(|nx| {
+                    let j = ny * w + nx;
+                    j != i && self.used[j] > 0 && {
+                        let d = value - self.mean[j * k];
+                        d * d < self.config.var_threshold * self.var[j * k]
+                    }
+                })
+            });
+            if matches_neighbour {
+                out[i] = 0;
+            }
+        }
+    }
+}
+
+/// ITU-R BT.601 luma of an RGB frame, the usual grey conversion.
+pub fn to_gray(frame: &image::RgbImage, out: &mut GrayImage) {
+    if out.dimensions() != frame.dimensions() {
+        *out = GrayImage::new(frame.width(), frame.height());
+    }
+    for (g, p) in out.as_mut().iter_mut().zip(frame.as_raw().chunks_exact(3)) {
+        // Fixed point: 0.299, 0.587, 0.114 in 1/256ths.
+        *g = ((77 * u32::from(p[0]) + 150 * u32::from(p[1]) + 29 * u32::from(p[2])) >> 8) as u8;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn background(t: u32, gain: f32, shift: usize) -> GrayImage {
+        GrayImage::from_fn(80, 60, |x, y| {
+            let n = ((x * 7 + y * 13 + t * 31) % 5) as f32;
+            let texture = (((x as usize + shift) / 4 + y as usize / 4) % 2) as f32 * 60.0;
+            image::Luma([((80.0 + texture + n) * gain).min(255.0) as u8])
+        })
+    }
+
+    fn with_dot(mut img: GrayImage, cx: u32, cy: u32) -> GrayImage {
+        for y in cy - 3..=cy + 3 {
+            for x in cx - 3..=cx + 3 {
+                img.put_pixel(x, y, image::Luma([250]));
+            }
+        }
+        img
+    }
+
+    fn model() -> (Mog2, Mask) {
+        (Mog2::new(80, 60, Mog2Config::default()), Mask::new(80, 60))
+    }
+
+    #[test]
+    fn warm_up_hides_the_first_frames() {
+        let (mut m, mut mask) = model();
+        m.apply(&with_dot(background(0, 1.0, 0), 40, 30), &[], &mut mask);
+        assert_eq!(mask.count(), 0, "never the whole first frame");
+        assert!(m.warming_up());
+    }
+
+    #[test]
+    fn a_moving_dot_is_foreground_on_a_learned_background() {
+        let (mut m, mut mask) = model();
+        for t in 0..60 {
+            m.apply(&background(t, 1.0, 0), &[], &mut mask);
+        }
+        assert!(mask.count() < 5, "{}", mask.count());
+        m.apply(&with_dot(background(61, 1.0, 0), 40, 30), &[], &mut mask);
+        assert!(mask.get(40, 30));
+        assert!((40..=49).contains(&mask.count()), "{}", mask.count());
+    }
+
+    #[test]
+    fn exposure_changes_are_not_foreground() {
+        let (mut m, mut mask) = model();
+        for t in 0..60 {
+            m.apply(&background(t, 1.0, 0), &[], &mut mask);
+        }
+        m.apply(&background(61, 1.25, 0), &[], &mut mask);
+        assert!(
+            mask.count() < 10,
+            "a 25 % brighter frame: {} pixels",
+            mask.count()
+        );
+        assert!((m.exposure_gain() - 1.25).abs() < 0.05);
+    }
+
+    #[test]
+    fn a_one_pixel_shake_is_not_foreground() {
+        let (mut m, mut mask) = model();
+        for t in 0..60 {
+            m.apply(&background(t, 1.0, 0), &[], &mut mask);
+        }
+        m.apply(&background(61, 1.0, 1), &[], &mut mask);
+        // Only the last column, whose neighbour to match is outside the frame.
+        let inside = (0..60)
+            .flat_map(|y| (0..79).map(move |x| (x, y)))
+            .filter(|&(x, y)| mask.get(x, y))
+            .count();
+        assert!(
+            inside < 5,
+            "shifted texture: {inside} pixels inside the frame"
+        );
+        let mut plain = Mog2::new(
+            80,
+            60,
+            Mog2Config {
+                shake_radius: 0,
+                ..Mog2Config::default()
+            },
+        );
+        for t in 0..60 {
+            plain.apply(&background(t, 1.0, 0), &[], &mut mask);
+        }
+        plain.apply(&background(61, 1.0, 1), &[], &mut mask);
+        assert!(
+            mask.count() > 200,
+            "without the tolerance the edges light up: {}",
+            mask.count()
+        );
+    }
+
+    #[test]
+    fn a_frozen_region_keeps_a_paused_object_in_the_foreground() {
+        let (mut m, mut mask) = model();
+        for t in 0..60 {
+            m.apply(&background(t, 1.0, 0), &[], &mut mask);
+        }
+        let still = with_dot(background(0, 1.0, 0), 40, 30);
+        let frozen = [Rect {
+            x0: 35,
+            y0: 25,
+            x1: 45,
+            y1: 35,
+        }];
+        for _ in 0..200 {
+            m.apply(&still, &frozen, &mut mask);
+        }
+        assert!(mask.get(40, 30), "not absorbed while frozen");
+        for _ in 0..200 {
+            m.apply(&still, &[], &mut mask);
+        }
+        assert!(!mask.get(40, 30), "absorbed once learning resumes");
+    }
+
+    #[test]
+    fn grey_conversion() {
+        let rgb = image::RgbImage::from_pixel(2, 1, image::Rgb([255, 255, 255]));
+        let mut g = GrayImage::new(1, 1);
+        to_gray(&rgb, &mut g);
+        assert_eq!(g.as_raw(), &[255, 255]);
+    }
+}
