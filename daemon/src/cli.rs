@@ -27,11 +27,45 @@ pub enum Command {
         #[command(subcommand)]
         command: NavdataCommand,
     },
+    /// Recognise the pattern a drone flies in a video (a PaVE capture or any file
+    /// FFmpeg reads).
+    Recognize {
+        file: PathBuf,
+        /// `robust` (tracking and trajectory shape; the default) or `paper` (the
+        /// paper's Algorithm 1 exactly).
+        #[arg(long, default_value = "robust")]
+        method: String,
+        #[arg(long)]
+        json: bool,
+        /// Write the fused mask, the filled shape and the track as PNGs here.
+        #[arg(long)]
+        debug_dir: Option<PathBuf>,
+    },
+    /// The paper's experiment reproduced on rendered flights: confusion matrices
+    /// and sensitivity / precision for both methods, beside the paper's.
+    Eval(EvalArgs),
     /// Work with video files.
     Video {
         #[command(subcommand)]
         command: VideoCommand,
     },
+}
+
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// Write the tables (results.md), every trial (trials.json) and the figures
+    /// (confusion-*.png, extent.png) here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Sequences per class and condition (the paper flew 12).
+    #[arg(long, default_value_t = 12)]
+    pub per_class: usize,
+    /// Rendered frame size.
+    #[arg(long, default_value = "320x180")]
+    pub size: String,
+    /// Seeds the sequences: the same seed gives the same tables.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
 }
 
 #[derive(Debug, Args)]

@@ -13,6 +13,7 @@
 //! - [`rng`]: a seeded random source, so every run is reproducible.
 
 pub mod camera;
+pub mod dance;
 pub mod dynamics;
 pub mod encoder;
 pub mod faults;

@@ -7,68 +7,82 @@
 
 use crate::mask::Mask;
 
-/// The window's half-size (7×7).
-const R: usize = 3;
-/// Votes needed out of 49.
-const MAJORITY: u16 = 25;
-
-/// Reusable buffers for [`majority_7x7`], so filtering allocates nothing per frame.
-#[derive(Debug, Default, Clone)]
+/// A binary median over a (2r+1)² window as a majority vote, with reusable
+/// buffers so filtering allocates nothing per frame. The paper's is r = 3 (7×7).
+#[derive(Debug, Clone)]
 pub struct MajorityFilter {
+    radius: usize,
     columns: Vec<u16>,
 }
 
+impl Default for MajorityFilter {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 impl MajorityFilter {
+    /// The paper's 7×7.
     pub fn new() -> Self {
-        Self::default()
+        Self::with_radius(3)
+    }
+
+    pub fn with_radius(radius: usize) -> Self {
+        Self {
+            radius,
+            columns: Vec::new(),
+        }
     }
 
     /// Writes the filtered `input` into `output` (resized to match).
     pub fn apply(&mut self, input: &Mask, output: &mut Mask) {
+        let r = self.radius;
+        let side = 2 * r + 1;
+        let majority = (side * side).div_ceil(2) as u16;
         let (w, h) = (input.width(), input.height());
         if (output.width(), output.height()) != (w, h) {
             *output = Mask::new(w, h);
         }
-        // columns[x] = ones in column x over rows y-3..=y+3 (zero outside).
+        // columns[x] = ones in column x over rows y-r..=y+r (zero outside).
         self.columns.clear();
         self.columns.resize(w, 0);
         let src = input.as_bytes();
-        for y in 0..R.min(h) {
+        for y in 0..r.min(h) {
             for (c, &b) in self.columns.iter_mut().zip(&src[y * w..(y + 1) * w]) {
                 *c += u16::from(b);
             }
         }
         let out = output.as_bytes_mut();
         for y in 0..h {
-            // Slide the vertical window down: add row y+3, drop row y-4.
-            if y + R < h {
+            // Slide the vertical window down: add row y+r, drop row y-r-1.
+            if y + r < h {
                 for (c, &b) in self
                     .columns
                     .iter_mut()
-                    .zip(&src[(y + R) * w..(y + R + 1) * w])
+                    .zip(&src[(y + r) * w..(y + r + 1) * w])
                 {
                     *c += u16::from(b);
                 }
             }
-            if y > R {
+            if y > r {
                 for (c, &b) in self
                     .columns
                     .iter_mut()
-                    .zip(&src[(y - R - 1) * w..(y - R) * w])
+                    .zip(&src[(y - r - 1) * w..(y - r) * w])
                 {
                     *c -= u16::from(b);
                 }
             }
             // A horizontal running sum of the column counts.
             let row = &mut out[y * w..(y + 1) * w];
-            let mut sum: u16 = self.columns[..(R + 1).min(w)].iter().sum();
+            let mut sum: u16 = self.columns[..(r + 1).min(w)].iter().sum();
             for (x, out) in row.iter_mut().enumerate() {
-                *out = u8::from(sum >= MAJORITY);
-                if x + R + 1 < w {
-                    sum += self.columns[x + R + 1];
+                *out = u8::from(sum >= majority);
+                if x + r + 1 < w {
+                    sum += self.columns[x + r + 1];
                 }
-                if x >= R {
-                    sum -= self.columns[x - R];
+                if x >= r {
+                    sum -= self.columns[x - r];
                 }
             }
         }
@@ -76,6 +90,8 @@ impl MajorityFilter {
 }
 
 /// The 7×7 binary median of `input`, zero-padded (MATLAB `medfilt2(bw, [7 7])`).
+/// On a 0/1 mask the median of a (2r+1)² window is 1 exactly when a majority of
+/// it is 1: at least 25 of 49 for the paper's 7×7.
 pub fn majority_7x7(input: &Mask) -> Mask {
     let mut out = Mask::new(input.width(), input.height());
     MajorityFilter::new().apply(input, &mut out);

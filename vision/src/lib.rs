@@ -17,15 +17,20 @@ pub mod background;
 pub mod filter;
 pub mod mask;
 pub mod paper;
+pub mod recognizer;
 pub mod region;
 pub mod robust;
 pub mod synth;
 pub mod trajectory;
 
 pub use mask::Mask;
+pub use recognizer::{Method, Outcome, Recognizer};
 
 /// What a dance means geometrically.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
 pub enum Pattern {
     Triangle,
     Circle,
@@ -35,6 +40,13 @@ pub enum Pattern {
 }
 
 impl Pattern {
+    pub const ALL: [Pattern; 4] = [
+        Pattern::Triangle,
+        Pattern::Circle,
+        Pattern::Rectangle,
+        Pattern::None,
+    ];
+
     pub fn name(self) -> &'static str {
         match self {
             Self::Triangle => "triangle",

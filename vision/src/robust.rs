@@ -23,6 +23,9 @@ pub struct RobustConfig {
     /// α-β filter gains.
     pub alpha: f64,
     pub beta: f64,
+    /// The majority filter's radius: 2 (5×5) keeps a distant drone seen edge-on,
+    /// a few pixels tall, which the paper's 7×7 erases.
+    pub filter_radius: usize,
     pub classifier: ClassifierConfig,
 }
 
@@ -35,6 +38,7 @@ impl Default for RobustConfig {
             max_coast: 60,
             alpha: 0.7,
             beta: 0.3,
+            filter_radius: 2,
             classifier: ClassifierConfig::default(),
         }
     }
@@ -160,7 +164,7 @@ impl RobustPipeline {
             width,
             height,
             background: Mog2::new(width, height, config.background),
-            filter: MajorityFilter::new(),
+            filter: MajorityFilter::with_radius(config.filter_radius),
             gray: GrayImage::new(width as u32, height as u32),
             raw: Mask::new(width, height),
             filtered: Mask::new(width, height),

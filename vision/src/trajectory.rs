@@ -2,9 +2,10 @@
 //! affine-invariant tests, so rotation, viewing angles up to 60°, rounded corners,
 //! jitter, pauses and partial occlusion do not fool it, and a real `none` class.
 //!
-//! 1. Reject what is not a dance: too few points, too small (hovering), a loop that
-//!    does not close, or winds less than 270° (arcs, lines, figure-eights), or
-//!    crosses itself (low solidity).
+//! 1. Reject what is not a dance: too few points, too small (hovering), a path that
+//!    does not come back to its start (unless the tracker lost it there: an
+//!    occlusion), one that is no simple loop (figure-eights), or crosses itself
+//!    (low solidity).
 //! 2. Close the observed points into a polygon (straight across occlusions),
 //!    resample it by arc length and smooth it.
 //! 3. Compare its convex hull with the largest triangle and quadrilateral inscribed
@@ -33,7 +34,7 @@ impl TrackPoint {
 }
 
 /// The features the decision used.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct Features {
     /// Visible points.
     pub points: usize,
@@ -41,7 +42,7 @@ pub struct Features {
     pub size: f64,
     /// Distance from the last visible point to the first, over the perimeter.
     pub closure_gap: f64,
-    /// Total turning of the closed path, degrees.
+    /// How far the closed path winds around its centroid, degrees.
     pub winding: f64,
     /// Path area over hull area.
     pub solidity: f64,
@@ -49,6 +50,10 @@ pub struct Features {
     pub triangularity: f64,
     /// Largest inscribed quadrilateral area over hull area.
     pub quadrilaterality: f64,
+    /// How far the path strays from that triangle's and quadrilateral's edges
+    /// (90th percentile, over the square root of their area).
+    pub triangle_residual: f64,
+    pub quad_residual: f64,
     /// 90th percentile of the conic fit's normalised distance.
     pub ellipse_residual: f64,
     /// The axis-aligned Extent of the hull (the paper's feature, for reference).
@@ -74,12 +79,21 @@ pub struct ClassifierConfig {
     pub min_points: usize,
     /// A path smaller than this (bounding-box diagonal, pixels) is hovering.
     pub min_size: f64,
+    /// The largest closure gap (over the perimeter) of a path seen to its end...
     pub max_closure_gap: f64,
+    /// ...and of one whose end the tracker coasted through (an occlusion).
+    pub max_occluded_closure_gap: f64,
     pub min_winding: f64,
+    pub max_winding: f64,
     pub min_solidity: f64,
     pub triangle: f64,
     pub quadrilateral: f64,
     pub circle_residual: f64,
+    /// The largest [`Features::quad_residual`] of a rectangle: its sides are straight.
+    pub edge_residual: f64,
+    /// The largest [`Features::triangle_residual`] of a triangle (looser: its
+    /// inscribed triangle cuts its rounded corners deeper).
+    pub triangle_edge_residual: f64,
 }
 
 impl Default for ClassifierConfig {
@@ -87,12 +101,16 @@ impl Default for ClassifierConfig {
         Self {
             min_points: 20,
             min_size: 30.0,
-            max_closure_gap: 0.2,
+            max_closure_gap: 0.1,
+            max_occluded_closure_gap: 0.35,
             min_winding: 270.0,
-            min_solidity: 0.8,
-            triangle: 0.7,
-            quadrilateral: 0.75,
-            circle_residual: 0.05,
+            max_winding: 450.0,
+            min_solidity: 0.6,
+            triangle: 0.75,
+            quadrilateral: 0.8,
+            circle_residual: 0.15,
+            edge_residual: 0.12,
+            triangle_edge_residual: 0.17,
         }
     }
 }
@@ -128,13 +146,22 @@ pub fn classify(track: &[TrackPoint], config: &ClassifierConfig) -> Classificati
     let path_length: f64 = visible.windows(2).map(|w| dist(w[0], w[1])).sum();
     let gap = dist(visible[visible.len() - 1], visible[0]);
     f.closure_gap = gap / (path_length + gap);
-    if f.closure_gap > config.max_closure_gap {
+    // A loop whose end went unseen (the tracker coasted there) may leave a gap; a
+    // path watched to its end must come back to where it started.
+    let coasted_at_ends = track.iter().rev().take_while(|p| !p.visible).count()
+        + track.iter().take_while(|p| !p.visible).count();
+    let max_gap = if coasted_at_ends > 3 {
+        config.max_occluded_closure_gap
+    } else {
+        config.max_closure_gap
+    };
+    if f.closure_gap > max_gap {
         return none(f, "not closed");
     }
     let smooth = smoothed(&resample(&visible, RESAMPLED), 0.012 * RESAMPLED as f64);
     f.winding = winding(&smooth).to_degrees();
-    if f.winding.abs() < config.min_winding {
-        return none(f, "winds less than 270 degrees");
+    if f.winding.abs() < config.min_winding || f.winding.abs() > config.max_winding {
+        return none(f, "not a simple loop");
     }
     let hull = convex_hull(&smooth);
     let hull_area = polygon_area(&hull).abs();
@@ -148,21 +175,26 @@ pub fn classify(track: &[TrackPoint], config: &ClassifierConfig) -> Classificati
         return none(f, "crosses itself");
     }
     let sparse = thin(&hull, 96);
-    f.triangularity = max_inscribed_triangle(&sparse) / hull_area;
-    f.quadrilaterality = max_inscribed_quad(&sparse) / hull_area;
+    let (tri_area, tri) = max_inscribed_triangle(&sparse);
+    let (quad_area, quad) = max_inscribed_quad(&sparse);
+    f.triangularity = tri_area / hull_area;
+    f.quadrilaterality = quad_area / hull_area;
+    f.triangle_residual = edge_residual(&smooth, &tri, tri_area);
+    f.quad_residual = edge_residual(&smooth, &quad, quad_area);
     // Fit the conic to what was seen, not to chords drawn across occlusions.
     f.ellipse_residual = ellipse_residual(&smoothed(&resample(&visible, RESAMPLED), 2.0));
     let scaled = |v: f64, lo: f64, hi: f64| ((v - lo) / (hi - lo)).clamp(0.0, 1.0);
     // Ellipses score 0.41 and 0.64 on the inscribed-polygon ratios, so those two
     // tests come first; a rounded rectangle that passes neither can still be told
     // from an ellipse by how badly a conic fits it.
-    let (pattern, confidence) = if f.triangularity >= config.triangle {
-        (
-            Pattern::Triangle,
-            scaled(f.triangularity, config.triangle, 1.0),
-        )
-    } else if f.quadrilaterality >= config.quadrilateral
-        && f.ellipse_residual > config.circle_residual * 0.6
+    // A rounded triangle loses some triangularity, but its inscribed triangle stays
+    // close to its inscribed quadrilateral (a rectangle's is half of it).
+    let triangle_like = (f.triangularity >= config.triangle
+        || (f.triangularity >= 0.6 && f.triangularity / f.quadrilaterality.max(1e-9) >= 0.75))
+        && f.triangle_residual <= config.triangle_edge_residual;
+    let (pattern, confidence) = if triangle_like {
+        (Pattern::Triangle, scaled(f.triangularity, 0.6, 1.0))
+    } else if f.quadrilaterality >= config.quadrilateral && f.quad_residual <= config.edge_residual
     {
         (
             Pattern::Rectangle,
@@ -226,14 +258,20 @@ fn smoothed(points: &[[f64; 2]], sigma: f64) -> Vec<[f64; 2]> {
         .collect()
 }
 
-/// The total signed turning angle of a closed polygon, radians.
+/// How far a closed polygon winds around its centroid, radians: ±2π for a simple
+/// loop, about 0 for a figure-eight. Unlike summed turning angles, spikes and
+/// reversals from tracking noise do not add spurious turns.
 fn winding(points: &[[f64; 2]]) -> f64 {
-    let n = points.len();
-    (0..n)
+    let n = points.len() as f64;
+    let c = points
+        .iter()
+        .fold([0.0; 2], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n]);
+    let angle = |p: [f64; 2]| (p[1] - c[1]).atan2(p[0] - c[0]);
+    (0..points.len())
         .map(|i| {
-            let (a, b, c) = (points[i], points[(i + 1) % n], points[(i + 2) % n]);
-            let (u, v) = ([b[0] - a[0], b[1] - a[1]], [c[0] - b[0], c[1] - b[1]]);
-            (u[0] * v[1] - u[1] * v[0]).atan2(u[0] * v[0] + u[1] * v[1])
+            let d = angle(points[(i + 1) % points.len()]) - angle(points[i]);
+            // The step between consecutive points is small: unwrap it.
+            (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
         })
         .sum()
 }
@@ -295,37 +333,68 @@ fn triangle_area(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
     ((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])).abs() / 2.0
 }
 
-/// The largest triangle on the convex polygon's vertices.
-fn max_inscribed_triangle(hull: &[[f64; 2]]) -> f64 {
+/// The largest triangle on the convex polygon's vertices: (area, vertices).
+fn max_inscribed_triangle(hull: &[[f64; 2]]) -> (f64, Vec<[f64; 2]>) {
     let n = hull.len();
-    let mut best: f64 = 0.0;
+    let mut best = (0.0, Vec::new());
     for i in 0..n {
         for j in i + 1..n {
             for k in j + 1..n {
-                best = best.max(triangle_area(hull[i], hull[j], hull[k]));
+                let area = triangle_area(hull[i], hull[j], hull[k]);
+                if area > best.0 {
+                    best = (area, vec![hull[i], hull[j], hull[k]]);
+                }
             }
         }
     }
     best
 }
 
-/// The largest quadrilateral on the convex polygon's vertices: for each diagonal,
-/// the farthest vertex on either side.
-fn max_inscribed_quad(hull: &[[f64; 2]]) -> f64 {
+/// The largest quadrilateral on the convex polygon's vertices (for each diagonal,
+/// the farthest vertex on either side): (area, vertices in order).
+fn max_inscribed_quad(hull: &[[f64; 2]]) -> (f64, Vec<[f64; 2]>) {
     let n = hull.len();
-    let mut best: f64 = 0.0;
+    let mut best = (0.0, Vec::new());
+    let farthest = |i: usize, k: usize, js: &mut dyn Iterator<Item = usize>| {
+        js.map(|j| (triangle_area(hull[i], hull[j % n], hull[k]), j % n))
+            .fold((0.0, i), |a, b| if b.0 > a.0 { b } else { a })
+    };
     for i in 0..n {
         for k in i + 2..n {
-            let left = (i + 1..k)
-                .map(|j| triangle_area(hull[i], hull[j], hull[k]))
-                .fold(0.0, f64::max);
-            let right = (k + 1..n + i)
-                .map(|j| triangle_area(hull[i], hull[j % n], hull[k]))
-                .fold(0.0, f64::max);
-            best = best.max(left + right);
+            let (left, j1) = farthest(i, k, &mut (i + 1..k));
+            let (right, j2) = farthest(i, k, &mut (k + 1..n + i));
+            if left + right > best.0 {
+                best = (left + right, vec![hull[i], hull[j1], hull[k], hull[j2]]);
+            }
         }
     }
     best
+}
+
+/// How far the path strays from a polygon's edges: the 90th percentile of each
+/// point's distance to the nearest edge, over the square root of the polygon's
+/// area. Straight-sided flights stay near their polygon; a wandering loop whose
+/// hull happens to be polygon-like does not.
+fn edge_residual(path: &[[f64; 2]], polygon: &[[f64; 2]], area: f64) -> f64 {
+    if polygon.len() < 3 || area <= 0.0 {
+        return f64::INFINITY;
+    }
+    let to_segment = |p: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let len2 = (dx * dx + dy * dy).max(1e-12);
+        let t = (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0);
+        dist(p, [a[0] + t * dx, a[1] + t * dy])
+    };
+    let mut d: Vec<f64> = path
+        .iter()
+        .map(|&p| {
+            (0..polygon.len())
+                .map(|i| to_segment(p, polygon[i], polygon[(i + 1) % polygon.len()]))
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    d.sort_by(f64::total_cmp);
+    d[(d.len() - 1) * 9 / 10] / area.sqrt()
 }
 
 /// Fits a conic `A x² + B xy + C y² + D x + E y + F = 0` (with `A + C = 1`) by least

@@ -1,7 +1,9 @@
 //! One module per subcommand; `run` dispatches.
 
 mod drone;
+mod eval;
 mod navdata;
+mod recognize;
 mod sim;
 mod video;
 
@@ -14,6 +16,13 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Navdata {
             command: NavdataCommand::Decode { file, json },
         } => navdata::decode(&file, json),
+        Command::Eval(args) => eval::run(&args),
+        Command::Recognize {
+            file,
+            method,
+            json,
+            debug_dir,
+        } => recognize::run(&file, &method, json, debug_dir.as_deref()),
         Command::Video {
             command: VideoCommand::Decode { file, out, json },
         } => video::decode(&file, &out, json),

@@ -41,7 +41,11 @@ fn check(shape: Shape, points: &[TrackPoint], what: &str) {
         c.reason,
         c.features
     );
-    assert!(c.confidence > 0.5 && c.confidence <= 1.0);
+    assert!(
+        (0.5..=1.0).contains(&c.confidence),
+        "{what}: confidence {}",
+        c.confidence
+    );
 }
 
 fn check_none(points: &[TrackPoint], what: &str) {
@@ -129,7 +133,9 @@ fn viewing_angles_up_to_60_degrees() {
 #[test]
 fn rounded_corners() {
     for shape in Shape::ALL {
-        for fraction in [0.05, 0.1, 0.15] {
+        // A box filter over 8 % of the perimeter rounds a square's corners with fillets of
+        // about 16 % of its side, past the 15 % the stress tests call for.
+        for fraction in [0.03, 0.06, 0.08] {
             let pts = rounded(&along(&outline(shape, 0.3), 300), fraction);
             check(shape, &track(&pts), &format!("rounded {fraction}"));
         }

@@ -1,0 +1,196 @@
+//! One entry point for both methods: feed frames, ask for the outcome.
+
+use image::RgbImage;
+
+use crate::Pattern;
+use crate::mask::Mask;
+use crate::paper::PaperPipeline;
+use crate::region::{fill_holes, largest_region};
+use crate::robust::RobustPipeline;
+use crate::trajectory::{Features, TrackPoint};
+
+/// Which recogniser.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// The paper's Algorithm 1, exactly.
+    Paper,
+    /// Tracking and the trajectory classifier (the default).
+    Robust,
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "paper" => Ok(Self::Paper),
+            "robust" => Ok(Self::Robust),
+            other => Err(format!("unknown method {other:?} (paper or robust)")),
+        }
+    }
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::Robust => "robust",
+        }
+    }
+}
+
+/// What a recogniser concluded about a video.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Outcome {
+    pub pattern: Pattern,
+    pub method: Method,
+    /// 0.5 at a decision boundary, 1 deep inside a class.
+    pub confidence: f64,
+    /// The Extent of the largest filled region of the fused mask (the paper's
+    /// feature, reported by both methods).
+    pub extent: Option<f64>,
+    /// The trajectory features (robust method).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trajectory: Option<Features>,
+    /// Why the robust method said `none`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<&'static str>,
+    pub frames: u64,
+}
+
+#[derive(Debug, Clone)]
+enum Inner {
+    Paper(Box<PaperPipeline>),
+    Robust(Box<RobustPipeline>),
+}
+
+/// A recogniser that sizes itself on its first frame.
+#[derive(Debug, Clone)]
+pub struct Recognizer {
+    method: Method,
+    inner: Option<Inner>,
+}
+
+impl Recognizer {
+    pub fn new(method: Method) -> Self {
+        Self {
+            method,
+            inner: None,
+        }
+    }
+
+    pub fn push(&mut self, frame: &RgbImage) {
+        let (w, h) = (frame.width() as usize, frame.height() as usize);
+        let inner = self.inner.get_or_insert_with(|| match self.method {
+            Method::Paper => Inner::Paper(Box::new(PaperPipeline::new(w, h))),
+            Method::Robust => Inner::Robust(Box::new(RobustPipeline::new(w, h))),
+        });
+        match inner {
+            Inner::Paper(p) => p.push(frame),
+            Inner::Robust(r) => r.push(frame),
+        }
+    }
+
+    /// The fused foreground so far (Figure 11), if any frame was seen.
+    pub fn fused(&self) -> Option<&Mask> {
+        match self.inner.as_ref()? {
+            Inner::Paper(p) => Some(p.fused()),
+            Inner::Robust(r) => Some(r.fused()),
+        }
+    }
+
+    /// The tracked path (robust method).
+    pub fn track(&self) -> &[TrackPoint] {
+        match &self.inner {
+            Some(Inner::Robust(r)) => r.track(),
+            _ => &[],
+        }
+    }
+
+    pub fn outcome(&self) -> Outcome {
+        let none = Outcome {
+            pattern: Pattern::None,
+            method: self.method,
+            confidence: 1.0,
+            extent: None,
+            trajectory: None,
+            reason: Some("no frames"),
+            frames: 0,
+        };
+        match &self.inner {
+            None => none,
+            Some(Inner::Paper(p)) => {
+                let r = p.result();
+                Outcome {
+                    pattern: r.pattern,
+                    confidence: r.extent.map_or(1.0, paper_confidence),
+                    extent: r.extent,
+                    reason: None,
+                    frames: r.frames,
+                    ..none
+                }
+            }
+            Some(Inner::Robust(r)) => {
+                let c = r.result();
+                let extent = largest_region(&fill_holes(r.fused())).map(|region| region.extent());
+                Outcome {
+                    pattern: c.pattern,
+                    confidence: c.confidence,
+                    extent,
+                    trajectory: Some(c.features),
+                    reason: c.reason,
+                    frames: r.frames(),
+                    ..none
+                }
+            }
+        }
+    }
+}
+
+/// How far inside its Extent range a value lies: 0.5 at a boundary, 1 at the
+/// range's middle; outside every range, by the distance to the nearest.
+fn paper_confidence(extent: f64) -> f64 {
+    let ranges = [(0.45, 0.65), (0.65, 0.82), (0.82, 1.0)];
+    let inside = ranges
+        .iter()
+        .find(|(lo, hi)| (*lo..*hi).contains(&extent) || (*hi == 1.0 && extent == 1.0));
+    match inside {
+        Some(&(lo, hi)) => {
+            let half = (hi - lo) / 2.0;
+            0.5 + 0.5 * ((extent - lo).min(hi - extent) / half).clamp(0.0, 1.0)
+        }
+        None => 0.5 + 0.5 * ((0.45 - extent) / 0.45).clamp(0.0, 1.0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::{Shape, synthetic_video};
+
+    #[test]
+    fn both_methods_through_one_entry_point() {
+        for method in [Method::Paper, Method::Robust] {
+            let mut r = Recognizer::new(method);
+            assert_eq!(r.outcome().pattern, Pattern::None);
+            for frame in synthetic_video(Shape::Rectangle, 160, 120, 220, 9) {
+                r.push(&frame);
+            }
+            let o = r.outcome();
+            assert_eq!(o.pattern, Pattern::Rectangle, "{method:?}: {o:?}");
+            assert_eq!(o.frames, 220);
+            assert!(o.extent.unwrap() > 0.82);
+            assert!((0.5..=1.0).contains(&o.confidence));
+            assert!(r.fused().is_some_and(|m| m.count() > 0));
+        }
+        assert_eq!("robust".parse::<Method>(), Ok(Method::Robust));
+        assert!("magic".parse::<Method>().is_err());
+    }
+
+    #[test]
+    fn paper_confidence_peaks_mid_range() {
+        assert!((paper_confidence(0.735) - 1.0).abs() < 1e-9);
+        assert!((paper_confidence(0.65) - 0.5).abs() < 1e-9);
+        assert!(paper_confidence(0.1) > 0.8);
+    }
+}
