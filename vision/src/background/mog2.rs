@@ -78,7 +78,9 @@ pub struct Mog2 {
     frames: u32,
     /// The last exposure gain applied.
     gain: f32,
-    normalised: Vec<f32>,
+    /// Per-frame scratch: pixels not to learn, pixels for the general update.
+    frozen: Vec<bool>,
+    slow: Vec<u32>,
 }
 
 impl Mog2 {
@@ -94,7 +96,8 @@ impl Mog2 {
             used: vec![0; width * height],
             frames: 0,
             gain: 1.0,
-            normalised: vec![0.0; width * height],
+            frozen: Vec::new(),
+            slow: Vec::new(),
         }
     }
 
@@ -131,34 +134,75 @@ impl Mog2 {
             1.0
         };
         let inv_gain = 1.0 / self.gain;
-        for (n, &p) in self.normalised.iter_mut().zip(frame.as_raw()) {
-            *n = f32::from(p) * inv_gain;
-        }
         let warming = self.warming_up();
-        let out = mask.as_bytes_mut();
-        for y in 0..h {
-            for x in 0..w {
-                let i = y * w + x;
-                let learn = !frozen
-                    .iter()
-                    .any(|r| (r.x0..=r.x1).contains(&x) && (r.y0..=r.y1).contains(&y));
-                let background = self.update_pixel(i, self.normalised[i], alpha, learn);
-                out[i] = u8::from(!background && !warming);
+        let pixels = frame.as_raw();
+        let n = w * h;
+        // Frozen pixels must not learn: mark them, so the fast pass leaves them to
+        // the general update.
+        self.frozen.clear();
+        self.frozen
+            .resize(if frozen.is_empty() { 0 } else { n }, false);
+        for r in frozen {
+            for y in r.y0..=r.y1.min(h - 1) {
+                self.frozen[y * w + r.x0..=y * w + r.x1.min(w - 1)].fill(true);
             }
         }
+        let out = mask.as_bytes_mut();
+        // Fast pass: a pixel with a single mode that fits is background, and only
+        // that mode's mean and variance move (its weight stays 1).
+        let (tg, var_min, var_max) = (
+            self.config.var_threshold_gen,
+            self.config.var_min,
+            self.config.var_max,
+        );
+        // The general update's rate for a lone mode: its weight is 1 + prune before
+        // renormalisation, so the result is bit-for-bit the same.
+        let k1 = alpha / (1.0 - alpha * self.config.ct);
+        let mut slow = std::mem::take(&mut self.slow);
+        slow.clear();
+        {
+            let (mean0, var0) = (&mut self.mean[..n], &mut self.var[..n]);
+            let pixels_used = pixels.iter().zip(&self.used);
+            for (i, ((((&p, &used), m), v), o)) in pixels_used
+                .zip(mean0)
+                .zip(var0)
+                .zip(out.iter_mut())
+                .enumerate()
+            {
+                let x = f32::from(p) * inv_gain;
+                if used == 1 && (self.frozen.is_empty() || !self.frozen[i]) {
+                    let d = x - *m;
+                    let d2 = d * d;
+                    if d2 < tg * *v {
+                        *m += k1 * d;
+                        *v = (*v + k1 * (d2 - *v)).clamp(var_min, var_max);
+                        *o = 0;
+                        continue;
+                    }
+                }
+                slow.push(i as u32);
+            }
+        }
+        for &i in &slow {
+            let i = i as usize;
+            let learn = self.frozen.is_empty() || !self.frozen[i];
+            let value = f32::from(pixels[i]) * inv_gain;
+            let background = self.update_pixel(i, value, alpha, learn);
+            out[i] = u8::from(!background && !warming);
+        }
+        self.slow = slow;
         if !warming && self.config.shake_radius > 0 {
-            self.suppress_shake(out);
+            self.suppress_shake(pixels, inv_gain, out);
         }
     }
 
     /// The median ratio of this frame to the dominant background mean, on a grid.
     fn estimate_gain(&self, frame: &GrayImage) -> f32 {
-        let k = self.config.modes;
         let pixels = frame.as_raw();
         let mut ratios: Vec<f32> = (0..self.width * self.height)
             .step_by(37)
-            .filter(|&i| self.used[i] > 0 && self.mean[i * k] > 20.0)
-            .map(|i| f32::from(pixels[i]) / self.mean[i * k])
+            .filter(|&i| self.used[i] > 0 && self.mean[i] > 20.0)
+            .map(|i| f32::from(pixels[i]) / self.mean[i])
             .collect();
         if ratios.len() < 16 {
             return 1.0;
@@ -169,17 +213,46 @@ impl Mog2 {
     }
 
     /// One pixel's Zivkovic update; returns whether `x` is background.
+    #[inline]
+    ///
+    /// Storage is mode-major (`k * pixels + i`): the dominant modes of neighbouring
+    /// pixels sit side by side, so the common case below streams through memory.
     fn update_pixel(&mut self, i: usize, x: f32, alpha: f32, learn: bool) -> bool {
         let c = self.config;
-        let base = i * c.modes;
+        let n = self.width * self.height;
+        let at = |k: usize| k * n + i;
         let used = self.used[i] as usize;
         let prune = -alpha * c.ct;
+        // The common case, most of every frame: the dominant mode fits. It stays
+        // first (it only gains weight), it is background (nothing precedes it),
+        // and the other modes only decay; renormalising by the known total is
+        // exact, so the general path's sort and sums are not needed.
+        if learn && used > 0 {
+            let d = x - self.mean[i];
+            let d2 = d * d;
+            let var = self.var[i];
+            let decayed_ok = (1..used).all(|k| (1.0 - alpha) * self.weight[at(k)] + prune > 0.0);
+            if d2 < c.var_threshold_gen * var && decayed_ok {
+                // Weights summed to 1; each lost α·cT and the first gained α.
+                let inv = 1.0 / (1.0 + prune * used as f32);
+                let weight = (1.0 - alpha) * self.weight[i] + prune + alpha;
+                let k1 = alpha / weight;
+                self.mean[i] += k1 * d;
+                self.var[i] = (var + k1 * (d2 - var)).clamp(c.var_min, c.var_max);
+                self.weight[i] = weight * inv;
+                for k in 1..used {
+                    let w = &mut self.weight[at(k)];
+                    *w = ((1.0 - alpha) * *w + prune) * inv;
+                }
+                return true;
+            }
+        }
         let mut total = 0.0;
         let mut background = false;
         let mut fitted = false;
         let mut k = 0;
         while k < used {
-            let j = base + k;
+            let j = at(k);
             let d = x - self.mean[j];
             let d2 = d * d;
             let var = self.var[j];
@@ -197,8 +270,8 @@ impl Mog2 {
                         self.var[j] = (var + k1 * (d2 - var)).clamp(c.var_min, c.var_max);
                         // Only this mode rose: one insertion step keeps the order.
                         let mut m = k;
-                        while m > 0 && self.weight[base + m] > self.weight[base + m - 1] {
-                            self.swap(base + m, base + m - 1);
+                        while m > 0 && self.weight[at(m)] > self.weight[at(m - 1)] {
+                            self.swap(at(m), at(m - 1));
                             m -= 1;
                         }
                     }
@@ -219,10 +292,9 @@ impl Mog2 {
         // Drop modes whose weight went negative (the complexity prior at work).
         let mut kept = 0;
         for k in 0..used {
-            let j = base + k;
-            if self.weight[j] > 0.0 {
+            if self.weight[at(k)] > 0.0 {
                 if kept != k {
-                    self.swap(base + kept, j);
+                    self.swap(at(kept), at(k));
                 }
                 kept += 1;
             }
@@ -233,17 +305,17 @@ impl Mog2 {
             if slot == used {
                 used += 1;
             }
-            let j = base + slot;
+            let j = at(slot);
             self.weight[j] = if used == 1 { 1.0 } else { alpha };
             self.mean[j] = x;
             self.var[j] = c.var_init;
         }
         self.used[i] = used as u8;
-        let sum: f32 = self.weight[base..base + used].iter().sum();
+        let sum: f32 = (0..used).map(|k| self.weight[at(k)]).sum();
         if sum > 0.0 {
             let inv = 1.0 / sum;
-            for w in &mut self.weight[base..base + used] {
-                *w *= inv;
+            for k in 0..used {
+                self.weight[at(k)] *= inv;
             }
         }
         background
@@ -257,13 +329,8 @@ impl Mog2 {
 
     /// Clears foreground pixels whose value matches a neighbour's dominant
     /// background mode: the scene moved by a pixel, nothing entered it.
-    fn suppress_shake(&self, out: &mut [u8]) {
-        let (w, h, k, r) = (
-            self.width,
-            self.height,
-            self.config.modes,
-            self.config.shake_radius,
-        );
+    fn suppress_shake(&self, pixels: &[u8], inv_gain: f32, out: &mut [u8]) {
+        let (w, h, r) = (self.width, self.height, self.config.shake_radius);
         let candidates: Vec<usize> = out
             .iter()
             .enumerate()
@@ -272,13 +339,13 @@ impl Mog2 {
             .collect();
         for i in candidates {
             let (x, y) = (i % w, i / w);
-            let value = self.normalised[i];
+            let value = f32::from(pixels[i]) * inv_gain;
             let matches_neighbour = (y.saturating_sub(r)..=(y + r).min(h - 1)).any(|ny| {
                 (x.saturating_sub(r)..=(x + r).min(w - 1)).any(|nx| {
                     let j = ny * w + nx;
                     j != i && self.used[j] > 0 && {
-                        let d = value - self.mean[j * k];
-                        d * d < self.config.var_threshold * self.var[j * k]
+                        let d = value - self.mean[j];
+                        d * d < self.config.var_threshold * self.var[j]
                     }
                 })
             });
