@@ -40,9 +40,7 @@ impl MajorityFilter {
         let side = 2 * r + 1;
         let majority = (side * side).div_ceil(2) as u16;
         let (w, h) = (input.width(), input.height());
-        if (output.width(), output.height()) != (w, h) {
-            *output = Mask::new(w, h);
-        }
+        output.fit(w, h);
         // columns[x] = ones in column x over rows y-r..=y+r (zero outside).
         self.columns.clear();
         self.columns.resize(w, 0);

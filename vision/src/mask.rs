@@ -28,6 +28,14 @@ impl Mask {
         }
     }
 
+    /// Makes this mask `width`×`height` (cleared) unless it already is; pipelines
+    /// call it on their output buffers so a reused buffer allocates only once.
+    pub fn fit(&mut self, width: usize, height: usize) {
+        if (self.width, self.height) != (width, height) {
+            *self = Self::new(width, height);
+        }
+    }
+
     pub fn width(&self) -> usize {
         self.width
     }

@@ -94,9 +94,7 @@ impl GmmDetector {
             (w as u32, h as u32),
             "frame size changed"
         );
-        if (mask.width(), mask.height()) != (w, h) {
-            *mask = Mask::new(w, h);
-        }
+        mask.fit(w, h);
         let alpha = self.learning_rate();
         self.frames += 1;
         let c = self.config;

@@ -123,9 +123,7 @@ impl Mog2 {
             (w as u32, h as u32),
             "frame size changed"
         );
-        if (mask.width(), mask.height()) != (w, h) {
-            *mask = Mask::new(w, h);
-        }
+        mask.fit(w, h);
         self.frames += 1;
         let alpha = 1.0 / (2 * self.frames).min(self.config.history) as f32;
         self.gain = if self.config.compensate_exposure && self.frames > 1 {
