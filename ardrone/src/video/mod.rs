@@ -160,6 +160,8 @@ fn update(stats: &Mutex<VideoStats>, f: impl FnOnce(&mut VideoStats)) {
 impl VideoClient {
     /// Starts streaming from `addr` (the drone's TCP 5555) in the background; the
     /// connection is retried until it succeeds and re-made whenever it drops.
+    /// Call it inside a tokio runtime (it spawns the reader task); the decoder runs
+    /// on a thread of its own.
     pub fn connect(addr: SocketAddr, options: VideoOptions) -> Result<Self, DecodeError> {
         let stats = Arc::new(Mutex::new(VideoStats::default()));
         let queue = Arc::new(FrameQueue::default());
