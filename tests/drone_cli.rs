@@ -2,20 +2,24 @@
 
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
 use std::process::{Command, Output};
 use std::time::Duration;
+
+use common::{one_line_error, stdout};
 
 use ardrone::proto::navdata::DroneState;
 use ardrone::testing::{LoopbackDrone, frames_of, unique_loopback_ip};
 
 const PAVE: &[u8] = include_bytes!("fixtures/pave-68.bin");
 
+/// The real binary, off the runtime's worker threads (the loopback drone is
+/// served by this process).
 async fn mrocs(args: Vec<String>) -> Output {
     tokio::task::spawn_blocking(move || {
-        Command::new(env!("CARGO_BIN_EXE_mrocs"))
-            .args(args)
-            .output()
-            .unwrap()
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        common::mrocs(&args)
     })
     .await
     .unwrap()
@@ -32,18 +36,7 @@ fn drone_args(fake: &LoopbackDrone, rest: &[&str]) -> Vec<String> {
 }
 
 fn scratch(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("mrocs-drone-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
-}
-
-fn stdout(out: &Output) -> String {
-    assert!(
-        out.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout.clone()).unwrap()
+    common::scratch("drone-cli", name)
 }
 
 #[tokio::test(flavor = "multi_thread")]
@@ -128,10 +121,7 @@ async fn an_unanswering_drone_is_a_clear_error() {
         .iter()
         .map(|s| s.to_string())
         .collect();
-    let out = mrocs(args).await;
-    assert!(!out.status.success());
-    let err = String::from_utf8(out.stderr).unwrap();
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    let err = one_line_error(&mrocs(args).await);
     assert!(err.contains("no navdata from"), "{err}");
     let args: Vec<String> = [
         "drone",

@@ -2,26 +2,14 @@
 
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../tests/fixtures")
-        .join(name)
-}
-
-fn mrocs(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mrocs"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+use common::{fixture, mrocs, one_line_error};
 
 fn scratch(name: &str, bytes: &[u8]) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mrocs-navdata-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join(name);
+    let path = common::scratch("navdata-cli", name);
     std::fs::write(&path, bytes).unwrap();
     path
 }
@@ -102,10 +90,8 @@ fn human_output_summarises() {
 
 fn assert_refused(path: &Path, needle: &str) {
     let out = mrocs(&["navdata", "decode", path.to_str().unwrap(), "--json"]);
-    assert!(!out.status.success());
     assert!(out.stdout.is_empty(), "nothing on stdout for bad input");
-    let err = String::from_utf8(out.stderr).unwrap();
-    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+    let err = one_line_error(&out);
     assert!(err.contains(needle), "{err:?} should mention {needle:?}");
 }
 

@@ -3,23 +3,17 @@
 
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+
+use common::{json, mrocs, one_line_error};
 
 use sim::dance::{Dance, DanceSpec, render_dance};
 use sim::encoder::{EncoderConfig, VideoEncoder};
 
-fn mrocs(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mrocs"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mrocs-recognize-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir.join(name)
+    common::scratch("recognize-cli", name)
 }
 
 /// A dance rendered at 320×180, encoded as the drone's H.264 and framed as PaVE.
@@ -41,15 +35,6 @@ fn pave_video(dance: Dance, name: &str) -> PathBuf {
     });
     std::fs::write(&path, bytes).unwrap();
     path
-}
-
-fn json(out: &Output) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
 }
 
 #[test]
@@ -103,10 +88,7 @@ fn bad_input_is_refused_in_one_line() {
         vec!["recognize", "/nonexistent.mp4"],
         vec!["recognize", junk.to_str().unwrap(), "--method", "magic"],
     ] {
-        let out = mrocs(&args);
-        assert!(!out.status.success(), "{args:?}");
-        let err = String::from_utf8(out.stderr).unwrap();
-        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        one_line_error(&mrocs(&args));
     }
 }
 

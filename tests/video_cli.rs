@@ -2,22 +2,14 @@
 
 #![allow(clippy::unwrap_used)]
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn mrocs(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mrocs"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+use std::path::{Path, PathBuf};
+
+use common::{fixture, mrocs, one_line_error};
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir()
-        .join(format!("mrocs-video-cli-{}", std::process::id()))
-        .join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+    common::scratch("video-cli", name)
 }
 
 /// `mrocs video decode INPUT --out OUT --json`, which must succeed.
@@ -36,12 +28,6 @@ fn decode_json(input: &Path, out_dir: &Path) -> serde_json::Value {
         String::from_utf8_lossy(&out.stderr)
     );
     serde_json::from_slice(&out.stdout).unwrap()
-}
-
-fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../tests/fixtures")
-        .join(name)
 }
 
 #[test]
@@ -109,8 +95,6 @@ fn bad_input_is_refused_in_one_line() {
             "--out",
             dir.join("o").to_str().unwrap(),
         ]);
-        assert!(!out.status.success(), "{input} was accepted");
-        let err = String::from_utf8(out.stderr).unwrap();
-        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        one_line_error(&out);
     }
 }

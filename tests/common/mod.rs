@@ -1,0 +1,60 @@
+//! Helpers shared by the end-to-end tests of the `mrocs` binary.
+
+#![allow(dead_code, clippy::unwrap_used)] // each test crate uses its own subset
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// Runs the real `mrocs` binary to completion.
+pub fn mrocs(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mrocs"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// A real capture from `tests/fixtures/`.
+pub fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/fixtures")
+        .join(name)
+}
+
+/// `name` inside a scratch folder of this test process (created), so parallel and
+/// repeated runs never share files.
+pub fn scratch(tag: &str, name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mrocs-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+/// The command's stdout, after asserting it succeeded (showing its stderr if not).
+pub fn stdout(out: &Output) -> String {
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout.clone()).unwrap()
+}
+
+/// The one JSON object a successful `--json` command printed.
+pub fn json(out: &Output) -> serde_json::Value {
+    serde_json::from_str(&stdout(out)).unwrap()
+}
+
+/// Asserts the command failed with exactly one line on stderr, and returns it.
+pub fn one_line_error(out: &Output) -> String {
+    assert!(
+        !out.status.success(),
+        "should have failed: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let err = String::from_utf8(out.stderr.clone()).unwrap();
+    assert_eq!(
+        err.trim_end().lines().count(),
+        1,
+        "one line expected: {err}"
+    );
+    err
+}
