@@ -1,0 +1,161 @@
+//! Closed-loop control to a moving set-point: one PID per axis on the position
+//! error, with the set-point's velocity fed forward, errors turned into the body
+//! frame, outputs as PCMD fractions in [-1, 1].
+
+use ardrone::proto::at::Pcmd;
+
+use crate::estimate::{Pose, wrap};
+use crate::plan::SetPoint;
+
+/// A PID whose derivative term is supplied (a velocity error), not differentiated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pid {
+    pub kp: f64,
+    pub ki: f64,
+    pub kd: f64,
+    /// Bound on the integral's contribution.
+    pub i_limit: f64,
+    integral: f64,
+}
+
+impl Pid {
+    pub const fn new(kp: f64, ki: f64, kd: f64, i_limit: f64) -> Self {
+        Self {
+            kp,
+            ki,
+            kd,
+            i_limit,
+            integral: 0.0,
+        }
+    }
+
+    pub fn update(&mut self, error: f64, rate_error: f64, dt: f64) -> f64 {
+        if self.ki > 0.0 {
+            self.integral =
+                (self.integral + error * dt).clamp(-self.i_limit / self.ki, self.i_limit / self.ki);
+        }
+        self.kp * error + self.ki * self.integral + self.kd * rate_error
+    }
+
+    pub fn reset(&mut self) {
+        self.integral = 0.0;
+    }
+}
+
+/// Gains that fly the simulator's tum_ardrone dynamics with the default limits
+/// (12° tilt, 0.7 m/s climb, 100°/s yaw): tuned in `tests/flight.rs`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gains {
+    pub horizontal: Pid,
+    pub vertical: Pid,
+    pub yaw: Pid,
+    /// Feed-forward: PCMD per m/s of set-point velocity, horizontally (tilt) and
+    /// vertically (gaz: 1 / control_vz_max).
+    pub feed_forward: f64,
+    pub vertical_feed_forward: f64,
+}
+
+impl Default for Gains {
+    fn default() -> Self {
+        Self {
+            horizontal: Pid::new(0.5, 0.02, 0.45, 0.1),
+            vertical: Pid::new(1.2, 0.0, 0.2, 0.0),
+            yaw: Pid::new(1.0, 0.0, 0.0, 0.0),
+            feed_forward: 0.28,
+            vertical_feed_forward: 1.4,
+        }
+    }
+}
+
+/// Position and heading control for one drone.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    gains: Gains,
+    x: Pid,
+    y: Pid,
+    z: Pid,
+    yaw: Pid,
+}
+
+impl Controller {
+    pub fn new(gains: Gains) -> Self {
+        Self {
+            gains,
+            x: gains.horizontal,
+            y: gains.horizontal,
+            z: gains.vertical,
+            yaw: gains.yaw,
+        }
+    }
+
+    pub fn reset(&mut self) {
+        for pid in [&mut self.x, &mut self.y, &mut self.z, &mut self.yaw] {
+            pid.reset();
+        }
+    }
+
+    /// The PCMD that brings `pose` to `target` facing `heading` (radians).
+    pub fn command(&mut self, pose: &Pose, target: &SetPoint, heading: f64, dt: f64) -> Pcmd {
+        let e: [f64; 3] = std::array::from_fn(|i| target.position[i] - pose.position[i]);
+        let de: [f64; 3] = std::array::from_fn(|i| target.velocity[i] - pose.velocity[i]);
+        let ux = self.x.update(e[0], de[0], dt) + self.gains.feed_forward * target.velocity[0];
+        let uy = self.y.update(e[1], de[1], dt) + self.gains.feed_forward * target.velocity[1];
+        let uz =
+            self.z.update(e[2], de[2], dt) + self.gains.vertical_feed_forward * target.velocity[2];
+        let uyaw = self.yaw.update(wrap(heading - pose.yaw), 0.0, dt);
+        // World (north, east) to body (forward, right).
+        let (s, c) = pose.yaw.sin_cos();
+        let forward = c * ux + s * uy;
+        let right = -s * ux + c * uy;
+        // Pitch < 0 flies forward; roll > 0 flies right.
+        Pcmd::progressive(right as f32, -forward as f32, uz as f32, uyaw as f32)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_integral_is_bounded() {
+        let mut pid = Pid::new(0.0, 1.0, 0.0, 0.2);
+        for _ in 0..1000 {
+            pid.update(1.0, 0.0, 0.1);
+        }
+        assert!((pid.update(0.0, 0.0, 0.1) - 0.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn errors_turn_into_the_body_frame() {
+        let mut c = Controller::new(Gains::default());
+        let target = SetPoint {
+            position: [1.0, 0.0, 1.0],
+            velocity: [0.0; 3],
+        };
+        // Facing north, a target to the north: pitch forward (negative), no roll.
+        let north = c.command(
+            &Pose {
+                position: [0.0, 0.0, 1.0],
+                ..Pose::default()
+            },
+            &target,
+            0.0,
+            0.03,
+        );
+        assert!(north.pitch < 0.0 && north.roll.abs() < 1e-6);
+        // Facing east, the same target is on the left: roll negative.
+        let east = Pose {
+            position: [0.0, 0.0, 1.0],
+            yaw: std::f64::consts::FRAC_PI_2,
+            ..Pose::default()
+        };
+        let cmd = c.command(&east, &target, std::f64::consts::FRAC_PI_2, 0.03);
+        assert!(cmd.roll < 0.0 && cmd.pitch.abs() < 1e-3, "{cmd:?}");
+        // Below the target: climb.
+        let low = Pose {
+            position: [1.0, 0.0, 0.5],
+            ..Pose::default()
+        };
+        assert!(c.command(&low, &target, 0.0, 0.03).gaz > 0.0);
+    }
+}

@@ -1,0 +1,135 @@
+//! State estimation by dead reckoning from navdata: body velocities rotated by the
+//! heading and integrated, altitude straight from the demo block, all relative to
+//! where the drone was when the estimate was reset (at take-off).
+
+use ardrone::proto::navdata::Demo;
+
+/// The estimated pose in the mission frame (x north of the reset point, y east,
+/// z up), heading clockwise from the heading at reset.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Pose {
+    pub position: [f64; 3],
+    /// World-frame velocity, m/s.
+    pub velocity: [f64; 3],
+    pub yaw: f64,
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct DeadReckoning {
+    pose: Pose,
+    /// The navdata heading minus the frame's, fixed by the first packet after reset.
+    yaw_offset: Option<f64>,
+    initial_yaw: f64,
+    last: Option<f64>,
+}
+
+impl DeadReckoning {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Starts again at `origin` (x, y) facing along the mission frame's north: the
+    /// next demo packet's heading becomes yaw 0 plus `yaw` (radians).
+    pub fn reset(&mut self, origin: [f64; 2], yaw: f64) {
+        self.pose = Pose {
+            position: [origin[0], origin[1], 0.0],
+            velocity: [0.0; 3],
+            yaw,
+        };
+        self.yaw_offset = None;
+        self.initial_yaw = yaw;
+        self.last = None;
+    }
+
+    pub fn pose(&self) -> Pose {
+        self.pose
+    }
+
+    /// One demo packet received at `t` seconds.
+    pub fn update(&mut self, t: f64, demo: &Demo) {
+        let psi = f64::from(demo.psi / 1000.0).to_radians();
+        let offset = *self.yaw_offset.get_or_insert(psi - self.initial_yaw);
+        let yaw = wrap(psi - offset);
+        // Body velocities (forward, right) in mm/s, rotated into the frame.
+        let (vf, vr) = (f64::from(demo.vx) / 1000.0, f64::from(demo.vy) / 1000.0);
+        let (s, c) = yaw.sin_cos();
+        let v = [
+            c * vf - s * vr,
+            s * vf + c * vr,
+            f64::from(demo.vz) / 1000.0,
+        ];
+        if let Some(last) = self.last {
+            let dt = (t - last).clamp(0.0, 0.5);
+            // Trapezoidal integration between packets.
+            for ((p, old), new) in self
+                .pose
+                .position
+                .iter_mut()
+                .zip(self.pose.velocity)
+                .zip(v)
+                .take(2)
+            {
+                *p += 0.5 * (old + new) * dt;
+            }
+        }
+        self.pose.position[2] = f64::from(demo.altitude) / 1000.0;
+        self.pose.velocity = v;
+        self.pose.yaw = yaw;
+        self.last = Some(t);
+    }
+}
+
+/// An angle in (−π, π].
+pub fn wrap(a: f64) -> f64 {
+    let mut a = a % std::f64::consts::TAU;
+    if a <= -std::f64::consts::PI {
+        a += std::f64::consts::TAU;
+    } else if a > std::f64::consts::PI {
+        a -= std::f64::consts::TAU;
+    }
+    a
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn demo(psi_deg: f32, vx: f32, vy: f32, altitude: i32) -> Demo {
+        Demo {
+            psi: psi_deg * 1000.0,
+            vx,
+            vy,
+            altitude,
+            ..Demo::default()
+        }
+    }
+
+    #[test]
+    fn integrates_body_velocity_rotated_by_heading() {
+        let mut e = DeadReckoning::new();
+        e.reset([0.0, 0.0], 0.0);
+        // Heading 30° on the compass at reset: that is the frame's north.
+        for k in 0..=100 {
+            e.update(k as f64 * 0.01, &demo(30.0, 1000.0, 0.0, 1200));
+        }
+        let p = e.pose();
+        assert!(
+            (p.position[0] - 1.0).abs() < 1e-9 && p.position[1].abs() < 1e-9,
+            "{p:?}"
+        );
+        assert_eq!(p.position[2], 1.2);
+        // Turned 90° clockwise: forward is now east; moving right is south.
+        for k in 101..=200 {
+            e.update(k as f64 * 0.01, &demo(120.0, 0.0, 1000.0, 1200));
+        }
+        let p = e.pose();
+        assert!((p.position[0] - (1.0 - 1.0)).abs() < 0.02, "{p:?}");
+        assert!(p.yaw > 1.5 && p.yaw < 1.6);
+    }
+
+    #[test]
+    fn angles_wrap() {
+        assert!((wrap(3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
+        assert!((wrap(-1.5 * std::f64::consts::PI) - 0.5 * std::f64::consts::PI).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,201 @@
+//! Closed-loop flight against the simulator's firmware and dynamics, in virtual
+//! time: the real client session, the dead-reckoning estimate from navdata and the
+//! controller fly each pattern; the simulator's true path is scored against the
+//! plan.
+
+#![allow(clippy::unwrap_used)]
+
+use std::time::{Duration, Instant};
+
+use ardrone::proto::navdata::MajorState;
+use ardrone::proto::session::{Port, Session, SessionConfig};
+use mission::control::{Controller, Gains};
+use mission::estimate::DeadReckoning;
+use mission::plan::{FlightPlan, Plane, SetPoint, Shape};
+use sim::dynamics::Body;
+use sim::firmware::{Firmware, FirmwareConfig};
+
+const STEP: Duration = Duration::from_millis(5);
+
+struct Rig {
+    t0: Instant,
+    now: Instant,
+    session: Session,
+    firmware: Firmware,
+    body: Body,
+    estimate: DeadReckoning,
+    last_seq: u32,
+}
+
+impl Rig {
+    fn new() -> Self {
+        let now = Instant::now();
+        Self {
+            t0: now,
+            now,
+            session: Session::new(SessionConfig::default(), now),
+            firmware: Firmware::new(FirmwareConfig::default(), now, 3),
+            body: Body::default(),
+            estimate: DeadReckoning::new(),
+            last_seq: 0,
+        }
+    }
+
+    fn t(&self) -> f64 {
+        self.now.duration_since(self.t0).as_secs_f64()
+    }
+
+    /// Advances 5 ms; returns true when a new navdata packet was taken in.
+    fn step(&mut self) -> bool {
+        self.now += STEP;
+        let now = self.now;
+        while let Some(tx) = self.session.poll_transmit(now) {
+            match tx.port {
+                Port::Navdata => self.firmware.wake_up(now),
+                Port::At => self.firmware.handle_at(now, &tx.payload, &self.body),
+            }
+        }
+        self.firmware
+            .update(now, STEP.as_secs_f64(), &mut self.body);
+        while let Some(packet) = self.firmware.poll_navdata(now, &self.body) {
+            let _ = self.session.handle_navdata(now, &packet);
+        }
+        if self.session.poll_timeout().is_some_and(|t| t <= now) {
+            self.session.handle_timeout(now);
+        }
+        while self.session.poll_event().is_some() {}
+        let Some(nav) = self.session.latest() else {
+            return false;
+        };
+        if nav.sequence == self.last_seq {
+            return false;
+        }
+        self.last_seq = nav.sequence;
+        if let Some(demo) = nav.options.demo {
+            let t = self.t();
+            self.estimate.update(t, &demo);
+        }
+        true
+    }
+
+    fn major(&self) -> Option<MajorState> {
+        self.session
+            .latest()
+            .and_then(|n| n.control_state())
+            .map(|c| c.major)
+    }
+
+    fn run_until(&mut self, limit: f64, mut cond: impl FnMut(&mut Self) -> bool) {
+        let end = self.t() + limit;
+        while !cond(self) {
+            assert!(self.t() < end, "timed out; body {:?}", self.body);
+            self.step();
+        }
+    }
+}
+
+/// Flies `plan` and returns the RMS and maximum distance of the true path from the
+/// plan, and the plan's worst coverage: the largest distance from a point of the
+/// plan to the nearest point flown (so staying put cannot score well).
+fn fly(plan: &FlightPlan) -> (f64, f64, f64) {
+    plan.validate().unwrap();
+    let mut rig = Rig::new();
+    rig.run_until(5.0, |r| r.session.is_ready());
+    rig.session.takeoff();
+    rig.run_until(10.0, |r| r.major() == Some(MajorState::Hovering));
+    rig.estimate.reset([0.0, 0.0], 0.0);
+    let trajectory = plan.trajectory();
+    let mut controller = Controller::new(Gains::default());
+    let mut last_command = rig.t();
+    // Go to the start and settle there.
+    let start = SetPoint {
+        position: trajectory.start(),
+        velocity: [0.0; 3],
+    };
+    let mut settled_since = None;
+    rig.run_until(20.0, |r| {
+        if r.step() {
+            let dt = r.t() - last_command;
+            last_command = r.t();
+            let pose = r.estimate.pose();
+            r.session
+                .set_pcmd(controller.command(&pose, &start, 0.0, dt));
+            let err: f64 = (0..3)
+                .map(|i| (pose.position[i] - start.position[i]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            if err < 0.15 {
+                settled_since.get_or_insert(r.t());
+            } else {
+                settled_since = None;
+            }
+        }
+        settled_since.is_some_and(|s| r.t() - s > 1.0)
+    });
+    // Fly the plan, scoring the true position.
+    let begin = rig.t();
+    let mut errors = Vec::new();
+    let mut flown = Vec::new();
+    while rig.t() - begin < trajectory.duration() {
+        if rig.step() {
+            let dt = rig.t() - last_command;
+            last_command = rig.t();
+            let target = trajectory.at(rig.t() - begin);
+            let pose = rig.estimate.pose();
+            rig.session
+                .set_pcmd(controller.command(&pose, &target, 0.0, dt));
+            errors.push(trajectory.distance_to_path(rig.body.position));
+            flown.push(rig.body.position);
+        }
+    }
+    rig.session.land();
+    rig.run_until(15.0, |r| r.major() == Some(MajorState::Landed));
+    let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
+    let max = errors.iter().cloned().fold(0.0, f64::max);
+    let coverage = (0..(trajectory.duration() * 4.0) as usize)
+        .map(|k| {
+            let p = trajectory.at(k as f64 / 4.0).position;
+            flown
+                .iter()
+                .map(|q| (0..3).map(|i| (p[i] - q[i]).powi(2)).sum::<f64>().sqrt())
+                .fold(f64::INFINITY, f64::min)
+        })
+        .fold(0.0, f64::max);
+    (rms, max, coverage)
+}
+
+fn plan(shape: Shape) -> FlightPlan {
+    FlightPlan {
+        shape,
+        centre: [0.0, 0.0],
+        altitude: 1.9,
+        speed: 0.4,
+        laps: 1,
+        vertex_hover: 1.0,
+        plane: Plane::Vertical {
+            facing_yaw_deg: 180.0,
+        },
+    }
+}
+
+#[test]
+fn each_pattern_is_flown_within_tolerance() {
+    for shape in [
+        Shape::Square { side: 1.6 },
+        Shape::Triangle { side: 1.8 },
+        Shape::Circle {
+            radius: 0.8,
+            clockwise: false,
+        },
+        Shape::Rectangle {
+            width: 2.0,
+            height: 1.4,
+        },
+    ] {
+        let (rms, max, coverage) = fly(&plan(shape));
+        eprintln!("{shape:?}: RMS {rms:.3} m, max {max:.3} m, coverage {coverage:.3} m");
+        assert!(rms < 0.2, "{shape:?}: RMS {rms:.3} m");
+        assert!(max < 0.4, "{shape:?}: max {max:.3} m");
+        assert!(coverage < 0.4, "{shape:?}: a part of the plan was missed by {coverage:.3} m");
+    }
+}
