@@ -3,12 +3,15 @@
 //! Built so far:
 //! - [`plan`]: flight plans as serde specs and the timed set-point path;
 //! - [`estimate`]: dead reckoning from navdata;
-//! - [`control`]: PID control to a moving set-point, as PCMD.
+//! - [`control`]: PID control to a moving set-point, as PCMD;
+//! - [`safety`]: battery, link-loss, geofence and ceiling verdicts;
+//! - [`forager`]: the dancer's state machine, with a timeout on every step.
 //!
-//! Still to come (the "Mission layer" issue): the forager and follower state
-//! machines, the safety policy (battery, link loss, geofence, timeouts) and the
-//! message vocabulary.
+//! Still to come (the "Mission layer" issue): the follower and the message
+//! vocabulary.
 
 pub mod control;
 pub mod estimate;
+pub mod forager;
 pub mod plan;
+pub mod safety;

@@ -5,94 +5,12 @@
 
 #![allow(clippy::unwrap_used)]
 
-use std::time::{Duration, Instant};
+mod common;
 
 use ardrone::proto::navdata::MajorState;
-use ardrone::proto::session::{Port, Session, SessionConfig};
+use common::Rig;
 use mission::control::{Controller, Gains};
-use mission::estimate::DeadReckoning;
 use mission::plan::{FlightPlan, Plane, SetPoint, Shape};
-use sim::dynamics::Body;
-use sim::firmware::{Firmware, FirmwareConfig};
-
-const STEP: Duration = Duration::from_millis(5);
-
-struct Rig {
-    t0: Instant,
-    now: Instant,
-    session: Session,
-    firmware: Firmware,
-    body: Body,
-    estimate: DeadReckoning,
-    last_seq: u32,
-}
-
-impl Rig {
-    fn new() -> Self {
-        let now = Instant::now();
-        Self {
-            t0: now,
-            now,
-            session: Session::new(SessionConfig::default(), now),
-            firmware: Firmware::new(FirmwareConfig::default(), now, 3),
-            body: Body::default(),
-            estimate: DeadReckoning::new(),
-            last_seq: 0,
-        }
-    }
-
-    fn t(&self) -> f64 {
-        self.now.duration_since(self.t0).as_secs_f64()
-    }
-
-    /// Advances 5 ms; returns true when a new navdata packet was taken in.
-    fn step(&mut self) -> bool {
-        self.now += STEP;
-        let now = self.now;
-        while let Some(tx) = self.session.poll_transmit(now) {
-            match tx.port {
-                Port::Navdata => self.firmware.wake_up(now),
-                Port::At => self.firmware.handle_at(now, &tx.payload, &self.body),
-            }
-        }
-        self.firmware
-            .update(now, STEP.as_secs_f64(), &mut self.body);
-        while let Some(packet) = self.firmware.poll_navdata(now, &self.body) {
-            let _ = self.session.handle_navdata(now, &packet);
-        }
-        if self.session.poll_timeout().is_some_and(|t| t <= now) {
-            self.session.handle_timeout(now);
-        }
-        while self.session.poll_event().is_some() {}
-        let Some(nav) = self.session.latest() else {
-            return false;
-        };
-        if nav.sequence == self.last_seq {
-            return false;
-        }
-        self.last_seq = nav.sequence;
-        if let Some(demo) = nav.options.demo {
-            let t = self.t();
-            self.estimate.update(t, &demo);
-        }
-        true
-    }
-
-    fn major(&self) -> Option<MajorState> {
-        self.session
-            .latest()
-            .and_then(|n| n.control_state())
-            .map(|c| c.major)
-    }
-
-    fn run_until(&mut self, limit: f64, mut cond: impl FnMut(&mut Self) -> bool) {
-        let end = self.t() + limit;
-        while !cond(self) {
-            assert!(self.t() < end, "timed out; body {:?}", self.body);
-            self.step();
-        }
-    }
-}
 
 /// Flies `plan` and returns the RMS and maximum distance of the true path from the
 /// plan, and the plan's worst coverage: the largest distance from a point of the
@@ -196,6 +114,9 @@ fn each_pattern_is_flown_within_tolerance() {
         eprintln!("{shape:?}: RMS {rms:.3} m, max {max:.3} m, coverage {coverage:.3} m");
         assert!(rms < 0.2, "{shape:?}: RMS {rms:.3} m");
         assert!(max < 0.4, "{shape:?}: max {max:.3} m");
-        assert!(coverage < 0.4, "{shape:?}: a part of the plan was missed by {coverage:.3} m");
+        assert!(
+            coverage < 0.4,
+            "{shape:?}: a part of the plan was missed by {coverage:.3} m"
+        );
     }
 }

@@ -1,0 +1,287 @@
+//! The forager: take off, fly to the pattern's start, dance the plan, and land, all
+//! under the safety policy and with a timeout on every step. Sans-IO: `tick` takes
+//! the time and the newest navdata, and returns the commands to send.
+
+use ardrone::proto::at::Pcmd;
+use ardrone::proto::navdata::{MajorState, Navdata};
+
+use crate::control::{Controller, Gains};
+use crate::estimate::DeadReckoning;
+use crate::plan::{FlightPlan, PlanError, SetPoint, Trajectory};
+use crate::safety::{Reason, SafetyPolicy, Verdict};
+
+/// What a mission asks of its drone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Command {
+    Takeoff,
+    Land,
+    /// Hold position (the firmware's hover).
+    Hover,
+    Move(Pcmd),
+}
+
+/// Where the forager is in its mission.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Phase {
+    Start,
+    TakingOff,
+    /// Flying to the pattern's first vertex and settling there.
+    Positioning,
+    Dancing {
+        round: u32,
+    },
+    /// Flying back to the start before landing (low battery).
+    Returning,
+    Landing,
+    Landed,
+}
+
+/// Why a mission ended early.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Abort {
+    Safety(Reason),
+    Timeout(&'static str),
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ForagerConfig {
+    pub plan: FlightPlan,
+    pub rounds: u32,
+    pub safety: SafetyPolicy,
+    pub gains: Gains,
+    /// Seconds each step may take before the mission gives up and lands.
+    pub takeoff_timeout: f64,
+    pub positioning_timeout: f64,
+    /// Slack on top of the plan's own duration.
+    pub dance_slack: f64,
+    pub landing_timeout: f64,
+    /// Within this distance of a set-point for `settle_time`, the drone is there.
+    pub settle_distance: f64,
+    pub settle_time: f64,
+}
+
+impl ForagerConfig {
+    pub fn new(plan: FlightPlan) -> Self {
+        Self {
+            plan,
+            rounds: 1,
+            safety: SafetyPolicy::default(),
+            gains: Gains::default(),
+            takeoff_timeout: 10.0,
+            positioning_timeout: 25.0,
+            dance_slack: 20.0,
+            landing_timeout: 20.0,
+            settle_distance: 0.15,
+            settle_time: 1.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct Forager {
+    config: ForagerConfig,
+    trajectory: Trajectory,
+    controller: Controller,
+    estimate: DeadReckoning,
+    phase: Phase,
+    phase_since: f64,
+    settled_since: Option<f64>,
+    /// Dance time already flown (it stops while the drone holds for safety).
+    danced: f64,
+    last_tick: Option<f64>,
+    last_navdata: Option<f64>,
+    last_command: Option<f64>,
+    battery: u32,
+    major: Option<MajorState>,
+    finish_then_land: bool,
+    abort: Option<Abort>,
+}
+
+impl Forager {
+    pub fn new(config: ForagerConfig) -> Result<Self, PlanError> {
+        config.plan.validate()?;
+        let trajectory = config.plan.trajectory();
+        Ok(Self {
+            controller: Controller::new(config.gains),
+            config,
+            trajectory,
+            estimate: DeadReckoning::new(),
+            phase: Phase::Start,
+            phase_since: 0.0,
+            settled_since: None,
+            danced: 0.0,
+            last_tick: None,
+            last_navdata: None,
+            last_command: None,
+            battery: 100,
+            major: None,
+            finish_then_land: false,
+            abort: None,
+        })
+    }
+
+    pub fn phase(&self) -> &Phase {
+        &self.phase
+    }
+
+    pub fn aborted(&self) -> Option<Abort> {
+        self.abort
+    }
+
+    pub fn trajectory(&self) -> &Trajectory {
+        &self.trajectory
+    }
+
+    fn enter(&mut self, phase: Phase, now: f64) {
+        self.phase = phase;
+        self.phase_since = now;
+        self.settled_since = None;
+    }
+
+    fn land(&mut self, now: f64, why: Abort, out: &mut Vec<Command>) {
+        if !matches!(self.phase, Phase::Landing | Phase::Landed) {
+            self.abort.get_or_insert(why);
+            self.enter(Phase::Landing, now);
+            out.push(Command::Land);
+        }
+    }
+
+    /// Advances to `now` (seconds); `navdata` is a packet that arrived since the
+    /// last tick, if any.
+    pub fn tick(&mut self, now: f64, navdata: Option<&Navdata>) -> Vec<Command> {
+        let mut out = Vec::new();
+        let dt = self.last_tick.map_or(0.0, |t| (now - t).max(0.0));
+        self.last_tick = Some(now);
+        if let Some(nav) = navdata {
+            self.last_navdata = Some(now);
+            if let Some(demo) = nav.options.demo {
+                self.estimate.update(now, &demo);
+                self.battery = demo.vbat_flying_percentage;
+            }
+            self.major = nav.control_state().map(|c| c.major);
+        }
+        let silence = self.last_navdata.map_or(0.0, |t| now - t);
+        let airborne = matches!(
+            self.phase,
+            Phase::Positioning | Phase::Dancing { .. } | Phase::Returning
+        );
+        let mut hold = false;
+        if airborne || self.phase == Phase::TakingOff {
+            match self
+                .config
+                .safety
+                .assess(self.estimate.pose().position, self.battery, silence)
+            {
+                Verdict::LandNow(reason) => self.land(now, Abort::Safety(reason), &mut out),
+                Verdict::Hover(_) => hold = true,
+                Verdict::ReturnAndLand(reason) if airborne && self.phase != Phase::Returning => {
+                    self.abort.get_or_insert(Abort::Safety(reason));
+                    self.enter(Phase::Returning, now);
+                }
+                Verdict::FinishThenLand(_) => self.finish_then_land = true,
+                _ => {}
+            }
+        }
+        if hold {
+            // Blind: hold still, and let no step's clock run.
+            self.phase_since += dt;
+            out.push(Command::Hover);
+            return out;
+        }
+        let in_phase = now - self.phase_since;
+        match self.phase.clone() {
+            Phase::Start => {
+                self.enter(Phase::TakingOff, now);
+                out.push(Command::Takeoff);
+            }
+            Phase::TakingOff => {
+                if matches!(self.major, Some(MajorState::Hovering | MajorState::Flying)) {
+                    self.estimate.reset([0.0, 0.0], 0.0);
+                    self.controller.reset();
+                    self.enter(Phase::Positioning, now);
+                } else if in_phase > self.config.takeoff_timeout {
+                    self.land(now, Abort::Timeout("take-off"), &mut out);
+                }
+            }
+            Phase::Positioning => {
+                let start = SetPoint {
+                    position: self.trajectory.start(),
+                    velocity: [0.0; 3],
+                };
+                if self.steer(now, &start, navdata.is_some(), &mut out) {
+                    self.danced = 0.0;
+                    self.enter(Phase::Dancing { round: 1 }, now);
+                } else if in_phase > self.config.positioning_timeout {
+                    self.land(now, Abort::Timeout("positioning"), &mut out);
+                }
+            }
+            Phase::Dancing { round } => {
+                self.danced += dt;
+                let target = self.trajectory.at(self.danced);
+                self.steer(now, &target, navdata.is_some(), &mut out);
+                if self.danced >= self.trajectory.duration() {
+                    if round < self.config.rounds && !self.finish_then_land {
+                        self.danced = 0.0;
+                        self.enter(Phase::Dancing { round: round + 1 }, now);
+                    } else {
+                        self.enter(Phase::Landing, now);
+                        out.push(Command::Land);
+                    }
+                } else if in_phase > self.trajectory.duration() + self.config.dance_slack {
+                    self.land(now, Abort::Timeout("dance"), &mut out);
+                }
+            }
+            Phase::Returning => {
+                let start = SetPoint {
+                    position: self.trajectory.start(),
+                    velocity: [0.0; 3],
+                };
+                if self.steer(now, &start, navdata.is_some(), &mut out)
+                    || in_phase > self.config.positioning_timeout
+                {
+                    self.enter(Phase::Landing, now);
+                    out.push(Command::Land);
+                }
+            }
+            Phase::Landing => {
+                if self.major == Some(MajorState::Landed) {
+                    self.enter(Phase::Landed, now);
+                } else if in_phase > self.config.landing_timeout {
+                    // Say it again: the latch is on, but a lost datagram costs nothing.
+                    self.abort.get_or_insert(Abort::Timeout("landing"));
+                    self.phase_since = now;
+                    out.push(Command::Land);
+                }
+            }
+            Phase::Landed => {}
+        }
+        out
+    }
+
+    /// Steers towards `target` on fresh navdata; returns whether the drone has been
+    /// within the settle distance for the settle time.
+    fn steer(&mut self, now: f64, target: &SetPoint, fresh: bool, out: &mut Vec<Command>) -> bool {
+        let pose = self.estimate.pose();
+        if fresh {
+            // The controller runs at the navdata rate: its step is the time since it last ran.
+            let dt = self
+                .last_command
+                .map_or(0.066, |t| (now - t).clamp(1e-3, 0.5));
+            self.last_command = Some(now);
+            out.push(Command::Move(
+                self.controller.command(&pose, target, 0.0, dt),
+            ));
+        }
+        let err: f64 = (0..3)
+            .map(|i| (pose.position[i] - target.position[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        if err < self.config.settle_distance {
+            let since = *self.settled_since.get_or_insert(now);
+            now - since >= self.config.settle_time
+        } else {
+            self.settled_since = None;
+            false
+        }
+    }
+}

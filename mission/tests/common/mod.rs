@@ -1,0 +1,108 @@
+//! A virtual-time rig: the real client `Session`, the simulator's firmware and
+//! dynamics, joined without sockets, with a dead-reckoning estimate on the side.
+
+#![allow(dead_code, clippy::unwrap_used)] // each test crate uses its own subset
+
+use std::time::{Duration, Instant};
+
+use ardrone::proto::navdata::{MajorState, Navdata};
+use ardrone::proto::session::{Port, Session, SessionConfig};
+use mission::estimate::DeadReckoning;
+use sim::dynamics::Body;
+use sim::firmware::{Firmware, FirmwareConfig};
+
+const STEP: Duration = Duration::from_millis(5);
+
+pub struct Rig {
+    t0: Instant,
+    pub now: Instant,
+    pub session: Session,
+    pub firmware: Firmware,
+    pub body: Body,
+    pub estimate: DeadReckoning,
+    last_seq: u32,
+    /// Drop everything in both directions while set (a cut link).
+    pub cut: bool,
+}
+
+impl Rig {
+    pub fn new() -> Self {
+        let now = Instant::now();
+        Self {
+            t0: now,
+            now,
+            session: Session::new(SessionConfig::default(), now),
+            firmware: Firmware::new(FirmwareConfig::default(), now, 3),
+            body: Body::default(),
+            estimate: DeadReckoning::new(),
+            last_seq: 0,
+            cut: false,
+        }
+    }
+
+    pub fn t(&self) -> f64 {
+        self.now.duration_since(self.t0).as_secs_f64()
+    }
+
+    /// Advances 5 ms; returns true when a new navdata packet was taken in.
+    pub fn step(&mut self) -> bool {
+        self.now += STEP;
+        let now = self.now;
+        while let Some(tx) = self.session.poll_transmit(now) {
+            if self.cut {
+                continue;
+            }
+            match tx.port {
+                Port::Navdata => self.firmware.wake_up(now),
+                Port::At => self.firmware.handle_at(now, &tx.payload, &self.body),
+            }
+        }
+        self.firmware
+            .update(now, STEP.as_secs_f64(), &mut self.body);
+        while let Some(packet) = self.firmware.poll_navdata(now, &self.body) {
+            if !self.cut {
+                let _ = self.session.handle_navdata(now, &packet);
+            }
+        }
+        if self.session.poll_timeout().is_some_and(|t| t <= now) {
+            self.session.handle_timeout(now);
+        }
+        while self.session.poll_event().is_some() {}
+        let Some(nav) = self.session.latest() else {
+            return false;
+        };
+        if nav.sequence == self.last_seq {
+            return false;
+        }
+        self.last_seq = nav.sequence;
+        if let Some(demo) = nav.options.demo {
+            let t = self.t();
+            self.estimate.update(t, &demo);
+        }
+        true
+    }
+
+    pub fn major(&self) -> Option<MajorState> {
+        self.session
+            .latest()
+            .and_then(|n| n.control_state())
+            .map(|c| c.major)
+    }
+
+    pub fn run_until(&mut self, limit: f64, mut cond: impl FnMut(&mut Self) -> bool) {
+        let end = self.t() + limit;
+        while !cond(self) {
+            assert!(self.t() < end, "timed out; body {:?}", self.body);
+            self.step();
+        }
+    }
+
+    /// The newest navdata if it arrived in the last step.
+    pub fn fresh(&mut self) -> Option<Navdata> {
+        if self.step() {
+            self.session.latest().cloned()
+        } else {
+            None
+        }
+    }
+}

@@ -1,0 +1,135 @@
+//! The forager state machine flying the simulator's firmware in virtual time:
+//! a whole mission, a cut link, low battery, a geofence breach.
+
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use common::Rig;
+use mission::forager::{Abort, Command, Forager, ForagerConfig, Phase};
+use mission::plan::{FlightPlan, Plane, Shape};
+use mission::safety::{GeoBox, Reason};
+use sim::firmware::Phase as FirmwarePhase;
+
+fn square() -> FlightPlan {
+    FlightPlan {
+        shape: Shape::Square { side: 1.6 },
+        centre: [0.0, 0.0],
+        altitude: 1.9,
+        speed: 0.4,
+        laps: 1,
+        vertex_hover: 1.0,
+        plane: Plane::Vertical {
+            facing_yaw_deg: 180.0,
+        },
+    }
+}
+
+/// Runs the forager until it reports `Landed` or `limit` virtual seconds pass,
+/// calling `during` each step; returns the RMS of the true path from the plan while
+/// dancing.
+fn run(
+    rig: &mut Rig,
+    forager: &mut Forager,
+    limit: f64,
+    mut during: impl FnMut(&mut Rig, &Forager),
+) -> f64 {
+    rig.run_until(5.0, |r| r.session.is_ready());
+    let mut errors = Vec::new();
+    let end = rig.t() + limit;
+    while rig.t() < end && *forager.phase() != Phase::Landed {
+        let fresh = rig.fresh();
+        for command in forager.tick(rig.t(), fresh.as_ref()) {
+            match command {
+                Command::Takeoff => rig.session.takeoff(),
+                Command::Land => rig.session.land(),
+                Command::Hover => rig.session.hover(),
+                Command::Move(p) => rig.session.set_pcmd(p),
+            }
+        }
+        if fresh.is_some() && matches!(forager.phase(), Phase::Dancing { .. }) {
+            errors.push(forager.trajectory().distance_to_path(rig.body.position));
+        }
+        during(rig, forager);
+    }
+    (errors.iter().map(|e| e * e).sum::<f64>() / errors.len().max(1) as f64).sqrt()
+}
+
+#[test]
+fn a_whole_mission_takes_off_dances_and_lands() {
+    let mut rig = Rig::new();
+    let mut config = ForagerConfig::new(square());
+    config.rounds = 2;
+    let mut forager = Forager::new(config).unwrap();
+    let mut rounds_seen = 0;
+    let rms = run(&mut rig, &mut forager, 120.0, |_, f| {
+        if let Phase::Dancing { round } = f.phase() {
+            rounds_seen = rounds_seen.max(*round);
+        }
+    });
+    assert_eq!(*forager.phase(), Phase::Landed);
+    assert_eq!(forager.aborted(), None);
+    assert_eq!(rounds_seen, 2);
+    assert_eq!(rig.firmware.phase(), FirmwarePhase::Landed);
+    assert!(rms < 0.2, "RMS {rms:.3} m");
+}
+
+#[test]
+fn a_cut_link_hovers_then_lands() {
+    let mut rig = Rig::new();
+    let mut forager = Forager::new(ForagerConfig::new(square())).unwrap();
+    let mut cut_at = None;
+    let mut hovered = false;
+    run(&mut rig, &mut forager, 90.0, |r, f| {
+        if matches!(f.phase(), Phase::Dancing { .. }) && cut_at.is_none() {
+            r.cut = true;
+            cut_at = Some(r.t());
+        }
+        if cut_at.is_some_and(|t| r.t() - t > 0.5 && r.t() - t < 1.5) {
+            hovered |= r.session.pcmd().is_hover();
+        }
+    });
+    assert!(hovered, "told to hover within the first second of silence");
+    assert_eq!(forager.aborted(), Some(Abort::Safety(Reason::LinkLost)));
+    // Cut off, the firmware lands by itself after its com-lost hover.
+    assert_eq!(rig.firmware.phase(), FirmwarePhase::Landed);
+}
+
+#[test]
+fn low_battery_returns_and_lands() {
+    let mut rig = Rig::new();
+    let mut forager = Forager::new(ForagerConfig::new(square())).unwrap();
+    let mut drained = false;
+    run(&mut rig, &mut forager, 90.0, |r, f| {
+        if matches!(f.phase(), Phase::Dancing { .. }) && !drained {
+            r.firmware.set_battery(17.0);
+            drained = true;
+        }
+    });
+    assert_eq!(*forager.phase(), Phase::Landed);
+    assert_eq!(forager.aborted(), Some(Abort::Safety(Reason::Battery)));
+    let start = forager.trajectory().start();
+    let d = ((rig.body.position[0] - start[0]).powi(2) + (rig.body.position[1] - start[1]).powi(2))
+        .sqrt();
+    assert!(d < 0.5, "landed {d:.2} m from the start, below it");
+}
+
+#[test]
+fn a_geofence_breach_stops_and_lands() {
+    let mut rig = Rig::new();
+    let mut config = ForagerConfig::new(square());
+    // The square spans y -0.8..0.8: a fence at y 0.4 is crossed mid-dance.
+    config.safety.geofence = Some(GeoBox {
+        min: [-3.0, -3.0, 0.0],
+        max: [3.0, 0.4, 3.0],
+    });
+    let mut forager = Forager::new(config).unwrap();
+    run(&mut rig, &mut forager, 90.0, |_, _| {});
+    assert_eq!(forager.aborted(), Some(Abort::Safety(Reason::Geofence)));
+    assert_eq!(*forager.phase(), Phase::Landed);
+    assert!(
+        rig.body.position[1] < 0.9,
+        "stopped near the fence: {:?}",
+        rig.body.position
+    );
+}
