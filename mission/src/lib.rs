@@ -5,13 +5,14 @@
 //! - [`estimate`]: dead reckoning from navdata;
 //! - [`control`]: PID control to a moving set-point, as PCMD;
 //! - [`safety`]: battery, link-loss, geofence and ceiling verdicts;
-//! - [`forager`]: the dancer's state machine, with a timeout on every step.
+//! - [`forager`]: the dancer's state machine, with a timeout on every step;
+//! - [`vocabulary`]: what each pattern means.
 //!
-//! Still to come (the "Mission layer" issue): the follower and the message
-//! vocabulary.
+//! Still to come (the "Mission layer" issue): the follower.
 
 pub mod control;
 pub mod estimate;
 pub mod forager;
 pub mod plan;
 pub mod safety;
+pub mod vocabulary;

@@ -9,7 +9,7 @@ use crate::background::mog2::{Mog2, Mog2Config, Rect, to_gray};
 use crate::filter::MajorityFilter;
 use crate::mask::Mask;
 use crate::region::regions;
-use crate::trajectory::{Classification, ClassifierConfig, TrackPoint, classify};
+use crate::trajectory::{Classification, ClassifierConfig, TrackPoint, classify_loop};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobustConfig {
@@ -217,14 +217,11 @@ impl RobustPipeline {
         self.frames
     }
 
-    /// Classifies the track, trailing coasted points removed (the target left).
+    /// Classifies the track (coasted points included: they tell an occlusion
+    /// from an open path), or the dance loop inside it when the dancer's arrival
+    /// and departure are on the recording too.
     pub fn result(&self) -> Classification {
-        let end = self
-            .track
-            .iter()
-            .rposition(|p| p.visible)
-            .map_or(0, |i| i + 1);
-        classify(&self.track[..end], &self.config.classifier)
+        classify_loop(&self.track, &self.config.classifier)
     }
 }
 

@@ -117,6 +117,73 @@ impl Default for ClassifierConfig {
 
 const RESAMPLED: usize = 256;
 
+/// The longest stretch of the track that closes on itself: the dance inside a
+/// recording that also shows the dancer arriving and leaving. Returns the index
+/// range into `track`, if a loop at least `min_share` of the visible path long
+/// closes within 5 % of its own length.
+pub fn longest_loop(
+    track: &[TrackPoint],
+    min_share: f64,
+) -> Option<std::ops::RangeInclusive<usize>> {
+    // Every third visible point keeps the search quadratic but small.
+    let seen: Vec<usize> = track
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.visible)
+        .map(|(i, _)| i)
+        .step_by(3)
+        .collect();
+    if seen.len() < 8 {
+        return None;
+    }
+    let at = |k: usize| [track[seen[k]].x, track[seen[k]].y];
+    let mut length = vec![0.0; seen.len()];
+    for k in 1..seen.len() {
+        length[k] = length[k - 1] + dist(at(k - 1), at(k));
+    }
+    let total = length[seen.len() - 1];
+    let mut best: Option<(f64, usize, usize)> = None;
+    for a in 0..seen.len() {
+        for b in (a + 1..seen.len()).rev() {
+            let span = length[b] - length[a];
+            if span < min_share * total || best.is_some_and(|(l, ..)| span <= l) {
+                break;
+            }
+            if dist(at(a), at(b)) <= 0.05 * span {
+                best = Some((span, a, b));
+                break;
+            }
+        }
+    }
+    best.map(|(_, a, b)| seen[a]..=seen[b])
+}
+
+/// [`classify`] the whole track, or, if that finds no shape, the longest closed
+/// loop inside it (see [`longest_loop`]).
+pub fn classify_loop(track: &[TrackPoint], config: &ClassifierConfig) -> Classification {
+    let whole = classify(track, config);
+    if whole.pattern != Pattern::None {
+        return whole;
+    }
+    match longest_loop(track, 0.4) {
+        Some(range) if range.clone().count() < track.len() => {
+            // A second chance is held to a higher standard: a clean loop (a line
+            // flown there and back closes too, but thin and self-crossing).
+            let strict = ClassifierConfig {
+                min_solidity: config.min_solidity.max(0.85),
+                ..*config
+            };
+            let inner = classify(&track[range], &strict);
+            if inner.pattern != Pattern::None {
+                inner
+            } else {
+                whole
+            }
+        }
+        _ => whole,
+    }
+}
+
 /// Classifies a track.
 pub fn classify(track: &[TrackPoint], config: &ClassifierConfig) -> Classification {
     let visible: Vec<[f64; 2]> = track

@@ -339,3 +339,50 @@ fn features_of_ideal_shapes_match_theory() {
     assert!(circle.ellipse_residual < 0.01);
     assert!((circle.winding.abs() - 360.0).abs() < 1.0);
 }
+
+#[test]
+fn the_dance_is_found_inside_an_arrival_and_a_departure() {
+    for shape in Shape::ALL {
+        let lap = along(&outline(shape, 0.3), 300);
+        let start = lap[0];
+        // Flying in from the lower left, the lap, then descending away.
+        let mut pts: Vec<[f64; 2]> = (0..80)
+            .map(|i| {
+                let t = i as f64 / 80.0;
+                [start[0] - 150.0 * (1.0 - t), start[1] + 120.0 * (1.0 - t)]
+            })
+            .collect();
+        pts.extend(&lap);
+        pts.push(start);
+        pts.extend((0..60).map(|i| [start[0], start[1] + i as f64 * 2.0]));
+        let whole = classify(&track(&pts), &ClassifierConfig::default());
+        assert_eq!(
+            whole.pattern,
+            Pattern::None,
+            "{shape:?}: the whole path is open"
+        );
+        let found = classify_loop(&track(&pts), &ClassifierConfig::default());
+        assert_eq!(
+            found.pattern,
+            shape.pattern(),
+            "{shape:?}: {:#?}",
+            found.features
+        );
+    }
+}
+
+#[test]
+fn an_arc_with_tails_is_still_none() {
+    let arc: Vec<[f64; 2]> = (0..200)
+        .map(|i| {
+            let a = i as f64 / 199.0 * 1.2 * std::f64::consts::PI;
+            [CENTRE[0] + 100.0 * a.cos(), CENTRE[1] + 100.0 * a.sin()]
+        })
+        .collect();
+    check_none_loop(&track(&arc), "arc");
+}
+
+fn check_none_loop(points: &[TrackPoint], what: &str) {
+    let c = classify_loop(points, &ClassifierConfig::default());
+    assert_eq!(c.pattern, Pattern::None, "{what}: read as {:?}", c.pattern);
+}
