@@ -18,6 +18,8 @@ pub enum Command {
     /// Hold position (the firmware's hover).
     Hover,
     Move(Pcmd),
+    /// Cut the motors.
+    Emergency,
 }
 
 /// Where the forager is in its mission.
@@ -41,6 +43,8 @@ pub enum Phase {
 pub enum Abort {
     Safety(Reason),
     Timeout(&'static str),
+    /// The operator's emergency stop.
+    EmergencyStop,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -126,6 +130,13 @@ impl Forager {
 
     pub fn aborted(&self) -> Option<Abort> {
         self.abort
+    }
+
+    /// The operator's emergency stop: cut the motors, end the mission.
+    pub fn emergency_stop(&mut self, now: f64) -> Vec<Command> {
+        self.abort = Some(Abort::EmergencyStop);
+        self.enter(Phase::Landed, now);
+        vec![Command::Emergency]
     }
 
     pub fn trajectory(&self) -> &Trajectory {

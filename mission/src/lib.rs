@@ -6,12 +6,13 @@
 //! - [`control`]: PID control to a moving set-point, as PCMD;
 //! - [`safety`]: battery, link-loss, geofence and ceiling verdicts;
 //! - [`forager`]: the dancer's state machine, with a timeout on every step;
+//! - [`follower`]: the watcher's state machine: stand-off hover, recognition,
+//!   the decoded message;
 //! - [`vocabulary`]: what each pattern means.
-//!
-//! Still to come (the "Mission layer" issue): the follower.
 
 pub mod control;
 pub mod estimate;
+pub mod follower;
 pub mod forager;
 pub mod plan;
 pub mod safety;

@@ -45,6 +45,7 @@ fn run(
                 Command::Land => rig.session.land(),
                 Command::Hover => rig.session.hover(),
                 Command::Move(p) => rig.session.set_pcmd(p),
+                Command::Emergency => rig.session.emergency(rig.now),
             }
         }
         if fresh.is_some() && matches!(forager.phase(), Phase::Dancing { .. }) {
@@ -132,4 +133,38 @@ fn a_geofence_breach_stops_and_lands() {
         "stopped near the fence: {:?}",
         rig.body.position
     );
+}
+
+#[test]
+fn the_emergency_stop_cuts_the_motors_mid_dance() {
+    let mut rig = Rig::new();
+    let mut forager = Forager::new(ForagerConfig::new(square())).unwrap();
+    rig.run_until(5.0, |r| r.session.is_ready());
+    let apply = |rig: &mut Rig, commands: Vec<Command>| {
+        for command in commands {
+            match command {
+                Command::Takeoff => rig.session.takeoff(),
+                Command::Land => rig.session.land(),
+                Command::Hover => rig.session.hover(),
+                Command::Move(p) => rig.session.set_pcmd(p),
+                Command::Emergency => rig.session.emergency(rig.now),
+            }
+        }
+    };
+    while !matches!(forager.phase(), Phase::Dancing { .. }) {
+        assert!(rig.t() < 40.0, "never started dancing");
+        let fresh = rig.fresh();
+        let commands = forager.tick(rig.t(), fresh.as_ref());
+        apply(&mut rig, commands);
+    }
+    let commands = forager.emergency_stop(rig.t());
+    apply(&mut rig, commands);
+    for _ in 0..600 {
+        let fresh = rig.fresh();
+        let commands = forager.tick(rig.t(), fresh.as_ref());
+        assert!(commands.is_empty(), "nothing after a stop: {commands:?}");
+    }
+    assert_eq!(forager.aborted(), Some(Abort::EmergencyStop));
+    assert_eq!(rig.firmware.phase(), FirmwarePhase::Emergency);
+    assert_eq!(rig.body.position[2], 0.0, "fell to the ground");
 }

@@ -1,0 +1,393 @@
+//! The follower: take off, hold a stand-off pose facing the dance, watch until the
+//! recogniser is sure, report the pattern and what it means, and land. Sans-IO:
+//! `tick` takes the time, the newest navdata and the recogniser's latest outcome.
+
+use ardrone::proto::navdata::{MajorState, Navdata};
+use vision::{Outcome, Pattern};
+
+use crate::control::{Controller, Gains};
+use crate::estimate::DeadReckoning;
+use crate::forager::{Abort, Command};
+use crate::plan::SetPoint;
+use crate::safety::{SafetyPolicy, Verdict};
+use crate::vocabulary::Vocabulary;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct FollowerConfig {
+    /// Where to hover, in the frame of the take-off point (x forward, y right, z up).
+    pub standoff: [f64; 3],
+    pub safety: SafetyPolicy,
+    pub vocabulary: Vocabulary,
+    pub gains: Gains,
+    pub takeoff_timeout: f64,
+    pub settle_timeout: f64,
+    /// The longest it watches before giving up with `none`.
+    pub watch_timeout: f64,
+    /// A recognition counts once it reaches this confidence...
+    pub min_confidence: f64,
+    /// ...in this many consecutive outcomes.
+    pub confirmations: u32,
+    pub settle_distance: f64,
+    pub settle_time: f64,
+}
+
+impl Default for FollowerConfig {
+    fn default() -> Self {
+        Self {
+            standoff: [0.0, 0.0, 1.6],
+            safety: SafetyPolicy::default(),
+            vocabulary: Vocabulary::default(),
+            gains: Gains::default(),
+            takeoff_timeout: 10.0,
+            settle_timeout: 20.0,
+            watch_timeout: 120.0,
+            min_confidence: 0.55,
+            confirmations: 2,
+            settle_distance: 0.15,
+            settle_time: 1.5,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum FollowerPhase {
+    Start,
+    TakingOff,
+    /// Flying to the stand-off pose and settling there.
+    Settling,
+    /// Hovering still while the recogniser watches.
+    Watching,
+    Landing,
+    Landed,
+}
+
+/// What the follower decoded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Report {
+    pub pattern: Pattern,
+    pub confidence: f64,
+    /// The pattern's meaning in the vocabulary.
+    pub message: Option<String>,
+    /// Seconds spent watching.
+    pub watched: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct Follower {
+    config: FollowerConfig,
+    controller: Controller,
+    estimate: DeadReckoning,
+    phase: FollowerPhase,
+    phase_since: f64,
+    settled_since: Option<f64>,
+    last_tick: Option<f64>,
+    last_navdata: Option<f64>,
+    last_command: Option<f64>,
+    battery: u32,
+    major: Option<MajorState>,
+    streak: (Pattern, u32),
+    report: Option<Report>,
+    abort: Option<Abort>,
+}
+
+impl Follower {
+    pub fn new(config: FollowerConfig) -> Self {
+        Self {
+            controller: Controller::new(config.gains),
+            config,
+            estimate: DeadReckoning::new(),
+            phase: FollowerPhase::Start,
+            phase_since: 0.0,
+            settled_since: None,
+            last_tick: None,
+            last_navdata: None,
+            last_command: None,
+            battery: 100,
+            major: None,
+            streak: (Pattern::None, 0),
+            report: None,
+            abort: None,
+        }
+    }
+
+    pub fn phase(&self) -> &FollowerPhase {
+        &self.phase
+    }
+
+    /// Whether frames should go to the recogniser now.
+    pub fn watching(&self) -> bool {
+        self.phase == FollowerPhase::Watching
+    }
+
+    pub fn report(&self) -> Option<&Report> {
+        self.report.as_ref()
+    }
+
+    pub fn aborted(&self) -> Option<Abort> {
+        self.abort
+    }
+
+    /// The operator's emergency stop: cut the motors, end the mission.
+    pub fn emergency_stop(&mut self, now: f64) -> Vec<Command> {
+        self.abort = Some(Abort::EmergencyStop);
+        self.enter(FollowerPhase::Landed, now);
+        vec![Command::Emergency]
+    }
+
+    fn enter(&mut self, phase: FollowerPhase, now: f64) {
+        self.phase = phase;
+        self.phase_since = now;
+        self.settled_since = None;
+    }
+
+    fn conclude(&mut self, now: f64, pattern: Pattern, confidence: f64, out: &mut Vec<Command>) {
+        let message = self.config.vocabulary.message(pattern).map(str::to_owned);
+        self.report = Some(Report {
+            pattern,
+            confidence,
+            message,
+            watched: now - self.phase_since,
+        });
+        self.enter(FollowerPhase::Landing, now);
+        out.push(Command::Land);
+    }
+
+    /// Advances to `now`; `navdata` arrived since the last tick, `outcome` is the
+    /// recogniser's newest verdict on what it has watched, if one was computed.
+    pub fn tick(
+        &mut self,
+        now: f64,
+        navdata: Option<&Navdata>,
+        outcome: Option<&Outcome>,
+    ) -> Vec<Command> {
+        let mut out = Vec::new();
+        let dt = self.last_tick.map_or(0.0, |t| (now - t).max(0.0));
+        self.last_tick = Some(now);
+        if let Some(nav) = navdata {
+            self.last_navdata = Some(now);
+            if let Some(demo) = nav.options.demo {
+                self.estimate.update(now, &demo);
+                self.battery = demo.vbat_flying_percentage;
+            }
+            self.major = nav.control_state().map(|c| c.major);
+        }
+        let silence = self.last_navdata.map_or(0.0, |t| now - t);
+        let airborne = matches!(
+            self.phase,
+            FollowerPhase::Settling | FollowerPhase::Watching
+        );
+        if airborne {
+            match self
+                .config
+                .safety
+                .assess(self.estimate.pose().position, self.battery, silence)
+            {
+                Verdict::LandNow(reason) | Verdict::ReturnAndLand(reason) => {
+                    self.abort.get_or_insert(Abort::Safety(reason));
+                    self.enter(FollowerPhase::Landing, now);
+                    out.push(Command::Land);
+                    return out;
+                }
+                Verdict::Hover(_) => {
+                    // Blind: hold still, and let no step's clock run.
+                    self.phase_since += dt;
+                    out.push(Command::Hover);
+                    return out;
+                }
+                Verdict::FinishThenLand(_) | Verdict::Fine => {}
+            }
+        }
+        let in_phase = now - self.phase_since;
+        match self.phase {
+            FollowerPhase::Start => {
+                self.enter(FollowerPhase::TakingOff, now);
+                out.push(Command::Takeoff);
+            }
+            FollowerPhase::TakingOff => {
+                if matches!(self.major, Some(MajorState::Hovering | MajorState::Flying)) {
+                    self.estimate.reset([0.0, 0.0], 0.0);
+                    self.enter(FollowerPhase::Settling, now);
+                } else if in_phase > self.config.takeoff_timeout {
+                    self.abort = Some(Abort::Timeout("take-off"));
+                    self.enter(FollowerPhase::Landing, now);
+                    out.push(Command::Land);
+                }
+            }
+            FollowerPhase::Settling => {
+                if self.hold(now, navdata.is_some(), &mut out) {
+                    self.enter(FollowerPhase::Watching, now);
+                } else if in_phase > self.config.settle_timeout {
+                    self.abort = Some(Abort::Timeout("settling"));
+                    self.enter(FollowerPhase::Landing, now);
+                    out.push(Command::Land);
+                }
+            }
+            FollowerPhase::Watching => {
+                self.hold(now, navdata.is_some(), &mut out);
+                if let Some(o) = outcome {
+                    let counts =
+                        o.pattern != Pattern::None && o.confidence >= self.config.min_confidence;
+                    self.streak = match (counts, self.streak) {
+                        (true, (p, n)) if p == o.pattern => (p, n + 1),
+                        (true, _) => (o.pattern, 1),
+                        (false, _) => (Pattern::None, 0),
+                    };
+                    if self.streak.1 >= self.config.confirmations {
+                        self.conclude(now, o.pattern, o.confidence, &mut out);
+                        return out;
+                    }
+                }
+                if in_phase > self.config.watch_timeout {
+                    self.abort = Some(Abort::Timeout("watching"));
+                    self.conclude(now, Pattern::None, 1.0, &mut out);
+                }
+            }
+            FollowerPhase::Landing => {
+                if self.major == Some(MajorState::Landed) {
+                    self.enter(FollowerPhase::Landed, now);
+                }
+            }
+            FollowerPhase::Landed => {}
+        }
+        out
+    }
+
+    /// Holds the stand-off pose (commands on fresh navdata); whether it has settled.
+    fn hold(&mut self, now: f64, fresh: bool, out: &mut Vec<Command>) -> bool {
+        let target = SetPoint {
+            position: self.config.standoff,
+            velocity: [0.0; 3],
+        };
+        let pose = self.estimate.pose();
+        if fresh {
+            let dt = self
+                .last_command
+                .map_or(0.066, |t| (now - t).clamp(1e-3, 0.5));
+            self.last_command = Some(now);
+            out.push(Command::Move(
+                self.controller.command(&pose, &target, 0.0, dt),
+            ));
+        }
+        let err: f64 = (0..3)
+            .map(|i| (pose.position[i] - target.position[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        if err < self.config.settle_distance {
+            let since = *self.settled_since.get_or_insert(now);
+            now - since >= self.config.settle_time
+        } else {
+            self.settled_since = None;
+            false
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ardrone::proto::navdata::{ControlState, Demo};
+
+    fn nav(major: MajorState, altitude_mm: i32) -> Navdata {
+        let mut n = Navdata::default();
+        n.options.demo = Some(Demo {
+            ctrl_state: ControlState::new(major, 0).raw(),
+            vbat_flying_percentage: 90,
+            altitude: altitude_mm,
+            ..Demo::default()
+        });
+        n
+    }
+
+    fn outcome(pattern: Pattern, confidence: f64) -> Outcome {
+        Outcome {
+            pattern,
+            method: vision::Method::Robust,
+            confidence,
+            extent: None,
+            trajectory: None,
+            reason: None,
+            frames: 100,
+        }
+    }
+
+    #[test]
+    fn watches_until_two_confident_agreeing_outcomes_then_lands_with_the_message() {
+        let mut f = Follower::new(FollowerConfig::default());
+        assert_eq!(f.tick(0.0, None, None), [Command::Takeoff]);
+        f.tick(0.1, Some(&nav(MajorState::Hovering, 1000)), None);
+        assert_eq!(*f.phase(), FollowerPhase::Settling);
+        // Hover at 1.6 m for the settle time.
+        let mut t = 0.2;
+        while !f.watching() {
+            f.tick(t, Some(&nav(MajorState::Hovering, 1600)), None);
+            t += 0.066;
+            assert!(t < 5.0, "never settled");
+        }
+        f.tick(
+            t,
+            Some(&nav(MajorState::Hovering, 1600)),
+            Some(&outcome(Pattern::None, 1.0)),
+        );
+        f.tick(
+            t + 0.5,
+            Some(&nav(MajorState::Hovering, 1600)),
+            Some(&outcome(Pattern::Circle, 0.9)),
+        );
+        assert!(f.watching(), "one outcome is not enough");
+        f.tick(
+            t + 1.0,
+            Some(&nav(MajorState::Hovering, 1600)),
+            Some(&outcome(Pattern::Triangle, 0.9)),
+        );
+        assert!(f.watching(), "disagreeing outcomes restart the count");
+        let out = f.tick(
+            t + 1.5,
+            Some(&nav(MajorState::Hovering, 1600)),
+            Some(&outcome(Pattern::Triangle, 0.8)),
+        );
+        assert!(out.contains(&Command::Land));
+        let report = f.report().unwrap();
+        assert_eq!(report.pattern, Pattern::Triangle);
+        assert_eq!(report.message.as_deref(), Some("victim found"));
+        f.tick(t + 5.0, Some(&nav(MajorState::Landed, 0)), None);
+        assert_eq!(*f.phase(), FollowerPhase::Landed);
+    }
+
+    #[test]
+    fn the_emergency_stop_cuts_the_motors_at_once() {
+        let mut f = Follower::new(FollowerConfig::default());
+        f.tick(0.0, None, None);
+        assert_eq!(f.emergency_stop(0.5), [Command::Emergency]);
+        assert_eq!(f.aborted(), Some(Abort::EmergencyStop));
+        assert!(
+            f.tick(1.0, Some(&nav(MajorState::Hovering, 1000)), None)
+                .is_empty(),
+            "nothing after a stop"
+        );
+    }
+
+    #[test]
+    fn low_confidence_does_not_count_and_the_watch_times_out() {
+        let config = FollowerConfig {
+            watch_timeout: 3.0,
+            settle_time: 0.0,
+            ..FollowerConfig::default()
+        };
+        let mut f = Follower::new(config);
+        f.tick(0.0, None, None);
+        f.tick(0.1, Some(&nav(MajorState::Hovering, 1600)), None);
+        f.tick(0.2, Some(&nav(MajorState::Hovering, 1600)), None);
+        assert!(f.watching());
+        let mut t = 0.3;
+        while f.watching() {
+            f.tick(
+                t,
+                Some(&nav(MajorState::Hovering, 1600)),
+                Some(&outcome(Pattern::Rectangle, 0.3)),
+            );
+            t += 0.5;
+        }
+        assert_eq!(f.report().unwrap().pattern, Pattern::None);
+        assert_eq!(f.aborted(), Some(Abort::Timeout("watching")));
+    }
+}
