@@ -2,7 +2,7 @@
 //! heading and integrated, altitude straight from the demo block, all relative to
 //! where the drone was when the estimate was reset (at take-off).
 
-use ardrone::proto::navdata::Demo;
+use ardrone::proto::navdata::{Demo, Navdata};
 
 /// The estimated pose in the mission frame (x north of the reset point, y east,
 /// z up), heading clockwise from the heading at reset.
@@ -47,7 +47,24 @@ impl DeadReckoning {
 
     /// One demo packet received at `t` seconds.
     pub fn update(&mut self, t: f64, demo: &Demo) {
-        let psi = f64::from(demo.psi / 1000.0).to_radians();
+        self.update_with_heading(t, demo, None);
+    }
+
+    /// A navdata packet: the demo block, and, with `magnetometer` set and the
+    /// magneto option present, its fused heading instead of the gyro-integrated psi
+    /// (which drifts over a long mission).
+    pub fn update_navdata(&mut self, t: f64, nav: &Navdata, magnetometer: bool) {
+        let Some(demo) = nav.options.demo else { return };
+        let heading = nav
+            .options
+            .magneto
+            .filter(|_| magnetometer)
+            .map(|m| f64::from(m.heading_fusion_unwrapped).to_radians());
+        self.update_with_heading(t, &demo, heading);
+    }
+
+    fn update_with_heading(&mut self, t: f64, demo: &Demo, heading: Option<f64>) {
+        let psi = heading.unwrap_or_else(|| f64::from(demo.psi / 1000.0).to_radians());
         let offset = *self.yaw_offset.get_or_insert(psi - self.initial_yaw);
         let yaw = wrap(psi - offset);
         // Body velocities (forward, right) in mm/s, rotated into the frame.
@@ -125,6 +142,33 @@ mod tests {
         let p = e.pose();
         assert!((p.position[0] - (1.0 - 1.0)).abs() < 0.02, "{p:?}");
         assert!(p.yaw > 1.5 && p.yaw < 1.6);
+    }
+
+    #[test]
+    fn the_magnetometer_heading_replaces_psi_when_asked() {
+        let mut nav = Navdata::default();
+        nav.options.demo = Some(demo(0.0, 1000.0, 0.0, 1000));
+        nav.options.magneto = Some(ardrone::proto::navdata::Magneto {
+            heading_fusion_unwrapped: 0.0,
+            ..Default::default()
+        });
+        let mut e = DeadReckoning::new();
+        e.reset([0.0, 0.0], 0.0);
+        e.update_navdata(0.0, &nav, true);
+        // The gyro says 0°, the compass now says 90°: with the magnetometer the
+        // estimate turns; without, it does not.
+        nav.options
+            .magneto
+            .as_mut()
+            .unwrap()
+            .heading_fusion_unwrapped = 90.0;
+        e.update_navdata(0.1, &nav, true);
+        assert!((e.pose().yaw - std::f64::consts::FRAC_PI_2).abs() < 1e-6);
+        let mut plain = DeadReckoning::new();
+        plain.reset([0.0, 0.0], 0.0);
+        plain.update_navdata(0.0, &nav, false);
+        plain.update_navdata(0.1, &nav, false);
+        assert!(plain.pose().yaw.abs() < 1e-9);
     }
 
     #[test]

@@ -29,6 +29,8 @@ pub struct FollowerConfig {
     pub confirmations: u32,
     pub settle_distance: f64,
     pub settle_time: f64,
+    /// Heading from the magnetometer rather than psi (see `ForagerConfig`).
+    pub magnetometer: bool,
 }
 
 impl Default for FollowerConfig {
@@ -45,6 +47,7 @@ impl Default for FollowerConfig {
             confirmations: 2,
             settle_distance: 0.15,
             settle_time: 1.5,
+            magnetometer: false,
         }
     }
 }
@@ -165,8 +168,9 @@ impl Follower {
         self.last_tick = Some(now);
         if let Some(nav) = navdata {
             self.last_navdata = Some(now);
+            self.estimate
+                .update_navdata(now, nav, self.config.magnetometer);
             if let Some(demo) = nav.options.demo {
-                self.estimate.update(now, &demo);
                 self.battery = demo.vbat_flying_percentage;
             }
             self.major = nav.control_state().map(|c| c.major);

@@ -62,6 +62,9 @@ pub struct ForagerConfig {
     /// Within this distance of a set-point for `settle_time`, the drone is there.
     pub settle_distance: f64,
     pub settle_time: f64,
+    /// Take the heading from the magnetometer (navdata option `magneto`) rather
+    /// than the gyro-integrated psi; it needs `general:navdata_options` to ask for it.
+    pub magnetometer: bool,
 }
 
 impl ForagerConfig {
@@ -77,6 +80,7 @@ impl ForagerConfig {
             landing_timeout: 20.0,
             settle_distance: 0.15,
             settle_time: 1.0,
+            magnetometer: false,
         }
     }
 }
@@ -165,8 +169,9 @@ impl Forager {
         self.last_tick = Some(now);
         if let Some(nav) = navdata {
             self.last_navdata = Some(now);
+            self.estimate
+                .update_navdata(now, nav, self.config.magnetometer);
             if let Some(demo) = nav.options.demo {
-                self.estimate.update(now, &demo);
                 self.battery = demo.vbat_flying_percentage;
             }
             self.major = nav.control_state().map(|c| c.major);
