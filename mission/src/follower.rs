@@ -16,6 +16,9 @@ use crate::vocabulary::Vocabulary;
 pub struct FollowerConfig {
     /// Where to hover, in the frame of the take-off point (x forward, y right, z up).
     pub standoff: [f64; 3],
+    /// Which way to face there, degrees clockwise from the heading at take-off
+    /// (towards the dance area).
+    pub heading_deg: f64,
     pub safety: SafetyPolicy,
     pub vocabulary: Vocabulary,
     pub gains: Gains,
@@ -37,6 +40,7 @@ impl Default for FollowerConfig {
     fn default() -> Self {
         Self {
             standoff: [0.0, 0.0, 1.6],
+            heading_deg: 0.0,
             safety: SafetyPolicy::default(),
             vocabulary: Vocabulary::default(),
             gains: Gains::default(),
@@ -268,8 +272,9 @@ impl Follower {
                 .last_command
                 .map_or(0.066, |t| (now - t).clamp(1e-3, 0.5));
             self.last_command = Some(now);
+            let heading = self.config.heading_deg.to_radians();
             out.push(Command::Move(
-                self.controller.command(&pose, &target, 0.0, dt),
+                self.controller.command(&pose, &target, heading, dt),
             ));
         }
         let err: f64 = (0..3)
