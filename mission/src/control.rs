@@ -112,6 +112,72 @@ impl Controller {
     }
 }
 
+/// A [`Controller`] run at the navdata rate, with the settle test missions use to
+/// decide that a drone has reached its set-point.
+#[derive(Debug, Clone)]
+pub struct Steering {
+    controller: Controller,
+    last_command: Option<f64>,
+    settled_since: Option<f64>,
+    settle_distance: f64,
+    settle_time: f64,
+}
+
+impl Steering {
+    /// Settled = within `settle_distance` metres for `settle_time` seconds.
+    pub fn new(gains: Gains, settle_distance: f64, settle_time: f64) -> Self {
+        Self {
+            controller: Controller::new(gains),
+            last_command: None,
+            settled_since: None,
+            settle_distance,
+            settle_time,
+        }
+    }
+
+    pub fn reset(&mut self) {
+        self.controller.reset();
+        self.settled_since = None;
+    }
+
+    /// A new target: settling starts over.
+    pub fn retarget(&mut self) {
+        self.settled_since = None;
+    }
+
+    /// With `fresh` navdata, the PCMD towards `target`; and whether the drone has
+    /// settled there.
+    pub fn steer(
+        &mut self,
+        now: f64,
+        pose: &Pose,
+        target: &SetPoint,
+        heading: f64,
+        fresh: bool,
+    ) -> (Option<Pcmd>, bool) {
+        let command = fresh.then(|| {
+            // The controller's step is the time since it last ran.
+            let dt = self
+                .last_command
+                .map_or(0.066, |t| (now - t).clamp(1e-3, 0.5));
+            self.last_command = Some(now);
+            self.controller.command(pose, target, heading, dt)
+        });
+        let err: f64 = (0..3)
+            .map(|i| (pose.position[i] - target.position[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let settled = if err < self.settle_distance {
+            let since = *self.settled_since.get_or_insert(now);
+            now - since >= self.settle_time
+        } else {
+            self.settled_since = None;
+            false
+        };
+        (command, settled)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

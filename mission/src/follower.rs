@@ -5,7 +5,7 @@
 use ardrone::proto::navdata::{MajorState, Navdata};
 use vision::{Outcome, Pattern};
 
-use crate::control::{Controller, Gains};
+use crate::control::{Gains, Steering};
 use crate::estimate::DeadReckoning;
 use crate::forager::{Abort, Command};
 use crate::plan::SetPoint;
@@ -82,14 +82,12 @@ pub struct Report {
 #[derive(Debug, Clone)]
 pub struct Follower {
     config: FollowerConfig,
-    controller: Controller,
+    steering: Steering,
     estimate: DeadReckoning,
     phase: FollowerPhase,
     phase_since: f64,
-    settled_since: Option<f64>,
     last_tick: Option<f64>,
     last_navdata: Option<f64>,
-    last_command: Option<f64>,
     battery: u32,
     major: Option<MajorState>,
     streak: (Pattern, u32),
@@ -100,15 +98,13 @@ pub struct Follower {
 impl Follower {
     pub fn new(config: FollowerConfig) -> Self {
         Self {
-            controller: Controller::new(config.gains),
+            steering: Steering::new(config.gains, config.settle_distance, config.settle_time),
             config,
             estimate: DeadReckoning::new(),
             phase: FollowerPhase::Start,
             phase_since: 0.0,
-            settled_since: None,
             last_tick: None,
             last_navdata: None,
-            last_command: None,
             battery: 100,
             major: None,
             streak: (Pattern::None, 0),
@@ -144,7 +140,7 @@ impl Follower {
     fn enter(&mut self, phase: FollowerPhase, now: f64) {
         self.phase = phase;
         self.phase_since = now;
-        self.settled_since = None;
+        self.steering.retarget();
     }
 
     fn conclude(&mut self, now: f64, pattern: Pattern, confidence: f64, out: &mut Vec<Command>) {
@@ -266,28 +262,12 @@ impl Follower {
             position: self.config.standoff,
             velocity: [0.0; 3],
         };
-        let pose = self.estimate.pose();
-        if fresh {
-            let dt = self
-                .last_command
-                .map_or(0.066, |t| (now - t).clamp(1e-3, 0.5));
-            self.last_command = Some(now);
-            let heading = self.config.heading_deg.to_radians();
-            out.push(Command::Move(
-                self.controller.command(&pose, &target, heading, dt),
-            ));
-        }
-        let err: f64 = (0..3)
-            .map(|i| (pose.position[i] - target.position[i]).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        if err < self.config.settle_distance {
-            let since = *self.settled_since.get_or_insert(now);
-            now - since >= self.config.settle_time
-        } else {
-            self.settled_since = None;
-            false
-        }
+        let heading = self.config.heading_deg.to_radians();
+        let (command, settled) =
+            self.steering
+                .steer(now, &self.estimate.pose(), &target, heading, fresh);
+        out.extend(command.map(Command::Move));
+        settled
     }
 }
 

@@ -5,7 +5,7 @@
 use ardrone::proto::at::Pcmd;
 use ardrone::proto::navdata::{MajorState, Navdata};
 
-use crate::control::{Controller, Gains};
+use crate::control::{Gains, Steering};
 use crate::estimate::DeadReckoning;
 use crate::plan::{FlightPlan, PlanError, SetPoint, Trajectory};
 use crate::safety::{Reason, SafetyPolicy, Verdict};
@@ -89,16 +89,14 @@ impl ForagerConfig {
 pub struct Forager {
     config: ForagerConfig,
     trajectory: Trajectory,
-    controller: Controller,
+    steering: Steering,
     estimate: DeadReckoning,
     phase: Phase,
     phase_since: f64,
-    settled_since: Option<f64>,
     /// Dance time already flown (it stops while the drone holds for safety).
     danced: f64,
     last_tick: Option<f64>,
     last_navdata: Option<f64>,
-    last_command: Option<f64>,
     battery: u32,
     major: Option<MajorState>,
     finish_then_land: bool,
@@ -110,17 +108,15 @@ impl Forager {
         config.plan.validate()?;
         let trajectory = config.plan.trajectory();
         Ok(Self {
-            controller: Controller::new(config.gains),
+            steering: Steering::new(config.gains, config.settle_distance, config.settle_time),
             config,
             trajectory,
             estimate: DeadReckoning::new(),
             phase: Phase::Start,
             phase_since: 0.0,
-            settled_since: None,
             danced: 0.0,
             last_tick: None,
             last_navdata: None,
-            last_command: None,
             battery: 100,
             major: None,
             finish_then_land: false,
@@ -150,7 +146,7 @@ impl Forager {
     fn enter(&mut self, phase: Phase, now: f64) {
         self.phase = phase;
         self.phase_since = now;
-        self.settled_since = None;
+        self.steering.retarget();
     }
 
     fn land(&mut self, now: f64, why: Abort, out: &mut Vec<Command>) {
@@ -213,7 +209,7 @@ impl Forager {
             Phase::TakingOff => {
                 if matches!(self.major, Some(MajorState::Hovering | MajorState::Flying)) {
                     self.estimate.reset([0.0, 0.0], 0.0);
-                    self.controller.reset();
+                    self.steering.reset();
                     self.enter(Phase::Positioning, now);
                 } else if in_phase > self.config.takeoff_timeout {
                     self.land(now, Abort::Timeout("take-off"), &mut out);
@@ -274,30 +270,13 @@ impl Forager {
         out
     }
 
-    /// Steers towards `target` on fresh navdata; returns whether the drone has been
-    /// within the settle distance for the settle time.
+    /// Steers towards `target` on fresh navdata; returns whether the drone has
+    /// settled there.
     fn steer(&mut self, now: f64, target: &SetPoint, fresh: bool, out: &mut Vec<Command>) -> bool {
-        let pose = self.estimate.pose();
-        if fresh {
-            // The controller runs at the navdata rate: its step is the time since it last ran.
-            let dt = self
-                .last_command
-                .map_or(0.066, |t| (now - t).clamp(1e-3, 0.5));
-            self.last_command = Some(now);
-            out.push(Command::Move(
-                self.controller.command(&pose, target, 0.0, dt),
-            ));
-        }
-        let err: f64 = (0..3)
-            .map(|i| (pose.position[i] - target.position[i]).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        if err < self.config.settle_distance {
-            let since = *self.settled_since.get_or_insert(now);
-            now - since >= self.config.settle_time
-        } else {
-            self.settled_since = None;
-            false
-        }
+        let (command, settled) =
+            self.steering
+                .steer(now, &self.estimate.pose(), target, 0.0, fresh);
+        out.extend(command.map(Command::Move));
+        settled
     }
 }
