@@ -2,7 +2,7 @@
 //! heading and integrated, altitude straight from the demo block, all relative to
 //! where the drone was when the estimate was reset (at take-off).
 
-use ardrone::proto::navdata::{Demo, Navdata};
+use ardrone::proto::navdata::{Demo, MajorState, Navdata};
 
 /// The estimated pose in the mission frame (x north of the reset point, y east,
 /// z up), heading clockwise from the heading at reset.
@@ -107,6 +107,65 @@ pub fn wrap(a: f64) -> f64 {
     a
 }
 
+/// What a mission machine learns from each tick's navdata: the pose, the battery,
+/// the firmware's flight state, and how long the link has been silent.
+#[derive(Debug, Clone)]
+pub struct Observer {
+    pub estimate: DeadReckoning,
+    /// Percent, from the demo block; full until the first packet says otherwise.
+    pub battery: u32,
+    pub major: Option<MajorState>,
+    last_tick: Option<f64>,
+    last_navdata: Option<f64>,
+}
+
+/// The timing a tick needs from [`Observer::observe`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation {
+    /// Seconds since the previous tick (0 on the first).
+    pub dt: f64,
+    /// Seconds since the last navdata (0 before the first).
+    pub silence: f64,
+}
+
+impl Default for Observer {
+    fn default() -> Self {
+        Self {
+            estimate: DeadReckoning::new(),
+            battery: 100,
+            major: None,
+            last_tick: None,
+            last_navdata: None,
+        }
+    }
+}
+
+impl Observer {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    pub fn observe(
+        &mut self,
+        now: f64,
+        navdata: Option<&Navdata>,
+        magnetometer: bool,
+    ) -> Observation {
+        let dt = self.last_tick.map_or(0.0, |t| (now - t).max(0.0));
+        self.last_tick = Some(now);
+        if let Some(nav) = navdata {
+            self.last_navdata = Some(now);
+            self.estimate.update_navdata(now, nav, magnetometer);
+            if let Some(demo) = nav.options.demo {
+                self.battery = demo.vbat_flying_percentage;
+            }
+            self.major = nav.control_state().map(|c| c.major);
+        }
+        let silence = self.last_navdata.map_or(0.0, |t| now - t);
+        Observation { dt, silence }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -175,5 +234,44 @@ mod tests {
     fn angles_wrap() {
         assert!((wrap(3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
         assert!((wrap(-1.5 * std::f64::consts::PI) - 0.5 * std::f64::consts::PI).abs() < 1e-12);
+    }
+
+    #[test]
+    fn observer_tracks_timing_battery_and_flight_state() {
+        use ardrone::proto::navdata::ControlState;
+        let mut nav = Navdata::default();
+        nav.options.demo = Some(Demo {
+            ctrl_state: ControlState::new(MajorState::Hovering, 0).raw(),
+            vbat_flying_percentage: 42,
+            altitude: 1000,
+            ..Demo::default()
+        });
+        let mut o = Observer::new();
+        assert_eq!(
+            o.observe(1.0, None, false),
+            Observation {
+                dt: 0.0,
+                silence: 0.0
+            }
+        );
+        assert_eq!(
+            o.observe(1.5, Some(&nav), false),
+            Observation {
+                dt: 0.5,
+                silence: 0.0
+            }
+        );
+        assert_eq!((o.battery, o.major), (42, Some(MajorState::Hovering)));
+        assert!((o.estimate.pose().position[2] - 1.0).abs() < 1e-9);
+        // Silence counts from the last packet, and a backwards clock gives dt 0.
+        assert_eq!(
+            o.observe(2.25, None, false),
+            Observation {
+                dt: 0.75,
+                silence: 0.75
+            }
+        );
+        assert_eq!(o.observe(2.0, None, false).dt, 0.0);
+        assert_eq!(o.battery, 42, "kept while blind");
     }
 }

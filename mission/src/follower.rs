@@ -6,7 +6,7 @@ use ardrone::proto::navdata::{MajorState, Navdata};
 use vision::{Outcome, Pattern};
 
 use crate::control::{Gains, Steering};
-use crate::estimate::DeadReckoning;
+use crate::estimate::{Observation, Observer};
 use crate::forager::{Abort, Command};
 use crate::plan::SetPoint;
 use crate::safety::{SafetyPolicy, Verdict};
@@ -83,13 +83,9 @@ pub struct Report {
 pub struct Follower {
     config: FollowerConfig,
     steering: Steering,
-    estimate: DeadReckoning,
+    seen: Observer,
     phase: FollowerPhase,
     phase_since: f64,
-    last_tick: Option<f64>,
-    last_navdata: Option<f64>,
-    battery: u32,
-    major: Option<MajorState>,
     streak: (Pattern, u32),
     report: Option<Report>,
     abort: Option<Abort>,
@@ -100,13 +96,9 @@ impl Follower {
         Self {
             steering: Steering::new(config.gains, config.settle_distance, config.settle_time),
             config,
-            estimate: DeadReckoning::new(),
+            seen: Observer::new(),
             phase: FollowerPhase::Start,
             phase_since: 0.0,
-            last_tick: None,
-            last_navdata: None,
-            battery: 100,
-            major: None,
             streak: (Pattern::None, 0),
             report: None,
             abort: None,
@@ -164,28 +156,17 @@ impl Follower {
         outcome: Option<&Outcome>,
     ) -> Vec<Command> {
         let mut out = Vec::new();
-        let dt = self.last_tick.map_or(0.0, |t| (now - t).max(0.0));
-        self.last_tick = Some(now);
-        if let Some(nav) = navdata {
-            self.last_navdata = Some(now);
-            self.estimate
-                .update_navdata(now, nav, self.config.magnetometer);
-            if let Some(demo) = nav.options.demo {
-                self.battery = demo.vbat_flying_percentage;
-            }
-            self.major = nav.control_state().map(|c| c.major);
-        }
-        let silence = self.last_navdata.map_or(0.0, |t| now - t);
+        let Observation { dt, silence } = self.seen.observe(now, navdata, self.config.magnetometer);
         let airborne = matches!(
             self.phase,
             FollowerPhase::Settling | FollowerPhase::Watching
         );
         if airborne {
-            match self
-                .config
-                .safety
-                .assess(self.estimate.pose().position, self.battery, silence)
-            {
+            match self.config.safety.assess(
+                self.seen.estimate.pose().position,
+                self.seen.battery,
+                silence,
+            ) {
                 Verdict::LandNow(reason) | Verdict::ReturnAndLand(reason) => {
                     self.abort.get_or_insert(Abort::Safety(reason));
                     self.enter(FollowerPhase::Landing, now);
@@ -208,8 +189,11 @@ impl Follower {
                 out.push(Command::Takeoff);
             }
             FollowerPhase::TakingOff => {
-                if matches!(self.major, Some(MajorState::Hovering | MajorState::Flying)) {
-                    self.estimate.reset([0.0, 0.0], 0.0);
+                if matches!(
+                    self.seen.major,
+                    Some(MajorState::Hovering | MajorState::Flying)
+                ) {
+                    self.seen.estimate.reset([0.0, 0.0], 0.0);
                     self.enter(FollowerPhase::Settling, now);
                 } else if in_phase > self.config.takeoff_timeout {
                     self.abort = Some(Abort::Timeout("take-off"));
@@ -247,7 +231,7 @@ impl Follower {
                 }
             }
             FollowerPhase::Landing => {
-                if self.major == Some(MajorState::Landed) {
+                if self.seen.major == Some(MajorState::Landed) {
                     self.enter(FollowerPhase::Landed, now);
                 }
             }
@@ -265,7 +249,7 @@ impl Follower {
         let heading = self.config.heading_deg.to_radians();
         let (command, settled) =
             self.steering
-                .steer(now, &self.estimate.pose(), &target, heading, fresh);
+                .steer(now, &self.seen.estimate.pose(), &target, heading, fresh);
         out.extend(command.map(Command::Move));
         settled
     }

@@ -6,7 +6,7 @@ use ardrone::proto::at::Pcmd;
 use ardrone::proto::navdata::{MajorState, Navdata};
 
 use crate::control::{Gains, Steering};
-use crate::estimate::DeadReckoning;
+use crate::estimate::{Observation, Observer};
 use crate::plan::{FlightPlan, PlanError, SetPoint, Trajectory};
 use crate::safety::{Reason, SafetyPolicy, Verdict};
 
@@ -90,15 +90,11 @@ pub struct Forager {
     config: ForagerConfig,
     trajectory: Trajectory,
     steering: Steering,
-    estimate: DeadReckoning,
+    seen: Observer,
     phase: Phase,
     phase_since: f64,
     /// Dance time already flown (it stops while the drone holds for safety).
     danced: f64,
-    last_tick: Option<f64>,
-    last_navdata: Option<f64>,
-    battery: u32,
-    major: Option<MajorState>,
     finish_then_land: bool,
     abort: Option<Abort>,
 }
@@ -111,14 +107,10 @@ impl Forager {
             steering: Steering::new(config.gains, config.settle_distance, config.settle_time),
             config,
             trajectory,
-            estimate: DeadReckoning::new(),
+            seen: Observer::new(),
             phase: Phase::Start,
             phase_since: 0.0,
             danced: 0.0,
-            last_tick: None,
-            last_navdata: None,
-            battery: 100,
-            major: None,
             finish_then_land: false,
             abort: None,
         })
@@ -161,29 +153,18 @@ impl Forager {
     /// last tick, if any.
     pub fn tick(&mut self, now: f64, navdata: Option<&Navdata>) -> Vec<Command> {
         let mut out = Vec::new();
-        let dt = self.last_tick.map_or(0.0, |t| (now - t).max(0.0));
-        self.last_tick = Some(now);
-        if let Some(nav) = navdata {
-            self.last_navdata = Some(now);
-            self.estimate
-                .update_navdata(now, nav, self.config.magnetometer);
-            if let Some(demo) = nav.options.demo {
-                self.battery = demo.vbat_flying_percentage;
-            }
-            self.major = nav.control_state().map(|c| c.major);
-        }
-        let silence = self.last_navdata.map_or(0.0, |t| now - t);
+        let Observation { dt, silence } = self.seen.observe(now, navdata, self.config.magnetometer);
         let airborne = matches!(
             self.phase,
             Phase::Positioning | Phase::Dancing { .. } | Phase::Returning
         );
         let mut hold = false;
         if airborne || self.phase == Phase::TakingOff {
-            match self
-                .config
-                .safety
-                .assess(self.estimate.pose().position, self.battery, silence)
-            {
+            match self.config.safety.assess(
+                self.seen.estimate.pose().position,
+                self.seen.battery,
+                silence,
+            ) {
                 Verdict::LandNow(reason) => self.land(now, Abort::Safety(reason), &mut out),
                 Verdict::Hover(_) => hold = true,
                 Verdict::ReturnAndLand(reason) if airborne && self.phase != Phase::Returning => {
@@ -207,8 +188,11 @@ impl Forager {
                 out.push(Command::Takeoff);
             }
             Phase::TakingOff => {
-                if matches!(self.major, Some(MajorState::Hovering | MajorState::Flying)) {
-                    self.estimate.reset([0.0, 0.0], 0.0);
+                if matches!(
+                    self.seen.major,
+                    Some(MajorState::Hovering | MajorState::Flying)
+                ) {
+                    self.seen.estimate.reset([0.0, 0.0], 0.0);
                     self.steering.reset();
                     self.enter(Phase::Positioning, now);
                 } else if in_phase > self.config.takeoff_timeout {
@@ -256,7 +240,7 @@ impl Forager {
                 }
             }
             Phase::Landing => {
-                if self.major == Some(MajorState::Landed) {
+                if self.seen.major == Some(MajorState::Landed) {
                     self.enter(Phase::Landed, now);
                 } else if in_phase > self.config.landing_timeout {
                     // Say it again: the latch is on, but a lost datagram costs nothing.
@@ -275,7 +259,7 @@ impl Forager {
     fn steer(&mut self, now: f64, target: &SetPoint, fresh: bool, out: &mut Vec<Command>) -> bool {
         let (command, settled) =
             self.steering
-                .steer(now, &self.estimate.pose(), target, 0.0, fresh);
+                .steer(now, &self.seen.estimate.pose(), target, 0.0, fresh);
         out.extend(command.map(Command::Move));
         settled
     }
