@@ -10,7 +10,7 @@ mod common;
 use ardrone::proto::navdata::MajorState;
 use common::Rig;
 use mission::control::{Controller, Gains};
-use mission::plan::{FlightPlan, Plane, SetPoint, Shape};
+use mission::plan::{FlightPlan, SetPoint, Shape};
 
 /// Flies `plan` and returns the RMS and maximum distance of the true path from the
 /// plan, and the plan's worst coverage: the largest distance from a point of the
@@ -82,20 +82,6 @@ fn fly(plan: &FlightPlan) -> (f64, f64, f64) {
     (rms, max, coverage)
 }
 
-fn plan(shape: Shape) -> FlightPlan {
-    FlightPlan {
-        shape,
-        centre: [0.0, 0.0],
-        altitude: 1.9,
-        speed: 0.4,
-        laps: 1,
-        vertex_hover: 1.0,
-        plane: Plane::Vertical {
-            facing_yaw_deg: 180.0,
-        },
-    }
-}
-
 #[test]
 fn each_pattern_is_flown_within_tolerance() {
     for shape in [
@@ -110,7 +96,7 @@ fn each_pattern_is_flown_within_tolerance() {
             height: 1.4,
         },
     ] {
-        let (rms, max, coverage) = fly(&plan(shape));
+        let (rms, max, coverage) = fly(&common::facing_follower(shape));
         eprintln!("{shape:?}: RMS {rms:.3} m, max {max:.3} m, coverage {coverage:.3} m");
         assert!(rms < 0.2, "{shape:?}: RMS {rms:.3} m");
         assert!(max < 0.4, "{shape:?}: max {max:.3} m");

@@ -6,23 +6,13 @@
 mod common;
 
 use common::Rig;
-use mission::forager::{Abort, Command, Forager, ForagerConfig, Phase};
-use mission::plan::{FlightPlan, Plane, Shape};
+use mission::forager::{Abort, Forager, ForagerConfig, Phase};
+use mission::plan::{FlightPlan, Shape};
 use mission::safety::{GeoBox, Reason};
 use sim::firmware::Phase as FirmwarePhase;
 
 fn square() -> FlightPlan {
-    FlightPlan {
-        shape: Shape::Square { side: 1.6 },
-        centre: [0.0, 0.0],
-        altitude: 1.9,
-        speed: 0.4,
-        laps: 1,
-        vertex_hover: 1.0,
-        plane: Plane::Vertical {
-            facing_yaw_deg: 180.0,
-        },
-    }
+    common::facing_follower(Shape::Square { side: 1.6 })
 }
 
 /// Runs the forager until it reports `Landed` or `limit` virtual seconds pass,
@@ -39,15 +29,8 @@ fn run(
     let end = rig.t() + limit;
     while rig.t() < end && *forager.phase() != Phase::Landed {
         let fresh = rig.fresh();
-        for command in forager.tick(rig.t(), fresh.as_ref()) {
-            match command {
-                Command::Takeoff => rig.session.takeoff(),
-                Command::Land => rig.session.land(),
-                Command::Hover => rig.session.hover(),
-                Command::Move(p) => rig.session.set_pcmd(p),
-                Command::Emergency => rig.session.emergency(rig.now),
-            }
-        }
+        let commands = forager.tick(rig.t(), fresh.as_ref());
+        rig.apply(commands);
         if fresh.is_some() && matches!(forager.phase(), Phase::Dancing { .. }) {
             errors.push(forager.trajectory().distance_to_path(rig.body.position));
         }
@@ -140,25 +123,14 @@ fn the_emergency_stop_cuts_the_motors_mid_dance() {
     let mut rig = Rig::new();
     let mut forager = Forager::new(ForagerConfig::new(square())).unwrap();
     rig.run_until(5.0, |r| r.session.is_ready());
-    let apply = |rig: &mut Rig, commands: Vec<Command>| {
-        for command in commands {
-            match command {
-                Command::Takeoff => rig.session.takeoff(),
-                Command::Land => rig.session.land(),
-                Command::Hover => rig.session.hover(),
-                Command::Move(p) => rig.session.set_pcmd(p),
-                Command::Emergency => rig.session.emergency(rig.now),
-            }
-        }
-    };
     while !matches!(forager.phase(), Phase::Dancing { .. }) {
         assert!(rig.t() < 40.0, "never started dancing");
         let fresh = rig.fresh();
         let commands = forager.tick(rig.t(), fresh.as_ref());
-        apply(&mut rig, commands);
+        rig.apply(commands);
     }
     let commands = forager.emergency_stop(rig.t());
-    apply(&mut rig, commands);
+    rig.apply(commands);
     for _ in 0..600 {
         let fresh = rig.fresh();
         let commands = forager.tick(rig.t(), fresh.as_ref());

@@ -8,6 +8,8 @@ use std::time::{Duration, Instant};
 use ardrone::proto::navdata::{MajorState, Navdata};
 use ardrone::proto::session::{Port, Session, SessionConfig};
 use mission::estimate::DeadReckoning;
+use mission::forager::Command;
+use mission::plan::{FlightPlan, Plane, Shape};
 use sim::dynamics::Body;
 use sim::firmware::{Firmware, FirmwareConfig};
 
@@ -97,6 +99,19 @@ impl Rig {
         }
     }
 
+    /// Hands a mission machine's commands to the session, as the daemon does.
+    pub fn apply(&mut self, commands: impl IntoIterator<Item = Command>) {
+        for command in commands {
+            match command {
+                Command::Takeoff => self.session.takeoff(),
+                Command::Land => self.session.land(),
+                Command::Hover => self.session.hover(),
+                Command::Move(p) => self.session.set_pcmd(p),
+                Command::Emergency => self.session.emergency(self.now),
+            }
+        }
+    }
+
     /// The newest navdata if it arrived in the last step.
     pub fn fresh(&mut self) -> Option<Navdata> {
         if self.step() {
@@ -104,5 +119,21 @@ impl Rig {
         } else {
             None
         }
+    }
+}
+
+/// One lap of `shape` at 1.9 m and 0.4 m/s, pausing 1 s at each vertex, in the
+/// vertical plane facing a follower to the south.
+pub fn facing_follower(shape: Shape) -> FlightPlan {
+    FlightPlan {
+        shape,
+        centre: [0.0, 0.0],
+        altitude: 1.9,
+        speed: 0.4,
+        laps: 1,
+        vertex_hover: 1.0,
+        plane: Plane::Vertical {
+            facing_yaw_deg: 180.0,
+        },
     }
 }
