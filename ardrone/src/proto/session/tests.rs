@@ -112,6 +112,18 @@ impl Harness {
         h
     }
 
+    /// Connected, flying, then an emergency raised and confirmed by the drone.
+    fn in_emergency() -> Self {
+        let mut h = Self::connected(ScriptedDrone::new());
+        h.session.takeoff();
+        h.run(Duration::from_millis(300));
+        h.session.emergency(h.now);
+        h.run_until(Duration::from_secs(2), |e| {
+            e.contains(&Event::EmergencyChanged { emergency: true })
+        });
+        h
+    }
+
     fn sent_commands(&self) -> Vec<Numbered> {
         self.sent
             .iter()
@@ -506,13 +518,7 @@ fn takeoff_commanded_before_the_first_navdata_is_kept() {
 
 #[test]
 fn emergency_cuts_and_reset_clears_without_restarting_motors() {
-    let mut h = Harness::connected(ScriptedDrone::new());
-    h.session.takeoff();
-    h.run(Duration::from_millis(300));
-    h.session.emergency(h.now);
-    h.run_until(Duration::from_secs(2), |e| {
-        e.contains(&Event::EmergencyChanged { emergency: true })
-    });
+    let mut h = Harness::in_emergency();
     h.run(Duration::from_millis(200));
     assert!(!h.drone.flying);
     let last = h.drone.refs().last().unwrap();
@@ -624,13 +630,7 @@ fn wakeups_repeat_until_the_drone_answers() {
 
 #[test]
 fn a_reset_right_after_an_emergency_still_raises_bit_8_anew() {
-    let mut h = Harness::connected(ScriptedDrone::new());
-    h.session.takeoff();
-    h.run(Duration::from_millis(300));
-    h.session.emergency(h.now);
-    h.run_until(Duration::from_secs(2), |e| {
-        e.contains(&Event::EmergencyChanged { emergency: true })
-    });
+    let mut h = Harness::in_emergency();
     // At once, before a tick has sent the bit clear: the firmware only toggles on a
     // rising edge, so the session must drop the bit for one REF first.
     h.session.reset_emergency(h.now);
