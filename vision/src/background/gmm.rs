@@ -89,12 +89,7 @@ impl GmmDetector {
     /// Learns `frame` and writes its foreground mask.
     pub fn apply(&mut self, frame: &RgbImage, mask: &mut Mask) {
         let (w, h) = (self.width, self.height);
-        assert_eq!(
-            frame.dimensions(),
-            (w as u32, h as u32),
-            "frame size changed"
-        );
-        mask.fit(w, h);
+        super::fit_output((w, h), frame.dimensions(), mask);
         let alpha = self.learning_rate();
         self.frames += 1;
         let c = self.config;

@@ -118,12 +118,7 @@ impl Mog2 {
     /// `mask` (all background while warming up).
     pub fn apply(&mut self, frame: &GrayImage, frozen: &[Rect], mask: &mut Mask) {
         let (w, h) = (self.width, self.height);
-        assert_eq!(
-            frame.dimensions(),
-            (w as u32, h as u32),
-            "frame size changed"
-        );
-        mask.fit(w, h);
+        super::fit_output((w, h), frame.dimensions(), mask);
         self.frames += 1;
         let alpha = 1.0 / (2 * self.frames).min(self.config.history) as f32;
         self.gain = if self.config.compensate_exposure && self.frames > 1 {
