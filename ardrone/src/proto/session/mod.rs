@@ -314,7 +314,9 @@ impl Session {
     /// Cut the motors now. The latch then says "landed", so that clearing the
     /// emergency later does not start the motors again.
     pub fn emergency(&mut self, now: Instant) {
-        if !self.drone_state().contains(DroneState::EMERGENCY) {
+        // Idempotent while the drone has not confirmed yet: a second toggle would
+        // raise bit 8 again and the firmware would take it as a reset.
+        if !self.drone_state().contains(DroneState::EMERGENCY) && !self.toggling_to(true) {
             self.toggle_emergency(true, now);
         }
         self.pcmd = Pcmd::HOVER;
@@ -323,10 +325,14 @@ impl Session {
 
     /// Leave the emergency state (the drone stays landed).
     pub fn reset_emergency(&mut self, now: Instant) {
-        if self.drone_state().contains(DroneState::EMERGENCY) {
+        if self.drone_state().contains(DroneState::EMERGENCY) && !self.toggling_to(false) {
             self.toggle_emergency(false, now);
             self.set_intent(FlightIntent::Landed);
         }
+    }
+
+    fn toggling_to(&self, target: bool) -> bool {
+        self.emergency_toggle.is_some_and(|t| t.target == target)
     }
 
     fn toggle_emergency(&mut self, target: bool, now: Instant) {

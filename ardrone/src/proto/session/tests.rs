@@ -629,6 +629,41 @@ fn wakeups_repeat_until_the_drone_answers() {
 }
 
 #[test]
+fn asking_twice_for_an_emergency_cuts_once() {
+    let mut h = Harness::new(ScriptedDrone::new());
+    h.run_until(Duration::from_secs(2), |e| e.contains(&Event::Connected));
+    h.session.takeoff();
+    h.run(Duration::from_millis(300));
+    assert!(h.drone.flying);
+    // Two callers (an operator and a mission) at once, and one more after the bit
+    // went out but before navdata confirmed it: still one rising edge, so the
+    // drone stays cut rather than being reset.
+    h.session.emergency(h.now);
+    h.session.emergency(h.now);
+    while !h.drone.refs().any(|r| r.contains(RefFlags::EMERGENCY)) {
+        h.now += STEP;
+        h.step();
+    }
+    let confirmed = |h: &Harness| {
+        h.events
+            .contains(&Event::EmergencyChanged { emergency: true })
+    };
+    assert!(!confirmed(&h), "too late to test the race");
+    h.session.emergency(h.now);
+    h.run_until(Duration::from_secs(2), |e| {
+        e.contains(&Event::EmergencyChanged { emergency: true })
+    });
+    h.run(Duration::from_millis(300));
+    assert!(h.drone.state.contains(DroneState::EMERGENCY));
+    let refs: Vec<RefFlags> = h.drone.refs().collect();
+    let rising = refs
+        .windows(2)
+        .filter(|w| !w[0].contains(RefFlags::EMERGENCY) && w[1].contains(RefFlags::EMERGENCY))
+        .count();
+    assert_eq!(rising, 1, "one toggle");
+}
+
+#[test]
 fn a_reset_right_after_an_emergency_still_raises_bit_8_anew() {
     let mut h = Harness::in_emergency();
     // At once, before a tick has sent the bit clear: the firmware only toggles on a
