@@ -4,7 +4,8 @@
 
 #![allow(clippy::unwrap_used)]
 
-use std::net::{IpAddr, Ipv4Addr};
+mod common;
+
 use std::time::Duration;
 
 use ardrone::proto::config::{ConfigIds, ConfigValue};
@@ -21,13 +22,7 @@ use sim::{SimConfig, Simulator};
 
 /// A fleet on addresses of its own (127.x.y.2 and up), so tests run in parallel.
 async fn fleet(n: usize, video: bool) -> Simulator {
-    let IpAddr::V4(first) = ardrone::testing::unique_loopback_ip() else {
-        unreachable!()
-    };
-    // Leave room after `first` for the fleet: take a fresh /24-aligned block.
-    let o = first.octets();
-    let first = Ipv4Addr::new(o[0], o[1], o[2].wrapping_add(100), 2 + (o[3] % 50) * 4);
-    let mut config = SimConfig::fleet(n, first, Environment::Indoor, 5);
+    let mut config = SimConfig::fleet(n, common::fleet_base(100), Environment::Indoor, 5);
     config.video = video;
     Simulator::start(config).await.unwrap()
 }

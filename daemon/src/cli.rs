@@ -18,6 +18,47 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// The whole mission against an embedded simulator: a forager on 127.0.0.2
+    /// dances, a follower on 127.0.0.3 films it and decodes the message.
+    Demo(DemoArgs),
+    /// The ground-station service (systemd `Type=notify`): flies the configured
+    /// drones, serves the control API, writes a report for every mission run.
+    Daemon {
+        #[arg(long)]
+        config: PathBuf,
+    },
+    /// Validate a daemon config without flying anything.
+    CheckConfig {
+        file: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+    /// A running daemon's drones and mission.
+    Status {
+        #[command(flatten)]
+        api: ApiArgs,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Start a mission on a running daemon.
+    Mission {
+        #[command(subcommand)]
+        command: MissionCommand,
+    },
+    /// Land every drone of a running daemon (and end its mission).
+    Land {
+        #[command(flatten)]
+        api: ApiArgs,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Cut every drone's motors now. They fall.
+    Emergency {
+        #[command(flatten)]
+        api: ApiArgs,
+        #[arg(long)]
+        json: bool,
+    },
     /// Talk to one drone directly.
     Drone(DroneArgs),
     /// Run simulated AR.Drone 2.0s on loopback addresses until interrupted.
@@ -48,6 +89,49 @@ pub enum Command {
     Video {
         #[command(subcommand)]
         command: VideoCommand,
+    },
+}
+
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// One pattern, or `all` (one round each).
+    #[arg(long, default_value = "all", value_parser = ["all", "triangle", "circle", "rectangle"])]
+    pub pattern: String,
+    /// Print one JSON summary instead of the human lines.
+    #[arg(long)]
+    pub json: bool,
+    /// Where the report goes (a folder per run inside).
+    #[arg(long, default_value = "mrocs-demo")]
+    pub out: PathBuf,
+    /// The simulated forager's address; the follower takes the next one. Loopback only.
+    #[arg(long, default_value = "127.0.0.2")]
+    pub addr: Ipv4Addr,
+}
+
+/// Where the daemon's control API is.
+#[derive(Debug, Args)]
+pub struct ApiArgs {
+    /// The API's address (`host:port`).
+    #[arg(long, env = "MROCS_API", default_value = "127.0.0.1:7411")]
+    pub api: String,
+    /// The bearer token, if the daemon wants one.
+    #[arg(long, env = "MROCS_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// Take the address and the token from this daemon config instead (it wins
+    /// over `--api` and `--token`).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum MissionCommand {
+    /// Start the mission NAME from the daemon's config.
+    Start {
+        name: String,
+        #[command(flatten)]
+        api: ApiArgs,
+        #[arg(long)]
+        json: bool,
     },
 }
 

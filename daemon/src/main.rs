@@ -1,28 +1,28 @@
-//! `mrocs`: the MRoCS ground station.
-//!
-//! This binary owns the command line, the config-driven daemon (supervisor,
-//! sd_notify, signals, control API), the simulator front end, the demo, recordings
-//! and reports. Each subcommand lives in `commands/`.
+//! `mrocs`: the MRoCS ground station (see the library for the parts).
 
-mod cli;
-mod commands;
-mod media;
-
+use std::io::IsTerminal;
 use std::process::ExitCode;
 
 use clap::Parser;
+use mrocs::cli::{Cli, Command};
 
 fn main() -> ExitCode {
-    let cli = cli::Cli::parse();
-    // Logs go to stderr so that stdout stays clean for `--json`.
+    let cli = Cli::parse();
+    // A service logs what it does; a one-shot command only what went wrong.
+    let default_level = match cli.command {
+        Command::Daemon { .. } => "info",
+        _ => "warn",
+    };
+    // Logs go to stderr (the journal, under systemd) so stdout stays clean for `--json`.
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default_level)),
         )
+        .with_ansi(std::io::stderr().is_terminal())
         .with_writer(std::io::stderr)
         .init();
-    match commands::run(cli) {
+    match mrocs::commands::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             // One line: the cause chain joined, as the CLI contract asks.

@@ -2,7 +2,7 @@
 //! heading and integrated, altitude straight from the demo block, all relative to
 //! where the drone was when the estimate was reset (at take-off).
 
-use ardrone::proto::navdata::{Demo, MajorState, Navdata};
+use ardrone::proto::navdata::{Demo, DroneState, MajorState, Navdata};
 
 /// The estimated pose in the mission frame (x north of the reset point, y east,
 /// z up), heading clockwise from the heading at reset.
@@ -115,6 +115,10 @@ pub struct Observer {
     /// Percent, from the demo block; full until the first packet says otherwise.
     pub battery: u32,
     pub major: Option<MajorState>,
+    /// The drone reports its motors cut (by anyone, or by its own firmware).
+    pub emergency: bool,
+    /// Some packet since this observer started showed the drone off the ground.
+    left_ground: bool,
     last_tick: Option<f64>,
     last_navdata: Option<f64>,
 }
@@ -134,15 +138,27 @@ impl Default for Observer {
             estimate: DeadReckoning::new(),
             battery: 100,
             major: None,
+            emergency: false,
+            left_ground: false,
             last_tick: None,
             last_navdata: None,
         }
     }
 }
 
+/// After a landing is asked for, a drone never seen off the ground is believed
+/// landed only once it has said so for this long: the packets right after a
+/// take-off command still say LANDED, though the motors are spinning up.
+pub const LANDED_GRACE: f64 = 1.5;
+
 impl Observer {
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// Whether the drone is down, `landing_for` seconds after a landing was asked.
+    pub fn landed(&self, landing_for: f64) -> bool {
+        self.major == Some(MajorState::Landed) && (self.left_ground || landing_for >= LANDED_GRACE)
     }
 
     pub fn observe(
@@ -160,6 +176,11 @@ impl Observer {
                 self.battery = demo.vbat_flying_percentage;
             }
             self.major = nav.control_state().map(|c| c.major);
+            self.emergency = nav.state.contains(DroneState::EMERGENCY);
+            self.left_ground |= !matches!(
+                self.major,
+                None | Some(MajorState::Landed | MajorState::Default | MajorState::Init)
+            );
         }
         let silence = self.last_navdata.map_or(0.0, |t| now - t);
         Observation { dt, silence }

@@ -24,6 +24,8 @@ pub struct FollowerConfig {
     pub gains: Gains,
     pub takeoff_timeout: f64,
     pub settle_timeout: f64,
+    /// After this long landing, the land command is sent again.
+    pub landing_timeout: f64,
     /// The longest it watches before giving up with `none`.
     pub watch_timeout: f64,
     /// A recognition counts once it reaches this confidence...
@@ -46,6 +48,7 @@ impl Default for FollowerConfig {
             gains: Gains::default(),
             takeoff_timeout: 10.0,
             settle_timeout: 20.0,
+            landing_timeout: 20.0,
             watch_timeout: 120.0,
             min_confidence: 0.55,
             confirmations: 2,
@@ -129,6 +132,28 @@ impl Follower {
         vec![Command::Emergency]
     }
 
+    /// The operator's landing (see `Forager::land_now`).
+    pub fn land_now(&mut self, now: f64) -> Vec<Command> {
+        match self.phase {
+            FollowerPhase::Landing | FollowerPhase::Landed => Vec::new(),
+            FollowerPhase::Start => {
+                self.abort = Some(Abort::Operator);
+                self.enter(FollowerPhase::Landed, now);
+                Vec::new()
+            }
+            _ => {
+                self.abort = Some(Abort::Operator);
+                self.enter(FollowerPhase::Landing, now);
+                vec![Command::Land]
+            }
+        }
+    }
+
+    /// The estimated position, metres in the frame of the take-off point.
+    pub fn position(&self) -> [f64; 3] {
+        self.seen.estimate.pose().position
+    }
+
     fn enter(&mut self, phase: FollowerPhase, now: f64) {
         self.phase = phase;
         self.phase_since = now;
@@ -157,6 +182,14 @@ impl Follower {
     ) -> Vec<Command> {
         let mut out = Vec::new();
         let Observation { dt, silence } = self.seen.observe(now, navdata, self.config.magnetometer);
+        if self.seen.emergency
+            && !matches!(self.phase, FollowerPhase::Start | FollowerPhase::Landed)
+        {
+            // Motors cut: it is on the ground (or falling); nothing to command.
+            self.abort.get_or_insert(Abort::DroneEmergency);
+            self.enter(FollowerPhase::Landed, now);
+            return out;
+        }
         let airborne = matches!(
             self.phase,
             FollowerPhase::Settling | FollowerPhase::Watching
@@ -231,8 +264,12 @@ impl Follower {
                 }
             }
             FollowerPhase::Landing => {
-                if self.seen.major == Some(MajorState::Landed) {
+                if self.seen.landed(in_phase) {
                     self.enter(FollowerPhase::Landed, now);
+                } else if in_phase > self.config.landing_timeout {
+                    // Say it again: the latch is on, but a lost datagram costs nothing.
+                    self.phase_since = now;
+                    out.push(Command::Land);
                 }
             }
             FollowerPhase::Landed => {}
@@ -281,6 +318,58 @@ mod tests {
             reason: None,
             frames: 100,
         }
+    }
+
+    #[test]
+    fn a_landing_right_after_take_off_waits_for_the_truth() {
+        let mut f = Follower::new(FollowerConfig::default());
+        assert_eq!(f.tick(0.0, None, None), [Command::Takeoff]);
+        // The operator lands it before navdata shows the take-off: the packets
+        // still say LANDED, but the motors may be spinning up.
+        assert_eq!(f.land_now(0.05), [Command::Land]);
+        f.tick(0.1, Some(&nav(MajorState::Landed, 0)), None);
+        assert_eq!(*f.phase(), FollowerPhase::Landing, "not believed yet");
+        // Seen airborne, then down: landed.
+        f.tick(0.2, Some(&nav(MajorState::TakingOff, 100)), None);
+        f.tick(0.3, Some(&nav(MajorState::Landed, 0)), None);
+        assert_eq!(*f.phase(), FollowerPhase::Landed);
+        // Never off the ground: believed after the grace period.
+        let mut g = Follower::new(FollowerConfig::default());
+        g.tick(0.0, None, None);
+        g.land_now(0.05);
+        g.tick(1.0, Some(&nav(MajorState::Landed, 0)), None);
+        assert_eq!(*g.phase(), FollowerPhase::Landing);
+        g.tick(1.6, Some(&nav(MajorState::Landed, 0)), None);
+        assert_eq!(*g.phase(), FollowerPhase::Landed);
+    }
+
+    #[test]
+    fn a_drone_that_cuts_its_own_motors_ends_the_watch() {
+        let mut f = Follower::new(FollowerConfig::default());
+        f.tick(0.0, None, None);
+        f.tick(0.1, Some(&nav(MajorState::Hovering, 1000)), None);
+        let mut cut = nav(MajorState::Default, 0);
+        cut.state |= ardrone::proto::navdata::DroneState::EMERGENCY;
+        assert_eq!(f.tick(0.2, Some(&cut), None), []);
+        assert_eq!(*f.phase(), FollowerPhase::Landed);
+        assert_eq!(f.aborted(), Some(Abort::DroneEmergency));
+        assert_eq!(f.tick(0.3, Some(&cut), None), [], "and stays quiet");
+    }
+
+    #[test]
+    fn the_operator_can_land_it_at_any_time() {
+        let mut never = Follower::new(FollowerConfig::default());
+        assert_eq!(never.land_now(0.0), []);
+        assert_eq!(never.tick(0.1, None, None), [], "it never takes off");
+        let mut f = Follower::new(FollowerConfig::default());
+        f.tick(0.0, None, None);
+        f.tick(0.1, Some(&nav(MajorState::Hovering, 1000)), None);
+        assert_eq!(f.land_now(0.2), [Command::Land]);
+        assert_eq!(f.land_now(0.3), [], "once is enough");
+        assert_eq!(f.aborted(), Some(Abort::Operator));
+        f.tick(0.4, Some(&nav(MajorState::Landed, 0)), None);
+        assert_eq!(*f.phase(), FollowerPhase::Landed);
+        assert_eq!(f.report(), None);
     }
 
     #[test]

@@ -45,6 +45,10 @@ pub enum Abort {
     Timeout(&'static str),
     /// The operator's emergency stop.
     EmergencyStop,
+    /// The operator (or a daemon shutting down) asked for a landing.
+    Operator,
+    /// The drone reported its motors cut without this mission asking.
+    DroneEmergency,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -131,6 +135,24 @@ impl Forager {
         vec![Command::Emergency]
     }
 
+    /// The operator's landing: end the mission now, on the ground. A drone that has
+    /// not taken off yet never will.
+    pub fn land_now(&mut self, now: f64) -> Vec<Command> {
+        let mut out = Vec::new();
+        if self.phase == Phase::Start {
+            self.abort = Some(Abort::Operator);
+            self.enter(Phase::Landed, now);
+        } else {
+            self.land(now, Abort::Operator, &mut out);
+        }
+        out
+    }
+
+    /// The estimated position, metres in the frame of the take-off point.
+    pub fn position(&self) -> [f64; 3] {
+        self.seen.estimate.pose().position
+    }
+
     pub fn trajectory(&self) -> &Trajectory {
         &self.trajectory
     }
@@ -154,6 +176,12 @@ impl Forager {
     pub fn tick(&mut self, now: f64, navdata: Option<&Navdata>) -> Vec<Command> {
         let mut out = Vec::new();
         let Observation { dt, silence } = self.seen.observe(now, navdata, self.config.magnetometer);
+        if self.seen.emergency && !matches!(self.phase, Phase::Start | Phase::Landed) {
+            // Motors cut: it is on the ground (or falling); nothing to command.
+            self.abort.get_or_insert(Abort::DroneEmergency);
+            self.enter(Phase::Landed, now);
+            return out;
+        }
         let airborne = matches!(
             self.phase,
             Phase::Positioning | Phase::Dancing { .. } | Phase::Returning
@@ -240,7 +268,7 @@ impl Forager {
                 }
             }
             Phase::Landing => {
-                if self.seen.major == Some(MajorState::Landed) {
+                if self.seen.landed(in_phase) {
                     self.enter(Phase::Landed, now);
                 } else if in_phase > self.config.landing_timeout {
                     // Say it again: the latch is on, but a lost datagram costs nothing.

@@ -133,7 +133,8 @@ impl FlightPlan {
             } else {
                 0.0
             };
-        if lowest < 0.5 {
+        // Written so that a NaN altitude fails too.
+        if !(lowest >= 0.5 && self.altitude.is_finite()) {
             return Err(PlanError::TooLow(format!("{}", self.altitude)));
         }
         Ok(())

@@ -18,8 +18,9 @@ impl GeoBox {
     }
 }
 
+/// Every field has a default, so a config names only what it changes.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct SafetyPolicy {
     /// Battery percent below which the current round is finished, then the drone lands.
     pub battery_finish: u32,
@@ -74,6 +75,44 @@ pub enum Reason {
 }
 
 impl SafetyPolicy {
+    /// Checks the thresholds make sense together; the error names the field.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        if !(self.battery_land <= self.battery_return && self.battery_return <= self.battery_finish)
+        {
+            return Err((
+                "battery_land",
+                format!(
+                    "battery thresholds must rise land <= return <= finish (got {} / {} / {})",
+                    self.battery_land, self.battery_return, self.battery_finish
+                ),
+            ));
+        }
+        if self.battery_finish > 100 {
+            return Err(("battery_finish", "a battery percent is at most 100".into()));
+        }
+        if !(self.link_hover_after > 0.0
+            && self.link_hover_after < self.link_land_after
+            && self.link_land_after.is_finite())
+        {
+            return Err((
+                "link_hover_after",
+                "must be positive and shorter than link_land_after".into(),
+            ));
+        }
+        if !(self.ceiling > 0.0 && self.ceiling.is_finite()) {
+            return Err(("ceiling", "must be positive".into()));
+        }
+        if let Some(g) = self.geofence {
+            // Written so that NaN fails too.
+            if (0..3)
+                .any(|i| !(g.min[i] < g.max[i] && g.min[i].is_finite() && g.max[i].is_finite()))
+            {
+                return Err(("geofence", "min must be below max on every axis".into()));
+            }
+        }
+        Ok(())
+    }
+
     /// Judges one moment: the estimated position, the battery, the navdata silence.
     pub fn assess(&self, position: [f64; 3], battery: u32, silence: f64) -> Verdict {
         if silence >= self.link_land_after {
@@ -104,6 +143,29 @@ impl SafetyPolicy {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn validation_names_the_bad_field() {
+        assert_eq!(SafetyPolicy::default().validate(), Ok(()));
+        let upside_down = SafetyPolicy {
+            battery_land: 40,
+            ..SafetyPolicy::default()
+        };
+        assert_eq!(upside_down.validate().unwrap_err().0, "battery_land");
+        let no_ceiling = SafetyPolicy {
+            ceiling: 0.0,
+            ..SafetyPolicy::default()
+        };
+        assert_eq!(no_ceiling.validate().unwrap_err().0, "ceiling");
+        let flat = SafetyPolicy {
+            geofence: Some(GeoBox {
+                min: [0.0; 3],
+                max: [1.0, 1.0, 0.0],
+            }),
+            ..SafetyPolicy::default()
+        };
+        assert_eq!(flat.validate().unwrap_err().0, "geofence");
+    }
 
     #[test]
     fn the_most_urgent_verdict_wins() {

@@ -118,10 +118,8 @@ fn a_geofence_breach_stops_and_lands() {
     );
 }
 
-#[test]
-fn the_emergency_stop_cuts_the_motors_mid_dance() {
-    let mut rig = Rig::new();
-    let mut forager = Forager::new(ForagerConfig::new(square())).unwrap();
+/// Connects and flies the forager until its dance begins.
+fn fly_until_dancing(rig: &mut Rig, forager: &mut Forager) {
     rig.run_until(5.0, |r| r.session.is_ready());
     while !matches!(forager.phase(), Phase::Dancing { .. }) {
         assert!(rig.t() < 40.0, "never started dancing");
@@ -129,6 +127,13 @@ fn the_emergency_stop_cuts_the_motors_mid_dance() {
         let commands = forager.tick(rig.t(), fresh.as_ref());
         rig.apply(commands);
     }
+}
+
+#[test]
+fn the_emergency_stop_cuts_the_motors_mid_dance() {
+    let mut rig = Rig::new();
+    let mut forager = Forager::new(ForagerConfig::new(square())).unwrap();
+    fly_until_dancing(&mut rig, &mut forager);
     let commands = forager.emergency_stop(rig.t());
     rig.apply(commands);
     for _ in 0..600 {
@@ -139,4 +144,30 @@ fn the_emergency_stop_cuts_the_motors_mid_dance() {
     assert_eq!(forager.aborted(), Some(Abort::EmergencyStop));
     assert_eq!(rig.firmware.phase(), FirmwarePhase::Emergency);
     assert_eq!(rig.body.position[2], 0.0, "fell to the ground");
+}
+
+#[test]
+fn the_operator_lands_it_mid_dance_and_it_knows_where_it_is() {
+    let mut rig = Rig::new();
+    let mut forager = Forager::new(ForagerConfig::new(square())).unwrap();
+    fly_until_dancing(&mut rig, &mut forager);
+    let commands = forager.land_now(rig.t());
+    assert_eq!(commands, [mission::forager::Command::Land]);
+    rig.apply(commands);
+    let end = rig.t() + 20.0;
+    while rig.t() < end && *forager.phase() != Phase::Landed {
+        let fresh = rig.fresh();
+        let commands = forager.tick(rig.t(), fresh.as_ref());
+        rig.apply(commands);
+    }
+    assert_eq!(*forager.phase(), Phase::Landed);
+    assert_eq!(forager.aborted(), Some(Abort::Operator));
+    assert_eq!(rig.firmware.phase(), FirmwarePhase::Landed);
+    let [x, y, _] = forager.position();
+    let truth = rig.body.position;
+    assert!(
+        (x - truth[0]).hypot(y - truth[1]) < 0.3,
+        "estimate {:?} vs truth {truth:?}",
+        forager.position()
+    );
 }

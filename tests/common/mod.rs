@@ -58,3 +58,13 @@ pub fn one_line_error(out: &Output) -> String {
     );
     err
 }
+
+/// A block of loopback addresses of this test process's own (127.x.y.z and up), for
+/// a simulated fleet; `lane` keeps the blocks of different test files apart.
+pub fn fleet_base(lane: u8) -> std::net::Ipv4Addr {
+    let std::net::IpAddr::V4(first) = ardrone::testing::unique_loopback_ip() else {
+        unreachable!("loopback addresses here are IPv4")
+    };
+    let o = first.octets();
+    std::net::Ipv4Addr::new(o[0], o[1], o[2].wrapping_add(lane), 2 + (o[3] % 50) * 4)
+}

@@ -1,5 +1,7 @@
 //! One module per subcommand; `run` dispatches.
 
+pub mod control;
+mod demo;
 mod drone;
 mod eval;
 mod navdata;
@@ -7,10 +9,19 @@ mod recognize;
 mod sim;
 mod video;
 
-use crate::cli::{Cli, Command, NavdataCommand, VideoCommand};
+use crate::cli::{Cli, Command, MissionCommand, NavdataCommand, VideoCommand};
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Demo(args) => runtime()?.block_on(demo::run(args)),
+        Command::Daemon { config } => runtime()?.block_on(crate::service::serve(&config)),
+        Command::CheckConfig { file, json } => check_config(&file, json),
+        Command::Status { api, json } => control::status(&api, json),
+        Command::Mission {
+            command: MissionCommand::Start { name, api, json },
+        } => control::start(&name, &api, json),
+        Command::Land { api, json } => control::land(&api, json),
+        Command::Emergency { api, json } => control::emergency(&api, json),
         Command::Drone(args) => runtime()?.block_on(drone::run(args)),
         Command::Sim(args) => runtime()?.block_on(sim::run(args)),
         Command::Navdata {
@@ -27,6 +38,28 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             command: VideoCommand::Decode { file, out, json },
         } => video::decode(&file, &out, json),
     }
+}
+
+/// `mrocs check-config FILE`: parses and validates, flies nothing.
+fn check_config(file: &std::path::Path, json: bool) -> anyhow::Result<()> {
+    let config = crate::config::Config::load(file)?;
+    if json {
+        println!("{}", serde_json::json!({ "ok": true, "config": config }));
+    } else {
+        println!(
+            "{}: ok ({} drones, missions: {}; control API on {})",
+            file.display(),
+            config.drones.len(),
+            config
+                .missions
+                .keys()
+                .cloned()
+                .collect::<Vec<_>>()
+                .join(", "),
+            config.control.bind
+        );
+    }
+    Ok(())
 }
 
 fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {

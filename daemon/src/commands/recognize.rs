@@ -5,12 +5,11 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Context;
-use image::{GrayImage, Luma};
 use serde_json::json;
-use vision::region::fill_holes;
 use vision::{Method, Recognizer};
 
 use crate::media;
+use crate::service::report::write_debug_images;
 
 pub fn run(
     file: &Path,
@@ -43,7 +42,7 @@ pub fn run(
     }
     let outcome = recognizer.outcome();
     if let Some(dir) = debug_dir {
-        write_debug(dir, &recognizer)
+        write_debug_images(dir, &recognizer)
             .with_context(|| format!("writing debug images to {}", dir.display()))?;
     }
     if as_json {
@@ -69,29 +68,5 @@ pub fn run(
             outcome.reason.map_or(String::new(), |r| format!(": {r}")),
         );
     }
-    Ok(())
-}
-
-/// The paper's Figures 11 and 12 (fused mask, filled shape) and the track.
-fn write_debug(dir: &Path, recognizer: &Recognizer) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir)?;
-    let Some(fused) = recognizer.fused() else {
-        return Ok(());
-    };
-    fused.to_image().save(dir.join("fused.png"))?;
-    fill_holes(fused).to_image().save(dir.join("filled.png"))?;
-    let mut track = GrayImage::new(fused.width() as u32, fused.height() as u32);
-    for p in recognizer.track() {
-        let (x, y) = (p.x.round() as i64, p.y.round() as i64);
-        if x >= 0 && y >= 0 && (x as u32) < track.width() && (y as u32) < track.height() {
-            // Seen points white, coasted ones grey.
-            track.put_pixel(
-                x as u32,
-                y as u32,
-                Luma([if p.visible { 255 } else { 110 }]),
-            );
-        }
-    }
-    track.save(dir.join("track.png"))?;
     Ok(())
 }

@@ -1,0 +1,170 @@
+//! `mrocs demo`: the daemon's mission logic against an embedded simulated world. A
+//! forager on 127.0.0.2 dances each pattern, a follower on 127.0.0.3 films it,
+//! recognises the pattern from the decoded H.264 and reads the message; every round
+//! is reported as in the daemon.
+
+use std::net::{IpAddr, Ipv4Addr};
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use serde_json::json;
+use sim::render::Environment;
+use sim::{SimConfig, Simulator};
+use tokio::sync::watch;
+
+use crate::cli::DemoArgs;
+use crate::commands::control::round_line;
+use crate::commands::shutdown_signal;
+use crate::config::Config;
+use crate::service::fleet;
+use crate::service::report::RunState;
+use crate::service::runner::{self, Directive, Member, MissionSpec, MissionStatus};
+
+/// The demo flies `examples/sim.toml`, built in, so the two cannot drift apart.
+const SIM_CONFIG: &str = include_str!("../../../examples/sim.toml");
+/// The simulation seed the demo is known to fly well with.
+const SEED: u64 = 11;
+
+pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
+    if !args.addr.is_loopback() {
+        bail!(
+            "--addr {}: the simulator lives on loopback (127.0.0.2 and up)",
+            args.addr
+        );
+    }
+    let mut config = Config::parse(SIM_CONFIG, Path::new("examples/sim.toml"))?;
+    let follower_ip = Ipv4Addr::from(u32::from(args.addr) + 1);
+    config.drones[0].address = IpAddr::V4(args.addr);
+    config.drones[1].address = IpAddr::V4(follower_ip);
+    config.reports.dir = args.out.clone();
+    let mission = config
+        .missions
+        .get("paper")
+        .context("examples/sim.toml has no paper mission")?;
+    let mut spec = MissionSpec::new(&config, "demo", mission);
+    if args.pattern != "all" {
+        spec.rounds.retain(|r| r.pattern.name() == args.pattern);
+    }
+
+    let t0 = Instant::now();
+    eprintln!(
+        "mrocs demo: simulating a forager on {} and a follower on {follower_ip}, 5 m apart",
+        args.addr
+    );
+    let sim = Simulator::start(SimConfig::fleet(2, args.addr, Environment::Indoor, SEED))
+        .await
+        .context("starting the simulator")?;
+    let mut slots = fleet::connect_all(&config.drones).await;
+    let mut crew = Vec::new();
+    for slot in &mut slots {
+        let Some(drone) = slot.drone.take() else {
+            bail!(
+                "simulated drone {} did not answer: {}",
+                slot.config.name,
+                slot.error.as_deref().unwrap_or("?")
+            );
+        };
+        crew.push(Member {
+            name: slot.config.name.clone(),
+            drone,
+        });
+    }
+    let (Some(follower), Some(forager)) = (crew.pop(), crew.pop()) else {
+        bail!("the demo needs two drones");
+    };
+
+    let (directive, directives) = watch::channel(Directive::Fly);
+    let (progress_tx, mut progress) = watch::channel(None);
+    let mut task = tokio::spawn(runner::run(
+        spec,
+        forager,
+        follower,
+        directives,
+        progress_tx,
+    ));
+    let mut shown = String::new();
+    let mut interrupted = false;
+    let summary = loop {
+        tokio::select! {
+            result = &mut task => break result.context("the mission task")??,
+            Ok(()) = progress.changed() => {
+                let line = progress.borrow_and_update().as_ref().and_then(live_line);
+                if let Some(line) = line.filter(|l| *l != shown) {
+                    eprintln!("[{:6.1} s] {line}", t0.elapsed().as_secs_f64());
+                    shown = line;
+                }
+            }
+            _ = shutdown_signal(), if !interrupted => {
+                eprintln!("interrupted: landing both drones");
+                interrupted = true;
+                directive.send_replace(Directive::Shutdown);
+            }
+        }
+    };
+    drop(sim);
+
+    let seconds = t0.elapsed().as_secs_f64();
+    if args.json {
+        let rounds: Vec<_> = summary
+            .rounds
+            .iter()
+            .map(|r| {
+                json!({
+                    "sent": r.sent, "recognized": r.recognized, "confidence": r.confidence,
+                    "message": r.message, "message_sent": r.message_sent, "correct": r.correct,
+                    "seconds": r.seconds, "recording": r.recording, "report": r.dir,
+                })
+            })
+            .collect();
+        println!(
+            "{}",
+            json!({
+                "rounds": rounds,
+                "recognized": summary.correct(),
+                "total": summary.rounds.len(),
+                "state": summary.state,
+                "report": summary.dir,
+                "seconds": seconds,
+            })
+        );
+    } else {
+        for r in &summary.rounds {
+            println!(
+                "{}\n  report: {}",
+                round_line(&serde_json::to_value(r)?),
+                r.dir.display()
+            );
+        }
+        println!(
+            "{}/{} recognised in {seconds:.0} s; the whole report is in {}",
+            summary.correct(),
+            summary.rounds.len(),
+            summary.dir.display()
+        );
+    }
+    if summary.state == RunState::Failed {
+        bail!(
+            "the mission failed; see {}",
+            summary.dir.join("events.jsonl").display()
+        );
+    }
+    Ok(())
+}
+
+/// `round 1/3 (triangle): forager Dancing(1), follower Watching`.
+fn live_line(status: &MissionStatus) -> Option<String> {
+    let r = status.current.as_ref()?;
+    let verdict = r.recognized.map_or(String::new(), |p| {
+        format!(
+            "; recognised {p}{}",
+            r.message
+                .as_ref()
+                .map_or(String::new(), |m| format!(" = {m:?}"))
+        )
+    });
+    Some(format!(
+        "round {}/{} ({}): forager {}, follower {}{verdict}",
+        r.round, status.summary.rounds_planned, r.sent, r.forager_phase, r.follower_phase
+    ))
+}

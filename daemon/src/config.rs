@@ -1,0 +1,830 @@
+//! The daemon's configuration: one TOML file, every table `deny_unknown_fields`,
+//! and every error naming the file, the line and column, and the key.
+//!
+//! Parsing is two passes over the same text: serde (through `serde_path_to_error`,
+//! which knows the key path) for the shape, then [`Config::validate`] for what the
+//! types cannot say (unique names, a forager and a follower for every mission, one
+//! meaning per pattern). Both kinds of error are located through the spanned TOML
+//! tree, so a user always gets `file:line:column: key: what is wrong`.
+
+use std::collections::BTreeMap;
+use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use std::path::{Path, PathBuf};
+
+use ardrone::DroneAddr;
+use mission::plan::{FlightPlan, Plane, Shape};
+use mission::safety::SafetyPolicy;
+use mission::vocabulary::Vocabulary;
+use serde::{Deserialize, Serialize};
+use vision::{Method, Pattern};
+
+/// The control API's port when `control.bind` does not say.
+pub const DEFAULT_API_PORT: u16 = 7411;
+
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    #[serde(default)]
+    pub control: ControlConfig,
+    #[serde(default)]
+    pub reports: ReportsConfig,
+    #[serde(default)]
+    pub vision: VisionConfig,
+    #[serde(default)]
+    pub safety: SafetyPolicy,
+    #[serde(default)]
+    pub dance: DanceConfig,
+    /// `[[drone]]` tables. No default: a daemon flies only what it is told to.
+    #[serde(rename = "drone", default)]
+    pub drones: Vec<DroneConfig>,
+    /// `[mission.NAME]` tables.
+    #[serde(rename = "mission", default)]
+    pub missions: BTreeMap<String, MissionConfig>,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControlConfig {
+    /// Where the HTTP control API listens. Loopback by default: anything else
+    /// exposes the fleet's emergency stop to the network.
+    pub bind: SocketAddr,
+    /// A bearer token every request must carry... (never printed back)
+    #[serde(skip_serializing)]
+    pub token: Option<String>,
+    /// ...or a file holding it (kept out of the config, e.g. mode 0600).
+    pub token_file: Option<PathBuf>,
+}
+
+impl Default for ControlConfig {
+    fn default() -> Self {
+        Self {
+            bind: SocketAddr::new(IpAddr::V4(Ipv4Addr::LOCALHOST), DEFAULT_API_PORT),
+            token: None,
+            token_file: None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReportsConfig {
+    /// Where every mission run writes its report directory (recordings, PNGs,
+    /// telemetry). Relative paths are taken from the config file's folder.
+    pub dir: PathBuf,
+}
+
+impl Default for ReportsConfig {
+    fn default() -> Self {
+        Self {
+            dir: PathBuf::from("reports"),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VisionConfig {
+    /// `robust` (the default) or `paper`.
+    pub method: Method,
+    /// A recognition counts at this confidence...
+    pub min_confidence: f64,
+    /// ...seen in this many consecutive outcomes (one every `interval` seconds).
+    pub confirmations: u32,
+    pub interval: f64,
+    /// The longest the follower watches before reporting `none`, seconds.
+    pub watch_timeout: f64,
+}
+
+impl Default for VisionConfig {
+    fn default() -> Self {
+        Self {
+            method: Method::Robust,
+            min_confidence: 0.55,
+            confirmations: 2,
+            interval: 0.5,
+            watch_timeout: 90.0,
+        }
+    }
+}
+
+/// How the forager dances and where the follower watches from. The forager takes
+/// off facing the follower, `distance` metres in front of it.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DanceConfig {
+    /// Height of the pattern's centre, metres.
+    pub altitude: f64,
+    /// Along-path speed, m/s.
+    pub speed: f64,
+    /// Seconds held at each corner.
+    pub vertex_hover: f64,
+    pub triangle_side: f64,
+    pub circle_radius: f64,
+    /// Width and height, metres.
+    pub rectangle: [f64; 2],
+    /// The follower's hover height, metres.
+    pub follower_altitude: f64,
+}
+
+impl Default for DanceConfig {
+    fn default() -> Self {
+        Self {
+            // Low enough that the triangle's apex (+1.04 m) clears a 3 m ceiling.
+            altitude: 1.7,
+            speed: 0.5,
+            vertex_hover: 1.0,
+            triangle_side: 1.8,
+            circle_radius: 0.8,
+            rectangle: [2.0, 1.4],
+            follower_altitude: 1.6,
+        }
+    }
+}
+
+impl DanceConfig {
+    /// The forager's plan for `pattern`, centred on `centre` of its own take-off
+    /// frame, upright and facing the follower (which, seen from a forager that took
+    /// off facing it, looks along 180°).
+    pub fn plan(&self, pattern: Pattern, centre: [f64; 2]) -> Option<FlightPlan> {
+        let shape = match pattern {
+            Pattern::Triangle => Shape::Triangle {
+                side: self.triangle_side,
+            },
+            Pattern::Circle => Shape::Circle {
+                radius: self.circle_radius,
+                clockwise: false,
+            },
+            Pattern::Rectangle => Shape::Rectangle {
+                width: self.rectangle[0],
+                height: self.rectangle[1],
+            },
+            Pattern::None => return None,
+        };
+        Some(FlightPlan {
+            shape,
+            centre,
+            altitude: self.altitude,
+            speed: self.speed,
+            laps: 1,
+            vertex_hover: self.vertex_hover,
+            plane: Plane::Vertical {
+                facing_yaw_deg: 180.0,
+            },
+        })
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Role {
+    Forager,
+    Follower,
+}
+
+impl Role {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Forager => "forager",
+            Self::Follower => "follower",
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct DroneConfig {
+    pub name: String,
+    pub role: Role,
+    /// No default on purpose: see the network rule in `docs/architecture.md`.
+    pub address: IpAddr,
+    #[serde(default)]
+    pub ports: Ports,
+}
+
+impl DroneConfig {
+    pub fn addr(&self) -> DroneAddr {
+        DroneAddr {
+            ip: self.address,
+            navdata: self.ports.navdata,
+            video: self.ports.video,
+            at: self.ports.at,
+            control: self.ports.control,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Ports {
+    pub navdata: u16,
+    pub video: u16,
+    pub at: u16,
+    pub control: u16,
+}
+
+impl Default for Ports {
+    fn default() -> Self {
+        Self {
+            navdata: ardrone::ports::NAVDATA,
+            video: ardrone::ports::VIDEO,
+            at: ardrone::ports::AT,
+            control: ardrone::ports::CONTROL,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct MissionConfig {
+    /// The drone that dances; may be left out when exactly one drone is a forager.
+    pub forager: Option<String>,
+    /// The drone that watches; likewise.
+    pub follower: Option<String>,
+    pub rounds: Vec<RoundConfig>,
+}
+
+/// One dance: the pattern flown and the message it carries.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RoundConfig {
+    pub pattern: Pattern,
+    pub message: String,
+}
+
+/// A configuration error, located.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{}: {source}", path.display())]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{}:{line}:{column}: {}{message}", file.display(), key_prefix(key))]
+    Invalid {
+        file: PathBuf,
+        line: usize,
+        column: usize,
+        /// The key path, `drone[1].address` style (`.` for the whole document).
+        key: String,
+        message: String,
+    },
+}
+
+fn key_prefix(key: &str) -> String {
+    if key == "." {
+        String::new()
+    } else {
+        format!("{key}: ")
+    }
+}
+
+/// One step of a key path.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Key {
+    Name(String),
+    Index(usize),
+}
+
+fn name(s: &str) -> Key {
+    Key::Name(s.to_owned())
+}
+
+/// `drone[1].address`, the way `serde_path_to_error` prints paths.
+fn key_path(path: &[Key]) -> String {
+    let mut out = String::new();
+    for k in path {
+        match k {
+            Key::Name(n) if out.is_empty() => out.push_str(n),
+            Key::Name(n) => {
+                out.push('.');
+                out.push_str(n);
+            }
+            Key::Index(i) => out.push_str(&format!("[{i}]")),
+        }
+    }
+    if out.is_empty() { ".".to_owned() } else { out }
+}
+
+/// A semantic error found after parsing: where, and what.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Problem {
+    pub path: Vec<Key>,
+    pub message: String,
+}
+
+fn problem(path: Vec<Key>, message: impl Into<String>) -> Problem {
+    Problem {
+        path,
+        message: message.into(),
+    }
+}
+
+impl Config {
+    /// Reads, parses and validates `file`. Relative paths inside it are resolved
+    /// against its folder.
+    pub fn load(file: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(file).map_err(|source| ConfigError::Read {
+            path: file.to_owned(),
+            source,
+        })?;
+        let mut config = Self::parse(&text, file)?;
+        // Absolute, so that the daemon's working directory does not matter.
+        let base = file
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let base = base.canonicalize().unwrap_or_else(|_| base.to_owned());
+        if config.reports.dir.is_relative() {
+            config.reports.dir = base.join(&config.reports.dir);
+        }
+        if let Some(token_file) = &mut config.control.token_file {
+            if token_file.is_relative() {
+                *token_file = base.join(&*token_file);
+            }
+        }
+        Ok(config)
+    }
+
+    /// Parses and validates `text`; `file` only names it in errors.
+    pub fn parse(text: &str, file: &Path) -> Result<Self, ConfigError> {
+        let invalid = |span: Option<std::ops::Range<usize>>, key: String, message: String| {
+            let (line, column) = line_column(text, span.map_or(0, |s| s.start));
+            ConfigError::Invalid {
+                file: file.to_owned(),
+                line,
+                column,
+                key,
+                message,
+            }
+        };
+        let deserializer = toml::Deserializer::parse(text)
+            .map_err(|e| invalid(e.span(), ".".to_owned(), e.message().to_owned()))?;
+        let config: Config = serde_path_to_error::deserialize(deserializer).map_err(|e| {
+            let key = e.path().to_string();
+            let inner = e.into_inner();
+            invalid(inner.span(), key, inner.message().to_owned())
+        })?;
+        config.validate().map_err(|p| {
+            let span = span_of(text, &p.path);
+            invalid(span, key_path(&p.path), p.message)
+        })?;
+        Ok(config)
+    }
+
+    /// What serde cannot check.
+    pub fn validate(&self) -> Result<(), Problem> {
+        let drone_key = |i: usize, field: &str| vec![name("drone"), Key::Index(i), name(field)];
+        for (i, d) in self.drones.iter().enumerate() {
+            if d.name.trim().is_empty() {
+                return Err(problem(drone_key(i, "name"), "a drone needs a name"));
+            }
+            if let Some(j) = self.drones[..i].iter().position(|o| o.name == d.name) {
+                return Err(problem(
+                    drone_key(i, "name"),
+                    format!("drone {:?} is already drone[{j}]", d.name),
+                ));
+            }
+            if let Some(j) = self.drones[..i].iter().position(|o| o.addr() == d.addr()) {
+                return Err(problem(
+                    drone_key(i, "address"),
+                    format!("{} is already drone[{j}]'s address and ports", d.address),
+                ));
+            }
+            if d.address.is_unspecified() || d.address.is_multicast() {
+                return Err(problem(
+                    drone_key(i, "address"),
+                    format!("{} is not a drone's address", d.address),
+                ));
+            }
+        }
+        for (mission_name, m) in &self.missions {
+            let at = |rest: &[Key]| {
+                let mut path = vec![name("mission"), name(mission_name)];
+                path.extend_from_slice(rest);
+                path
+            };
+            if m.rounds.is_empty() {
+                return Err(problem(at(&[name("rounds")]), "a mission needs rounds"));
+            }
+            for (i, r) in m.rounds.iter().enumerate() {
+                let round = |field| at(&[name("rounds"), Key::Index(i), name(field)]);
+                if r.pattern == Pattern::None {
+                    return Err(problem(
+                        round("pattern"),
+                        "`none` cannot be danced: triangle, circle or rectangle",
+                    ));
+                }
+                if r.message.trim().is_empty() {
+                    return Err(problem(round("message"), "a round needs a message"));
+                }
+                // The follower decodes a pattern into one meaning.
+                if let Some(other) = m.rounds[..i]
+                    .iter()
+                    .find(|o| o.pattern == r.pattern && o.message != r.message)
+                {
+                    return Err(problem(
+                        round("message"),
+                        format!(
+                            "{} already means {:?} in this mission: one pattern, one message",
+                            r.pattern, other.message
+                        ),
+                    ));
+                }
+            }
+            for role in [Role::Forager, Role::Follower] {
+                self.pick(m, role).map_err(|message| {
+                    // At the naming key if there is one (named like the role).
+                    let mut path = at(&[]);
+                    if m.named(role).is_some() {
+                        path.push(name(role.name()));
+                    }
+                    problem(path, message)
+                })?;
+            }
+        }
+        self.safety
+            .validate()
+            .map_err(|(field, message)| problem(vec![name("safety"), name(field)], message))?;
+        let v = &self.vision;
+        if !(0.0..=1.0).contains(&v.min_confidence) {
+            return Err(problem(
+                vec![name("vision"), name("min_confidence")],
+                "a confidence is between 0 and 1",
+            ));
+        }
+        for (field, value) in [("interval", v.interval), ("watch_timeout", v.watch_timeout)] {
+            if !(value > 0.0 && value.is_finite()) {
+                return Err(problem(
+                    vec![name("vision"), name(field)],
+                    "must be a positive number of seconds",
+                ));
+            }
+        }
+        if v.confirmations == 0 {
+            return Err(problem(
+                vec![name("vision"), name("confirmations")],
+                "at least one",
+            ));
+        }
+        let d = &self.dance;
+        if !(d.vertex_hover >= 0.0 && d.vertex_hover.is_finite()) {
+            return Err(problem(
+                vec![name("dance"), name("vertex_hover")],
+                "must be zero or more seconds",
+            ));
+        }
+        for pattern in [Pattern::Triangle, Pattern::Circle, Pattern::Rectangle] {
+            if let Some(Err(e)) = self.dance.plan(pattern, [0.0; 2]).map(|p| p.validate()) {
+                return Err(problem(vec![name("dance")], format!("the {pattern}: {e}")));
+            }
+        }
+        if !(self.dance.follower_altitude >= 0.5
+            && self.dance.follower_altitude < self.safety.ceiling)
+        {
+            return Err(problem(
+                vec![name("dance"), name("follower_altitude")],
+                "must be at least 0.5 m and below the safety ceiling",
+            ));
+        }
+        let control = |field| vec![name("control"), name(field)];
+        match (&self.control.token, &self.control.token_file) {
+            (Some(_), Some(_)) => {
+                return Err(problem(
+                    control("token_file"),
+                    "give a token or a token_file, not both",
+                ));
+            }
+            (Some(t), None) if t.trim().is_empty() => {
+                return Err(problem(control("token"), "an empty token protects nothing"));
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// The drone a mission uses in `role`: the named one, or the only one.
+    pub fn pick(&self, mission: &MissionConfig, role: Role) -> Result<&DroneConfig, String> {
+        match mission.named(role) {
+            Some(n) => match self.drones.iter().find(|d| &d.name == n) {
+                Some(d) if d.role == role => Ok(d),
+                Some(d) => Err(format!(
+                    "drone {n:?} is a {}, not a {}",
+                    d.role.name(),
+                    role.name()
+                )),
+                None => Err(format!("no drone is named {n:?}")),
+            },
+            None => {
+                let mut them = self.drones.iter().filter(|d| d.role == role);
+                match (them.next(), them.next()) {
+                    (Some(d), None) => Ok(d),
+                    (None, _) => Err(format!("no drone has role {:?}", role.name())),
+                    (Some(_), Some(_)) => Err(format!(
+                        "several drones are {}s: name one with `{}`",
+                        role.name(),
+                        role.name()
+                    )),
+                }
+            }
+        }
+    }
+
+    /// The bearer token, read from `token_file` if that is how it is given.
+    pub fn token(&self) -> Result<Option<String>, ConfigError> {
+        match (&self.control.token, &self.control.token_file) {
+            (Some(t), _) => Ok(Some(t.clone())),
+            (None, Some(path)) => std::fs::read_to_string(path)
+                .map(|t| Some(t.trim().to_owned()))
+                .map_err(|source| ConfigError::Read {
+                    path: path.clone(),
+                    source,
+                }),
+            (None, None) => Ok(None),
+        }
+    }
+}
+
+impl MissionConfig {
+    /// The drone named for `role`, if the mission names one.
+    pub fn named(&self, role: Role) -> Option<&String> {
+        match role {
+            Role::Forager => self.forager.as_ref(),
+            Role::Follower => self.follower.as_ref(),
+        }
+    }
+
+    /// What the follower will read each pattern as.
+    pub fn vocabulary(&self) -> Vocabulary {
+        Vocabulary::new(self.rounds.iter().map(|r| (r.pattern, r.message.clone())))
+    }
+}
+
+/// 1-based line and column (in characters) of byte `offset`.
+fn line_column(text: &str, offset: usize) -> (usize, usize) {
+    let mut offset = offset.min(text.len());
+    while !text.is_char_boundary(offset) {
+        offset -= 1;
+    }
+    let before = &text[..offset];
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}
+
+/// The span of the value at `path` (or of the deepest part of it that exists).
+fn span_of(text: &str, path: &[Key]) -> Option<std::ops::Range<usize>> {
+    use toml::de::{DeTable, DeValue};
+    let root = DeTable::parse(text).ok()?;
+    let mut span = root.span();
+    let mut here = DeValue::Table(root.into_inner());
+    for key in path {
+        let next = match (&here, key) {
+            (DeValue::Table(t), Key::Name(n)) => t
+                .iter()
+                .find(|(k, _)| k.get_ref() == n)
+                .map(|(k, v)| (k.span(), v)),
+            (DeValue::Array(a), Key::Index(i)) => a.get(*i).map(|v| (v.span(), v)),
+            _ => None,
+        };
+        let Some((key_span, value)) = next else { break };
+        // A key's own span reads better than a table's (which may start far above).
+        span = match value.get_ref() {
+            DeValue::Table(_) | DeValue::Array(_) => key_span,
+            _ => value.span(),
+        };
+        here = value.get_ref().clone();
+    }
+    Some(span)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+[control]
+bind = "127.0.0.1:7411"
+
+[[drone]]
+name = "alpha"
+role = "forager"
+address = "127.0.0.2"
+
+[[drone]]
+name = "bravo"
+role = "follower"
+address = "127.0.0.3"
+
+[mission.survey]
+rounds = [
+  { pattern = "triangle", message = "victim found" },
+  { pattern = "circle", message = "area clear" },
+]
+"#;
+
+    fn err(text: &str) -> String {
+        Config::parse(text, Path::new("f.toml"))
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn a_good_config_parses_with_defaults() {
+        let c = Config::parse(GOOD, Path::new("f.toml")).unwrap();
+        assert_eq!(c.drones.len(), 2);
+        assert_eq!(c.drones[0].addr().navdata, 5554);
+        assert_eq!(c.vision, VisionConfig::default());
+        let m = &c.missions["survey"];
+        assert_eq!(c.pick(m, Role::Follower).unwrap().name, "bravo");
+        assert_eq!(m.vocabulary().message(Pattern::Circle), Some("area clear"));
+    }
+
+    #[test]
+    fn unknown_keys_are_located() {
+        let text = GOOD.replace("address = \"127.0.0.3\"", "adress = \"127.0.0.3\"");
+        assert_eq!(
+            err(&text),
+            "f.toml:13:1: drone[1].adress: unknown field `adress`, expected one of `name`, `role`, `address`, `ports`"
+        );
+        let text = GOOD.replace("[control]", "[control]\nport = 1");
+        assert!(err(&text).starts_with("f.toml:3:1: control.port: unknown field `port`"));
+    }
+
+    #[test]
+    fn bad_values_are_located() {
+        let text = GOOD.replace("127.0.0.2", "127.0.0.300");
+        let e = err(&text);
+        assert!(e.starts_with("f.toml:8:11: drone[0].address: "), "{e}");
+        let text = GOOD.replace("\"circle\"", "\"hexagon\"");
+        let e = err(&text);
+        assert!(
+            e.starts_with("f.toml:18:15: mission.survey.rounds[1].pattern: "),
+            "{e}"
+        );
+        assert!(e.contains("hexagon"), "{e}");
+        let e = err("[control\n");
+        assert!(e.starts_with("f.toml:1:"), "{e}");
+    }
+
+    #[test]
+    fn semantic_errors_are_located() {
+        let text = GOOD.replace("\"bravo\"", "\"alpha\"");
+        assert_eq!(
+            err(&text),
+            "f.toml:11:8: drone[1].name: drone \"alpha\" is already drone[0]"
+        );
+        let text = GOOD.replace(
+            "\"area clear\"",
+            "\"area clear\" },\n  { pattern = \"circle\", message = \"help\"",
+        );
+        assert_eq!(
+            err(&text),
+            "f.toml:19:35: mission.survey.rounds[2].message: circle already means \"area clear\" in this mission: one pattern, one message"
+        );
+        let text = GOOD.replace("role = \"follower\"", "role = \"forager\"");
+        let e = err(&text);
+        assert!(
+            e.starts_with("f.toml:15:10: mission.survey: several drones are foragers"),
+            "{e}"
+        );
+        let text = GOOD.replace("[mission.survey]", "[mission.survey]\nfollower = \"alpha\"");
+        assert_eq!(
+            err(&text),
+            "f.toml:16:12: mission.survey.follower: drone \"alpha\" is a forager, not a follower"
+        );
+        let text = format!("{GOOD}\n[safety]\nbattery_land = 50\n");
+        assert!(err(&text).contains("safety.battery_land: battery thresholds must rise"));
+        let e = err(&format!("{GOOD}\n[control]\n"));
+        assert_eq!(e, "f.toml:21:2: duplicate key");
+    }
+
+    #[test]
+    fn there_is_no_default_drone() {
+        let c = Config::parse("", Path::new("f.toml")).unwrap();
+        assert!(c.drones.is_empty() && c.missions.is_empty());
+        let e = err("[mission.m]\nrounds = [{ pattern = \"circle\", message = \"x\" }]\n");
+        assert!(e.contains("no drone has role \"forager\""), "{e}");
+    }
+
+    mod round_trip {
+        use super::*;
+        use proptest::prelude::*;
+
+        fn pattern() -> impl Strategy<Value = Pattern> {
+            prop_oneof![
+                Just(Pattern::Triangle),
+                Just(Pattern::Circle),
+                Just(Pattern::Rectangle)
+            ]
+        }
+
+        /// Valid configs: unique drones, a named forager and follower whenever
+        /// there are several, one message per pattern in each mission.
+        fn config() -> impl Strategy<Value = Config> {
+            (
+                (1usize..3, 1usize..3, any::<u16>(), 1u16..u16::MAX),
+                prop::collection::vec(
+                    (prop::collection::vec(pattern(), 1..5), "[a-z ]{1,12}"),
+                    0..3,
+                ),
+                (
+                    0.0..=1.0f64,
+                    1u32..5,
+                    0.05..3.0f64,
+                    1.0..300.0f64,
+                    any::<bool>(),
+                ),
+                (0.1..2.0f64, 0.0..3.0f64, prop::option::of("[!-~]{1,20}")),
+            )
+                .prop_map(|(drones, missions, vision, rest)| {
+                    let (foragers, followers, navdata_port, api_port) = drones;
+                    let roles = std::iter::repeat_n(Role::Forager, foragers)
+                        .chain(std::iter::repeat_n(Role::Follower, followers));
+                    let drones = roles
+                        .enumerate()
+                        .map(|(i, role)| DroneConfig {
+                            name: format!("{}{i}", role.name()),
+                            role,
+                            address: IpAddr::V4(Ipv4Addr::new(127, 0, 0, 2 + i as u8)),
+                            ports: Ports {
+                                navdata: navdata_port,
+                                ..Ports::default()
+                            },
+                        })
+                        .collect();
+                    let missions = missions
+                        .into_iter()
+                        .enumerate()
+                        .map(|(i, (patterns, word))| {
+                            let rounds = patterns
+                                .into_iter()
+                                .map(|p| RoundConfig {
+                                    pattern: p,
+                                    message: format!("{p}: {word}"),
+                                })
+                                .collect();
+                            let mission = MissionConfig {
+                                forager: (foragers > 1).then(|| "forager0".to_owned()),
+                                follower: (followers > 1).then(|| format!("follower{foragers}")),
+                                rounds,
+                            };
+                            (format!("m{i}"), mission)
+                        })
+                        .collect();
+                    let (min_confidence, confirmations, interval, watch_timeout, paper) = vision;
+                    let (speed, vertex_hover, token) = rest;
+                    Config {
+                        control: ControlConfig {
+                            bind: SocketAddr::new(IpAddr::V4(Ipv4Addr::LOCALHOST), api_port),
+                            token: None,
+                            token_file: token.map(PathBuf::from),
+                        },
+                        reports: ReportsConfig::default(),
+                        vision: VisionConfig {
+                            method: if paper { Method::Paper } else { Method::Robust },
+                            min_confidence,
+                            confirmations,
+                            interval,
+                            watch_timeout,
+                        },
+                        safety: SafetyPolicy::default(),
+                        dance: DanceConfig {
+                            speed,
+                            vertex_hover,
+                            ..DanceConfig::default()
+                        },
+                        drones,
+                        missions,
+                    }
+                })
+        }
+
+        proptest! {
+            #[test]
+            fn a_written_config_reads_back_the_same(config in config()) {
+                prop_assert_eq!(config.validate(), Ok(()));
+                let text = toml::to_string(&config).unwrap();
+                match Config::parse(&text, Path::new("f.toml")) {
+                    Ok(back) => prop_assert_eq!(back, config),
+                    Err(e) => prop_assert!(false, "{}\n{}", text, e),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn relative_paths_follow_the_config_file() {
+        let dir = std::env::temp_dir().join(format!("mrocs-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("d.toml");
+        std::fs::write(&file, "[control]\ntoken_file = \"token\"\n").unwrap();
+        std::fs::write(dir.join("token"), "s3cret\n").unwrap();
+        let c = Config::load(&file).unwrap();
+        assert_eq!(c.reports.dir, dir.join("reports"));
+        assert_eq!(c.token().unwrap().as_deref(), Some("s3cret"));
+        let missing = Config::load(&dir.join("nope.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(missing.contains("nope.toml"), "{missing}");
+    }
+}

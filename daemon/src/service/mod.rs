@@ -1,0 +1,487 @@
+//! `mrocs daemon --config FILE`: the ground station as a service. One task owns
+//! all state (the config, the drones, the mission in flight) and serves, in turn:
+//! signals, control-API requests, the end of a mission, reconnections, and a
+//! housekeeping tick for sd_notify's STATUS= and WATCHDOG=1.
+
+pub mod api;
+pub mod fleet;
+pub mod report;
+pub mod runner;
+pub mod system;
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use ardrone::Drone;
+use serde::Serialize;
+use tokio::sync::{mpsc, oneshot, watch};
+use tokio::task::{JoinHandle, JoinSet};
+use tokio_util::sync::CancellationToken;
+
+use crate::config::{Config, Role};
+use fleet::{DroneStatus, Slot};
+use report::Summary;
+use runner::{Directive, Member, MissionSpec, MissionStatus};
+use system::{Intent, Notifier, Signals};
+
+/// What the control API asks of the daemon.
+#[derive(Debug)]
+pub enum Request {
+    Status(oneshot::Sender<DaemonStatus>),
+    Start {
+        mission: String,
+        reply: oneshot::Sender<Result<Started, Refusal>>,
+    },
+    Land(oneshot::Sender<Action>),
+    Emergency(oneshot::Sender<Action>),
+}
+
+/// The whole daemon, as `mrocs status` shows it.
+#[derive(Debug, Clone, Serialize)]
+pub struct DaemonStatus {
+    pub version: &'static str,
+    pub config: PathBuf,
+    pub uptime_s: f64,
+    /// One line, as systemd's STATUS= shows it.
+    pub summary: String,
+    pub drones: Vec<DroneStatus>,
+    /// The missions the config defines.
+    pub missions: Vec<String>,
+    /// The mission in flight, or the last one.
+    pub mission: Option<MissionStatus>,
+    pub mission_running: bool,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Started {
+    pub mission: String,
+    pub forager: String,
+    pub follower: String,
+    pub rounds: usize,
+}
+
+/// Why a request was refused, with the HTTP status that says so.
+#[derive(Debug, Clone, Serialize)]
+pub struct Refusal {
+    #[serde(skip)]
+    pub status: u16,
+    pub error: String,
+}
+
+/// What a land or emergency request did.
+#[derive(Debug, Clone, Serialize)]
+pub struct Action {
+    /// The drones told.
+    pub drones: Vec<String>,
+    pub mission_stopped: Option<String>,
+}
+
+/// How long the shutdown waits for a mission to land and close its report, and
+/// then for any other flying drone to land.
+const MISSION_SHUTDOWN_LIMIT: Duration = Duration::from_secs(60);
+const LAND_LIMIT: Duration = Duration::from_secs(20);
+/// Missing drones are retried this often.
+const RECONNECT_EVERY: Duration = Duration::from_secs(10);
+
+struct Active {
+    name: String,
+    directive: watch::Sender<Directive>,
+    progress: watch::Receiver<Option<MissionStatus>>,
+    task: JoinHandle<anyhow::Result<Summary>>,
+}
+
+struct Daemon {
+    config_path: PathBuf,
+    config: Config,
+    slots: Vec<Slot>,
+    notifier: Notifier,
+    started: Instant,
+    mission: Option<Active>,
+    last_mission: Option<MissionStatus>,
+    reconnects: JoinSet<(String, Result<Drone, ardrone::DroneError>)>,
+    last_retry: Instant,
+    token: watch::Sender<Option<String>>,
+}
+
+/// Runs the daemon until SIGTERM or SIGINT, then lands everything and returns.
+pub async fn serve(config_path: &Path) -> anyhow::Result<()> {
+    let config = Config::load(config_path)?;
+    let token = config.token()?;
+    let recovered = report::recover(&config.reports.dir)
+        .with_context(|| format!("checking {}", config.reports.dir.display()))?;
+    for mp4 in &recovered.recordings {
+        tracing::warn!(
+            "recovered the recording {} from its raw stream",
+            mp4.display()
+        );
+    }
+    for run in &recovered.runs {
+        tracing::warn!(
+            "closed {} (the last daemon stopped mid-mission)",
+            run.display()
+        );
+    }
+    // Signals first, so that a SIGTERM while the drones connect is not lost.
+    let mut signals = Signals::new().context("installing signal handlers")?;
+    let bind = config.control.bind;
+    let listener = tokio::net::TcpListener::bind(bind)
+        .await
+        .with_context(|| format!("control API: cannot listen on {bind}"))?;
+    tracing::info!("control API on http://{bind}");
+    let (requests_tx, mut requests) = mpsc::channel(32);
+    let (token_tx, token_rx) = watch::channel(token);
+    let api_stop = CancellationToken::new();
+    let api = tokio::spawn(api::serve(
+        listener,
+        api::ApiState::new(requests_tx, token_rx),
+        api_stop.clone(),
+    ));
+
+    let slots = tokio::select! {
+        slots = fleet::connect_all(&config.drones) => slots,
+        _ = signals.next() => {
+            api_stop.cancel();
+            return Ok(());
+        }
+    };
+    let mut daemon = Daemon {
+        config_path: config_path.to_owned(),
+        config,
+        slots,
+        notifier: Notifier::default(),
+        started: Instant::now(),
+        mission: None,
+        last_mission: None,
+        reconnects: JoinSet::new(),
+        last_retry: Instant::now(),
+        token: token_tx,
+    };
+    let line = daemon.status_line();
+    tracing::info!("ready: {line}");
+    daemon.notifier.ready(&line);
+
+    let watchdog = Notifier::watchdog_interval();
+    let mut housekeeping = tokio::time::interval(
+        watchdog
+            .unwrap_or(Duration::from_secs(1))
+            .min(Duration::from_secs(1)),
+    );
+    loop {
+        let mission_end = async {
+            match daemon.mission.as_mut() {
+                Some(active) => (&mut active.task).await,
+                None => std::future::pending().await,
+            }
+        };
+        tokio::select! {
+            intent = signals.next() => match intent {
+                Intent::Shutdown => break,
+                Intent::Reload => daemon.reload().await,
+            },
+            Some(request) = requests.recv() => daemon.handle(request).await,
+            result = mission_end => daemon.mission_ended(result),
+            Some(Ok((name, result))) = daemon.reconnects.join_next(), if !daemon.reconnects.is_empty() => {
+                if let Some(slot) = daemon.slots.iter_mut().find(|s| s.config.name == name) {
+                    slot.settle(result);
+                }
+            }
+            _ = housekeeping.tick() => {
+                daemon.retry_missing();
+                let line = daemon.status_line();
+                daemon.notifier.status(&line);
+                if watchdog.is_some() {
+                    daemon.notifier.watchdog();
+                }
+            }
+        }
+    }
+
+    tracing::info!("stopping: landing every flying drone");
+    daemon.notifier.stopping();
+    daemon.shutdown().await;
+    api_stop.cancel();
+    let _ = api.await;
+    tracing::info!("stopped");
+    daemon.notifier.flush();
+    Ok(())
+}
+
+impl Daemon {
+    fn status_line(&self) -> String {
+        let up = self.slots.iter().filter(|s| s.drone.is_some()).count();
+        let drones = format!("{up}/{} drones connected", self.slots.len());
+        match &self.mission {
+            None => format!("idle, {drones}"),
+            Some(active) => match active.progress.borrow().as_ref() {
+                Some(p) => format!(
+                    "mission {}: round {}/{} ({} recognised so far), {drones}",
+                    active.name,
+                    p.round.max(1),
+                    p.summary.rounds_planned,
+                    p.summary.correct()
+                ),
+                None => format!("mission {}: starting, {drones}", active.name),
+            },
+        }
+    }
+
+    fn status(&self) -> DaemonStatus {
+        let mission = match &self.mission {
+            Some(active) => active.progress.borrow().clone(),
+            None => self.last_mission.clone(),
+        };
+        DaemonStatus {
+            version: env!("CARGO_PKG_VERSION"),
+            config: self.config_path.clone(),
+            uptime_s: self.started.elapsed().as_secs_f64(),
+            summary: self.status_line(),
+            drones: self.slots.iter().map(Slot::status).collect(),
+            missions: self.config.missions.keys().cloned().collect(),
+            mission,
+            mission_running: self.mission.is_some(),
+        }
+    }
+
+    async fn handle(&mut self, request: Request) {
+        match request {
+            Request::Status(reply) => {
+                let _ = reply.send(self.status());
+            }
+            Request::Start { mission, reply } => {
+                let _ = reply.send(self.start(&mission));
+            }
+            Request::Land(reply) => {
+                let _ = reply.send(self.land_all().await);
+            }
+            Request::Emergency(reply) => {
+                let _ = reply.send(self.emergency().await);
+            }
+        }
+    }
+
+    fn member(&self, name: &str) -> Option<Member> {
+        self.slots
+            .iter()
+            .find(|s| s.config.name == name)
+            .and_then(|s| s.drone.clone())
+            .map(|drone| Member {
+                name: name.to_owned(),
+                drone,
+            })
+    }
+
+    fn start(&mut self, name: &str) -> Result<Started, Refusal> {
+        let refuse = |status, error: String| Refusal { status, error };
+        let Some(mission) = self.config.missions.get(name) else {
+            return Err(refuse(404, format!("no mission is named {name:?}")));
+        };
+        if let Some(active) = &self.mission {
+            return Err(refuse(
+                409,
+                format!("mission {:?} is running: land it first", active.name),
+            ));
+        }
+        let mut crew = Vec::new();
+        for role in [Role::Forager, Role::Follower] {
+            // Validated at load time, so the pick succeeds.
+            let drone = self
+                .config
+                .pick(mission, role)
+                .map_err(|e| refuse(409, e))?;
+            match self.member(&drone.name) {
+                Some(m) => crew.push(m),
+                None => {
+                    return Err(refuse(
+                        409,
+                        format!("{} {:?} is not connected", role.name(), drone.name),
+                    ));
+                }
+            }
+        }
+        let (Some(follower), Some(forager)) = (crew.pop(), crew.pop()) else {
+            unreachable!("two members were pushed")
+        };
+        let spec = MissionSpec::new(&self.config, name, mission);
+        let started = Started {
+            mission: name.to_owned(),
+            forager: forager.name.clone(),
+            follower: follower.name.clone(),
+            rounds: spec.rounds.len(),
+        };
+        let (directive, directives) = watch::channel(Directive::Fly);
+        let (progress_tx, progress) = watch::channel(None);
+        let task = tokio::spawn(runner::run(
+            spec,
+            forager,
+            follower,
+            directives,
+            progress_tx,
+        ));
+        tracing::info!(mission = name, "mission started by the control API");
+        self.mission = Some(Active {
+            name: name.to_owned(),
+            directive,
+            progress,
+            task,
+        });
+        Ok(started)
+    }
+
+    fn mission_ended(&mut self, result: Result<anyhow::Result<Summary>, tokio::task::JoinError>) {
+        let Some(active) = self.mission.take() else {
+            return;
+        };
+        self.last_mission = active.progress.borrow().clone();
+        match result {
+            Ok(Ok(summary)) => tracing::info!(
+                mission = active.name,
+                "ended {:?}: {}/{} recognised; report in {}",
+                summary.state,
+                summary.correct(),
+                summary.rounds_planned,
+                summary.dir.display()
+            ),
+            Ok(Err(e)) => tracing::error!(mission = active.name, "failed: {e:#}"),
+            Err(e) => tracing::error!(mission = active.name, "crashed: {e}"),
+        }
+    }
+
+    /// Drones flying outside any mission (a mission lands its own).
+    fn loose_flyers(&self) -> Vec<&Slot> {
+        self.slots.iter().filter(|s| s.flying()).collect()
+    }
+
+    async fn land_all(&mut self) -> Action {
+        let mut action = Action {
+            drones: Vec::new(),
+            mission_stopped: None,
+        };
+        if let Some(active) = &self.mission {
+            active.directive.send_replace(Directive::Land);
+            action.mission_stopped = Some(active.name.clone());
+        }
+        for slot in self.slots.iter().filter(|s| s.drone.is_some()) {
+            if let Some(drone) = &slot.drone {
+                if let Err(e) = drone.land().await {
+                    tracing::warn!(drone = %slot.config.name, "land not sent: {e}");
+                }
+                action.drones.push(slot.config.name.clone());
+            }
+        }
+        tracing::warn!("land all: {:?}", action.drones);
+        action
+    }
+
+    async fn emergency(&mut self) -> Action {
+        let mut action = Action {
+            drones: Vec::new(),
+            mission_stopped: None,
+        };
+        // The motors first, the mission's bookkeeping second.
+        for slot in &self.slots {
+            if let Some(drone) = &slot.drone {
+                if let Err(e) = drone.emergency().await {
+                    tracing::error!(drone = %slot.config.name, "emergency not sent: {e}");
+                }
+                action.drones.push(slot.config.name.clone());
+            }
+        }
+        if let Some(active) = &self.mission {
+            active.directive.send_replace(Directive::Emergency);
+            action.mission_stopped = Some(active.name.clone());
+        }
+        tracing::error!("EMERGENCY: motors cut on {:?}", action.drones);
+        action
+    }
+
+    fn retry_missing(&mut self) {
+        if self.last_retry.elapsed() < RECONNECT_EVERY {
+            return;
+        }
+        self.last_retry = Instant::now();
+        for slot in self
+            .slots
+            .iter_mut()
+            .filter(|s| s.drone.is_none() && !s.connecting)
+        {
+            slot.connecting = true;
+            let config = slot.config.clone();
+            self.reconnects
+                .spawn(async move { (config.name.clone(), fleet::connect(&config).await) });
+        }
+    }
+
+    /// SIGHUP: a new config, unless a mission is flying (it would change under it).
+    async fn reload(&mut self) {
+        if let Some(active) = &self.mission {
+            tracing::warn!("SIGHUP ignored: mission {:?} is running", active.name);
+            return;
+        }
+        self.notifier.reloading();
+        match Config::load(&self.config_path) {
+            Err(e) => tracing::error!("reload refused, keeping the running config: {e}"),
+            Ok(new) => {
+                if new.control.bind != self.config.control.bind {
+                    tracing::warn!("control.bind changed: restart the daemon to move the API");
+                }
+                match new.token() {
+                    Ok(token) => {
+                        self.token.send_replace(token);
+                    }
+                    Err(e) => tracing::error!("keeping the old API token: {e}"),
+                }
+                // Keep the connections of drones whose address did not change.
+                let mut old = std::mem::take(&mut self.slots);
+                let mut fresh = Vec::new();
+                for config in &new.drones {
+                    match old.iter().position(|s| s.config == *config) {
+                        Some(i) => self.slots.push(old.swap_remove(i)),
+                        None => fresh.push(config.clone()),
+                    }
+                }
+                self.slots.extend(fleet::connect_all(&fresh).await);
+                tracing::info!(
+                    "config reloaded: {} drones, {} missions",
+                    new.drones.len(),
+                    new.missions.len()
+                );
+                self.config = new;
+            }
+        }
+        let line = self.status_line();
+        self.notifier.ready(&line);
+    }
+
+    async fn shutdown(&mut self) {
+        if let Some(mut active) = self.mission.take() {
+            active.directive.send_replace(Directive::Shutdown);
+            match tokio::time::timeout(MISSION_SHUTDOWN_LIMIT, &mut active.task).await {
+                Ok(result) => {
+                    self.mission = Some(active);
+                    self.mission_ended(result);
+                }
+                Err(_) => {
+                    tracing::error!("mission {:?} did not end in time", active.name);
+                    active.task.abort();
+                }
+            }
+        }
+        let flying: Vec<(String, Drone)> = self
+            .loose_flyers()
+            .iter()
+            .filter_map(|s| s.drone.clone().map(|d| (s.config.name.clone(), d)))
+            .collect();
+        for (name, drone) in &flying {
+            tracing::warn!(drone = name, "landing before exit");
+            let _ = drone.land().await;
+        }
+        let deadline = Instant::now() + LAND_LIMIT;
+        while Instant::now() < deadline && !self.loose_flyers().is_empty() {
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        for slot in self.loose_flyers() {
+            tracing::error!(drone = %slot.config.name, "still flying at exit; its firmware lands it once the link is gone");
+        }
+    }
+}

@@ -1,0 +1,474 @@
+//! A mission run's report directory, written as the mission goes so that a crash
+//! loses nothing already seen:
+//!
+//! ```text
+//! <reports>/<mission>-<UTC time>/
+//!   summary.json        the run so far (rewritten atomically after every change)
+//!   rounds.jsonl        one line per finished round (append-only)
+//!   events.jsonl        phase changes and operator actions (append-only)
+//!   telemetry.csv       every navdata packet of both drones (append-only)
+//!   round-1-triangle/   follower.mp4 (+ follower.mp4.h264, the crash-safe stream),
+//!                       fused.png, filled.png, track.png
+//! ```
+
+use std::fs::{File, OpenOptions};
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant, SystemTime};
+
+use ardrone::proto::navdata::Navdata;
+use image::{GrayImage, Luma};
+use serde::Serialize;
+use vision::region::fill_holes;
+use vision::{Pattern, Recognizer};
+
+/// How a run ended (or that it has not).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RunState {
+    Running,
+    Complete,
+    /// The operator landed the fleet.
+    Landed,
+    Emergency,
+    /// The daemon was stopped mid-mission (its drones were landed first).
+    Interrupted,
+    /// A round could not start (a drone or the video was missing).
+    Failed,
+    /// Found `running` after a crash, and closed by the next daemon.
+    Crashed,
+}
+
+/// One round, as the status API and the report show it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RoundReport {
+    pub round: usize,
+    pub sent: Pattern,
+    pub message_sent: String,
+    /// `None` while the follower is still watching.
+    pub recognized: Option<Pattern>,
+    pub confidence: Option<f64>,
+    /// What the follower read the pattern as.
+    pub message: Option<String>,
+    pub correct: Option<bool>,
+    pub seconds_watched: Option<f64>,
+    pub forager_phase: String,
+    pub follower_phase: String,
+    /// Why a drone's part ended early, if it did.
+    pub forager_abort: Option<String>,
+    pub follower_abort: Option<String>,
+    pub frames_recorded: Option<u64>,
+    /// The round's folder, holding its recording and images.
+    pub dir: PathBuf,
+    pub recording: Option<PathBuf>,
+    pub seconds: f64,
+}
+
+/// The whole run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    pub mission: String,
+    pub state: RunState,
+    pub started: String,
+    pub finished: Option<String>,
+    pub forager: String,
+    pub follower: String,
+    pub rounds_planned: usize,
+    pub rounds: Vec<RoundReport>,
+    pub dir: PathBuf,
+    /// Writes to the report that failed (a full disk, say). They are logged and
+    /// never stop a flight.
+    pub report_errors: u64,
+}
+
+impl Summary {
+    /// Rounds whose pattern was recognised correctly.
+    pub fn correct(&self) -> usize {
+        self.rounds
+            .iter()
+            .filter(|r| r.correct == Some(true))
+            .count()
+    }
+}
+
+pub fn utc_now() -> String {
+    humantime::format_rfc3339_seconds(SystemTime::now()).to_string()
+}
+
+/// An append-only text file, flushed line by line.
+#[derive(Debug)]
+struct Log(BufWriter<File>);
+
+impl Log {
+    fn open(path: &Path) -> io::Result<Self> {
+        let file = OpenOptions::new().create(true).append(true).open(path)?;
+        Ok(Self(BufWriter::new(file)))
+    }
+
+    fn line(&mut self, line: &str) -> io::Result<()> {
+        writeln!(self.0, "{line}")?;
+        self.0.flush()
+    }
+}
+
+/// Writes one run's report directory.
+#[derive(Debug)]
+pub struct ReportWriter {
+    summary: Summary,
+    rounds: Log,
+    events: Log,
+    telemetry: BufWriter<File>,
+    last_flush: Instant,
+    t0: Instant,
+}
+
+/// The telemetry CSV is flushed at least this often (a crash loses less than this).
+const TELEMETRY_FLUSH: Duration = Duration::from_millis(250);
+
+impl ReportWriter {
+    /// Creates `<root>/<mission>-<time>` (with a suffix if that exists already).
+    pub fn create(root: &Path, summary: Summary) -> io::Result<Self> {
+        std::fs::create_dir_all(root)?;
+        let stamp = summary.started.replace(':', "");
+        let mut dir = root.join(format!("{}-{stamp}", summary.mission));
+        let mut n = 1;
+        while dir.exists() {
+            n += 1;
+            dir = root.join(format!("{}-{stamp}-{n}", summary.mission));
+        }
+        std::fs::create_dir_all(&dir)?;
+        let telemetry = File::create(dir.join("telemetry.csv"))?;
+        let mut telemetry = BufWriter::new(telemetry);
+        writeln!(
+            telemetry,
+            "t,round,drone,phase,state,battery_percent,altitude_m,pitch_deg,roll_deg,yaw_deg,vx_mps,vy_mps,vz_mps"
+        )?;
+        telemetry.flush()?;
+        let writer = Self {
+            rounds: Log::open(&dir.join("rounds.jsonl"))?,
+            events: Log::open(&dir.join("events.jsonl"))?,
+            summary: Summary { dir, ..summary },
+            telemetry,
+            last_flush: Instant::now(),
+            t0: Instant::now(),
+        };
+        writer.write_summary()?;
+        Ok(writer)
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.summary.dir
+    }
+
+    pub fn summary(&self) -> &Summary {
+        &self.summary
+    }
+
+    /// Seconds since the run started.
+    pub fn t(&self) -> f64 {
+        self.t0.elapsed().as_secs_f64()
+    }
+
+    /// The folder for round `round` (1-based), created.
+    pub fn round_dir(&self, round: usize, pattern: Pattern) -> io::Result<PathBuf> {
+        let dir = self.summary.dir.join(format!("round-{round}-{pattern}"));
+        std::fs::create_dir_all(&dir)?;
+        Ok(dir)
+    }
+
+    /// Appends an event: `{"t": .., "utc": .., <fields>}`.
+    pub fn event(&mut self, fields: serde_json::Value) {
+        let mut line = serde_json::json!({ "t": round3(self.t()), "utc": utc_now() });
+        if let (Some(line), serde_json::Value::Object(fields)) = (line.as_object_mut(), fields) {
+            line.extend(fields);
+        }
+        let written = self.events.line(&line.to_string());
+        self.keep("events.jsonl", written);
+    }
+
+    /// Appends one navdata packet of `drone`.
+    pub fn telemetry(&mut self, round: usize, drone: &str, phase: &str, nav: &Navdata) {
+        let written = self.telemetry_row(round, drone, phase, nav);
+        self.keep("telemetry.csv", written);
+    }
+
+    fn telemetry_row(
+        &mut self,
+        round: usize,
+        drone: &str,
+        phase: &str,
+        nav: &Navdata,
+    ) -> io::Result<()> {
+        let d = nav.options.demo.unwrap_or_default();
+        let state = nav
+            .control_state()
+            .map(|c| c.to_string())
+            .unwrap_or_default();
+        writeln!(
+            self.telemetry,
+            "{:.3},{round},{drone},{phase},{state},{},{:.3},{:.2},{:.2},{:.2},{:.3},{:.3},{:.3}",
+            self.t(),
+            d.vbat_flying_percentage,
+            f64::from(d.altitude) / 1000.0,
+            d.theta / 1000.0,
+            d.phi / 1000.0,
+            d.psi / 1000.0,
+            d.vx / 1000.0,
+            d.vy / 1000.0,
+            d.vz / 1000.0,
+        )?;
+        if self.last_flush.elapsed() >= TELEMETRY_FLUSH {
+            self.telemetry.flush()?;
+            self.last_flush = Instant::now();
+        }
+        Ok(())
+    }
+
+    /// Records a finished round: one line in `rounds.jsonl`, and the summary.
+    pub fn finish_round(&mut self, round: RoundReport) {
+        let line = serde_json::to_string(&round).map_err(io::Error::from);
+        let written = line.and_then(|l| self.rounds.line(&l));
+        self.keep("rounds.jsonl", written);
+        self.summary.rounds.push(round);
+        let flushed = self.telemetry.flush();
+        self.keep("telemetry.csv", flushed);
+        let written = self.write_summary();
+        self.keep("summary.json", written);
+    }
+
+    /// Closes the run in `state`.
+    pub fn finish(&mut self, state: RunState) {
+        self.summary.state = state;
+        self.summary.finished = Some(utc_now());
+        let flushed = self
+            .telemetry
+            .flush()
+            .and_then(|()| self.telemetry.get_ref().sync_all());
+        self.keep("telemetry.csv", flushed);
+        let written = self.write_summary();
+        self.keep("summary.json", written);
+    }
+
+    /// A failed write is logged (the first of each run loudly) and counted.
+    fn keep(&mut self, file: &str, result: io::Result<()>) {
+        if let Err(e) = result {
+            if self.summary.report_errors == 0 {
+                tracing::error!("report {}: {file}: {e}", self.summary.dir.display());
+            } else {
+                tracing::debug!("report {file}: {e}");
+            }
+            self.summary.report_errors += 1;
+        }
+    }
+
+    fn write_summary(&self) -> io::Result<()> {
+        write_atomically(
+            &self.summary.dir.join("summary.json"),
+            &serde_json::to_vec_pretty(&self.summary)?,
+        )
+    }
+}
+
+fn round3(x: f64) -> f64 {
+    (x * 1000.0).round() / 1000.0
+}
+
+/// Writes through a temporary file and a rename, so readers (and a crash) see the
+/// old file or the new one, never half of one.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    {
+        let mut f = File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)
+}
+
+/// The paper's Figures 11 and 12 (fused mask, filled shape) and the track, as PNGs
+/// in `dir`. Nothing is written before the recogniser has seen a frame.
+pub fn write_debug_images(dir: &Path, recognizer: &Recognizer) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let Some(fused) = recognizer.fused() else {
+        return Ok(());
+    };
+    fused.to_image().save(dir.join("fused.png"))?;
+    fill_holes(fused).to_image().save(dir.join("filled.png"))?;
+    let mut track = GrayImage::new(fused.width() as u32, fused.height() as u32);
+    for p in recognizer.track() {
+        let (x, y) = (p.x.round() as i64, p.y.round() as i64);
+        if x >= 0 && y >= 0 && (x as u32) < track.width() && (y as u32) < track.height() {
+            // Seen points white, coasted ones grey.
+            track.put_pixel(
+                x as u32,
+                y as u32,
+                Luma([if p.visible { 255 } else { 110 }]),
+            );
+        }
+    }
+    track.save(dir.join("track.png"))?;
+    Ok(())
+}
+
+/// What [`recover`] repaired.
+#[derive(Debug, Default, PartialEq, Eq)]
+pub struct Recovered {
+    pub recordings: Vec<PathBuf>,
+    pub runs: Vec<PathBuf>,
+}
+
+/// After a crash: remuxes every recording left as a raw stream only, and marks runs
+/// still `running` as `crashed`. Call it before starting any mission.
+pub fn recover(root: &Path) -> io::Result<Recovered> {
+    let mut out = Recovered::default();
+    let Ok(runs) = std::fs::read_dir(root) else {
+        return Ok(out);
+    };
+    for run in runs.flatten().map(|e| e.path()).filter(|p| p.is_dir()) {
+        for round in std::fs::read_dir(&run)?.flatten().map(|e| e.path()) {
+            let raw = ardrone::video::recorder::raw_path(&round.join("follower.mp4"));
+            let mp4 = round.join("follower.mp4");
+            if raw.is_file() && !mp4.exists() {
+                // The drone streams at 30 fps; the raw stream has no timestamps.
+                match ardrone::video::recorder::remux_to_mp4(&raw, &mp4, 30.0) {
+                    Ok(_) => out.recordings.push(mp4),
+                    Err(e) => tracing::warn!("could not recover {}: {e}", raw.display()),
+                }
+            }
+        }
+        let summary_path = run.join("summary.json");
+        let Ok(text) = std::fs::read_to_string(&summary_path) else {
+            continue;
+        };
+        let Ok(mut summary) = serde_json::from_str::<serde_json::Value>(&text) else {
+            continue;
+        };
+        if summary["state"] == serde_json::to_value(RunState::Running)? {
+            summary["state"] = serde_json::to_value(RunState::Crashed)?;
+            summary["finished"] = utc_now().into();
+            write_atomically(&summary_path, &serde_json::to_vec_pretty(&summary)?)?;
+            out.runs.push(run);
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn summary(mission: &str) -> Summary {
+        Summary {
+            mission: mission.into(),
+            state: RunState::Running,
+            started: "2026-12-13T07:00:00Z".into(),
+            finished: None,
+            forager: "a".into(),
+            follower: "b".into(),
+            rounds_planned: 1,
+            rounds: Vec::new(),
+            dir: PathBuf::new(),
+            report_errors: 0,
+        }
+    }
+
+    fn scratch(tag: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("mrocs-report-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        dir
+    }
+
+    fn read(path: &Path) -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn the_report_is_complete_at_every_step() {
+        let root = scratch("steps");
+        let mut w = ReportWriter::create(&root, summary("survey")).unwrap();
+        let dir = w.dir().to_owned();
+        assert_eq!(dir, root.join("survey-2026-12-13T070000Z"));
+        assert_eq!(read(&dir.join("summary.json"))["state"], "running");
+        w.event(serde_json::json!({ "event": "takeoff", "drone": "a" }));
+        w.telemetry(1, "a", "TakingOff", &Navdata::default());
+        let round_dir = w.round_dir(1, Pattern::Circle).unwrap();
+        w.finish_round(RoundReport {
+            round: 1,
+            sent: Pattern::Circle,
+            message_sent: "area clear".into(),
+            recognized: Some(Pattern::Circle),
+            confidence: Some(0.9),
+            message: Some("area clear".into()),
+            correct: Some(true),
+            seconds_watched: Some(12.0),
+            forager_phase: "Landed".into(),
+            follower_phase: "Landed".into(),
+            forager_abort: None,
+            follower_abort: None,
+            frames_recorded: None,
+            dir: round_dir,
+            recording: None,
+            seconds: 20.0,
+        });
+        // Before the run is closed, everything so far is on disk.
+        let s = read(&dir.join("summary.json"));
+        assert_eq!(s["rounds"][0]["recognized"], "circle");
+        let telemetry = std::fs::read_to_string(dir.join("telemetry.csv")).unwrap();
+        assert_eq!(telemetry.lines().count(), 2, "{telemetry}");
+        assert!(
+            telemetry
+                .lines()
+                .nth(1)
+                .unwrap()
+                .contains(",1,a,TakingOff,")
+        );
+        let events = std::fs::read_to_string(dir.join("events.jsonl")).unwrap();
+        assert!(events.contains("\"event\":\"takeoff\""), "{events}");
+        assert_eq!(
+            std::fs::read_to_string(dir.join("rounds.jsonl"))
+                .unwrap()
+                .lines()
+                .count(),
+            1
+        );
+        w.finish(RunState::Complete);
+        assert_eq!(w.summary().report_errors, 0);
+        assert_eq!(read(&dir.join("summary.json"))["state"], "complete");
+        // A second run in the same second gets its own folder.
+        let again = ReportWriter::create(&root, summary("survey")).unwrap();
+        assert_ne!(again.dir(), dir);
+    }
+
+    #[test]
+    fn a_failing_disk_is_counted_not_fatal() {
+        let root = scratch("failing");
+        let mut w = ReportWriter::create(&root, summary("gone")).unwrap();
+        std::fs::remove_dir_all(w.dir()).unwrap();
+        w.event(serde_json::json!({ "event": "still flying" }));
+        w.finish(RunState::Complete);
+        assert!(w.summary().report_errors >= 1);
+        assert_eq!(w.summary().state, RunState::Complete);
+    }
+
+    #[test]
+    fn recovery_closes_crashed_runs_and_leaves_finished_ones() {
+        let root = scratch("recover");
+        let crashed = ReportWriter::create(&root, summary("crashed")).unwrap();
+        let mut done = ReportWriter::create(&root, summary("done")).unwrap();
+        done.finish(RunState::Complete);
+        let got = recover(&root).unwrap();
+        assert_eq!(got.runs, vec![crashed.dir().to_owned()]);
+        assert_eq!(
+            read(&crashed.dir().join("summary.json"))["state"],
+            "crashed"
+        );
+        assert_eq!(read(&done.dir().join("summary.json"))["state"], "complete");
+        assert_eq!(recover(&root).unwrap(), Recovered::default(), "idempotent");
+        assert_eq!(
+            recover(&root.join("missing")).unwrap(),
+            Recovered::default()
+        );
+    }
+}

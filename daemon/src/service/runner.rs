@@ -1,0 +1,554 @@
+//! One mission run: the I/O shell around the sans-IO forager and follower. Every
+//! 10 ms both machines are ticked with the newest navdata and their commands go to
+//! the driver; the follower's decoded video feeds the recogniser while it watches;
+//! and every phase change, navdata packet, round and recording goes to the report
+//! as it happens. No radio message passes between the drones: the daemon never
+//! tells the follower what the forager flies.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use ardrone::Drone;
+use ardrone::proto::navdata::{DroneState, Navdata};
+use ardrone::video::{VideoClient, VideoOptions};
+use mission::follower::{Follower, FollowerConfig, FollowerPhase};
+use mission::forager::{Abort, Command, Forager, ForagerConfig, Phase};
+use mission::safety::SafetyPolicy;
+use mission::vocabulary::Vocabulary;
+use serde::Serialize;
+use serde_json::json;
+use tokio::sync::watch;
+use vision::Recognizer;
+
+use crate::config::{Config, DanceConfig, MissionConfig, RoundConfig, VisionConfig};
+use crate::service::report::{
+    ReportWriter, RoundReport, RunState, Summary, utc_now, write_debug_images,
+};
+
+/// What the operator wants of a running mission.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Directive {
+    Fly,
+    /// Land both drones and end the mission.
+    Land,
+    /// The daemon is stopping: land, finish the report, end.
+    Shutdown,
+    /// Cut the motors.
+    Emergency,
+}
+
+/// A drone taking part, by its config name.
+#[derive(Debug, Clone)]
+pub struct Member {
+    pub name: String,
+    pub drone: Drone,
+}
+
+/// Everything a run needs to know, copied out of the config when it starts (a
+/// reload never changes a mission in flight).
+#[derive(Debug, Clone)]
+pub struct MissionSpec {
+    pub name: String,
+    pub rounds: Vec<RoundConfig>,
+    pub vocabulary: Vocabulary,
+    pub dance: DanceConfig,
+    pub vision: VisionConfig,
+    pub safety: SafetyPolicy,
+    pub reports: PathBuf,
+}
+
+impl MissionSpec {
+    pub fn new(config: &Config, name: &str, mission: &MissionConfig) -> Self {
+        Self {
+            name: name.to_owned(),
+            rounds: mission.rounds.clone(),
+            vocabulary: mission.vocabulary(),
+            dance: config.dance,
+            vision: config.vision,
+            safety: config.safety,
+            reports: config.reports.dir.clone(),
+        }
+    }
+}
+
+/// A run as the status API shows it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MissionStatus {
+    #[serde(flatten)]
+    pub summary: Summary,
+    /// The round being flown (1-based), 0 before the first.
+    pub round: usize,
+    /// The round in flight, live.
+    pub current: Option<RoundReport>,
+}
+
+/// The longest a round may take before the runner lands both drones itself, on top
+/// of the machines' own step timeouts; and the longest a landing may then take.
+const ROUND_LIMIT: f64 = 240.0;
+const LANDING_LIMIT: f64 = 30.0;
+const TICK: Duration = Duration::from_millis(10);
+const EMERGENCY_RESET_LIMIT: Duration = Duration::from_secs(3);
+/// A drone in emergency is reset once its altitude reads below this, or after
+/// `FALL_LIMIT` whatever it reads.
+const ON_THE_GROUND_MM: i32 = 300;
+const FALL_LIMIT: Duration = Duration::from_secs(5);
+/// Starting or finishing a recording is bounded too: a stuck video link must not
+/// hold the mission.
+const RECORDING_LIMIT: Duration = Duration::from_secs(20);
+
+/// Flies the whole mission and returns its summary (also in the report directory).
+/// Progress is published on `progress` as it happens.
+pub async fn run(
+    spec: MissionSpec,
+    forager: Member,
+    follower: Member,
+    mut directives: watch::Receiver<Directive>,
+    progress: watch::Sender<Option<MissionStatus>>,
+) -> anyhow::Result<Summary> {
+    let summary = Summary {
+        mission: spec.name.clone(),
+        state: RunState::Running,
+        started: utc_now(),
+        finished: None,
+        forager: forager.name.clone(),
+        follower: follower.name.clone(),
+        rounds_planned: spec.rounds.len(),
+        rounds: Vec::new(),
+        dir: PathBuf::new(),
+        report_errors: 0,
+    };
+    let mut report = ReportWriter::create(&spec.reports, summary)?;
+    tracing::info!(mission = %spec.name, report = %report.dir().display(), "mission started");
+    let video =
+        match VideoClient::connect(follower.drone.addr().video_addr(), VideoOptions::default()) {
+            Ok(video) => video,
+            Err(e) => {
+                tracing::error!("no video decoder for {}: {e}", follower.name);
+                report.event(json!({ "event": "mission_failed", "why": e.to_string() }));
+                report.finish(RunState::Failed);
+                progress.send_replace(Some(MissionStatus {
+                    summary: report.summary().clone(),
+                    round: 0,
+                    current: None,
+                }));
+                return Ok(report.summary().clone());
+            }
+        };
+    let mut run = Run {
+        spec,
+        forager,
+        follower,
+        report,
+        video,
+        progress,
+        forager_home: [0.0; 2],
+        follower_home: [0.0; 2],
+    };
+    run.publish(0, None);
+    let mut state = RunState::Complete;
+    for (i, round) in run.spec.rounds.clone().iter().enumerate() {
+        let directive = *directives.borrow_and_update();
+        if directive != Directive::Fly {
+            state = ended_by(directive);
+            break;
+        }
+        let outcome = run.round(i + 1, round, &mut directives).await;
+        run.report.finish_round(outcome.report.clone());
+        run.publish(i + 1, None);
+        if let Some(end) = outcome.ended {
+            state = end;
+            break;
+        }
+    }
+    run.report.finish(state);
+    run.report
+        .event(json!({ "event": "mission_end", "state": state }));
+    run.publish(run.report.summary().rounds.len(), None);
+    tracing::info!(mission = %run.spec.name, ?state, correct = run.report.summary().correct(), "mission ended");
+    Ok(run.report.summary().clone())
+}
+
+fn ended_by(directive: Directive) -> RunState {
+    match directive {
+        Directive::Fly => RunState::Complete,
+        Directive::Land => RunState::Landed,
+        Directive::Shutdown => RunState::Interrupted,
+        Directive::Emergency => RunState::Emergency,
+    }
+}
+
+struct Run {
+    spec: MissionSpec,
+    forager: Member,
+    follower: Member,
+    report: ReportWriter,
+    video: VideoClient,
+    progress: watch::Sender<Option<MissionStatus>>,
+    /// Each drone's take-off point in the frame of its first: a round starts where
+    /// the last one landed, so the next plan is shifted back by the sum.
+    forager_home: [f64; 2],
+    follower_home: [f64; 2],
+}
+
+struct RoundOutcome {
+    report: RoundReport,
+    /// Set when the mission must stop after this round.
+    ended: Option<RunState>,
+}
+
+/// The newest navdata of `drone` if it is newer than `last`.
+fn fresh(drone: &Drone, last: &mut u32) -> Option<Navdata> {
+    let nav = drone.telemetry().borrow().navdata.clone()?;
+    (nav.sequence != *last).then(|| {
+        *last = nav.sequence;
+        nav
+    })
+}
+
+/// A round needs the link up; a drone left in emergency by the last mission is
+/// reset first (it is on the ground with its motors cut) and must confirm it.
+async fn ready_to_fly(member: &Member) -> Result<(), String> {
+    let telemetry = member.drone.telemetry().borrow().clone();
+    let Some(nav) = telemetry.navdata.filter(|_| telemetry.ready) else {
+        return Err("no navdata".into());
+    };
+    if nav.state.contains(DroneState::EMERGENCY) {
+        // A cut drone may still be falling: reset it only once it is down (or
+        // surely down, after a while).
+        let mut telemetry = member.drone.telemetry();
+        let down = telemetry.wait_for(|t| {
+            t.navdata
+                .as_ref()
+                .and_then(|n| n.options.demo)
+                .is_some_and(|d| d.altitude < ON_THE_GROUND_MM)
+        });
+        let _ = tokio::time::timeout(FALL_LIMIT, down).await;
+        tracing::warn!(drone = %member.name, "resetting the emergency state before take-off");
+        member
+            .drone
+            .reset_emergency()
+            .await
+            .map_err(|e| e.to_string())?;
+        let cleared = telemetry.wait_for(|t| {
+            t.navdata
+                .as_ref()
+                .is_some_and(|n| !n.state.contains(DroneState::EMERGENCY))
+        });
+        match tokio::time::timeout(EMERGENCY_RESET_LIMIT, cleared).await {
+            Ok(Ok(_)) => {}
+            Ok(Err(_)) => return Err("the driver stopped".into()),
+            Err(_) => return Err("it stayed in emergency".into()),
+        }
+    }
+    Ok(())
+}
+
+async fn apply(drone: &Drone, commands: Vec<Command>) {
+    for c in commands {
+        let sent = match c {
+            Command::Takeoff => drone.takeoff().await,
+            Command::Land => drone.land().await,
+            Command::Hover => drone.hover().await,
+            Command::Move(p) => drone.move_by(p.roll, p.pitch, p.gaz, p.yaw).await,
+            Command::Emergency => drone.emergency().await,
+        };
+        if let Err(e) = sent {
+            tracing::warn!(drone = %drone.addr(), "command {c:?} not sent: {e}");
+        }
+    }
+}
+
+fn abort_name(abort: Option<Abort>) -> Option<String> {
+    abort.map(|a| match a {
+        Abort::Safety(reason) => format!("safety: {reason:?}").to_lowercase(),
+        Abort::Timeout(step) => format!("timeout: {step}"),
+        Abort::EmergencyStop => "emergency stop".to_owned(),
+        Abort::Operator => "landed by the operator".to_owned(),
+        Abort::DroneEmergency => "the drone cut its motors".to_owned(),
+    })
+}
+
+fn phase_name(phase: &Phase) -> String {
+    match phase {
+        Phase::Dancing { round } => format!("Dancing({round})"),
+        other => format!("{other:?}"),
+    }
+}
+
+impl Run {
+    fn publish(&self, round: usize, current: Option<RoundReport>) {
+        self.progress.send_replace(Some(MissionStatus {
+            summary: self.report.summary().clone(),
+            round,
+            current,
+        }));
+    }
+
+    async fn round(
+        &mut self,
+        index: usize,
+        round: &RoundConfig,
+        directives: &mut watch::Receiver<Directive>,
+    ) -> RoundOutcome {
+        let dir = match self.report.round_dir(index, round.pattern) {
+            Ok(dir) => dir,
+            Err(e) => {
+                tracing::error!("round {index}: no folder for its report: {e}");
+                self.report
+                    .dir()
+                    .join(format!("round-{index}-{}", round.pattern))
+            }
+        };
+        let mut live = RoundReport {
+            round: index,
+            sent: round.pattern,
+            message_sent: round.message.clone(),
+            recognized: None,
+            confidence: None,
+            message: None,
+            correct: None,
+            seconds_watched: None,
+            forager_phase: "Start".into(),
+            follower_phase: "Start".into(),
+            forager_abort: None,
+            follower_abort: None,
+            frames_recorded: None,
+            dir: dir.clone(),
+            recording: None,
+            seconds: 0.0,
+        };
+        self.report.event(json!({
+            "event": "round_start", "round": index, "pattern": round.pattern, "message": round.message,
+        }));
+        let failed = |why: String, live: &mut RoundReport, report: &mut ReportWriter| {
+            tracing::error!("round {index} cannot start: {why}");
+            report.event(json!({ "event": "round_failed", "why": why }));
+            live.forager_phase = "Landed".into();
+            live.follower_phase = "Landed".into();
+            RoundOutcome {
+                report: live.clone(),
+                ended: Some(RunState::Failed),
+            }
+        };
+        for member in [&self.forager, &self.follower] {
+            if let Err(why) = ready_to_fly(member).await {
+                return failed(
+                    format!("{}: {why}", member.name),
+                    &mut live,
+                    &mut self.report,
+                );
+            }
+        }
+        let centre = [-self.forager_home[0], -self.forager_home[1]];
+        let forager = self
+            .spec
+            .dance
+            .plan(round.pattern, centre)
+            .ok_or_else(|| format!("{} cannot be danced", round.pattern))
+            .and_then(|plan| {
+                Forager::new(ForagerConfig {
+                    safety: self.spec.safety,
+                    ..ForagerConfig::new(plan)
+                })
+                .map_err(|e| e.to_string())
+            });
+        let mut forager = match forager {
+            Ok(forager) => forager,
+            Err(why) => return failed(why, &mut live, &mut self.report),
+        };
+        let vision = self.spec.vision;
+        let mut follower = Follower::new(FollowerConfig {
+            standoff: [
+                -self.follower_home[0],
+                -self.follower_home[1],
+                self.spec.dance.follower_altitude,
+            ],
+            safety: self.spec.safety,
+            vocabulary: self.spec.vocabulary.clone(),
+            watch_timeout: vision.watch_timeout,
+            min_confidence: vision.min_confidence,
+            confirmations: vision.confirmations,
+            ..FollowerConfig::default()
+        });
+        let mut recognizer = Recognizer::new(vision.method);
+        let mp4 = dir.join("follower.mp4");
+        match tokio::time::timeout(RECORDING_LIMIT, self.video.start_recording(mp4)).await {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => tracing::warn!("round {index} is not recorded: {e}"),
+            Err(_) => tracing::warn!("round {index} is not recorded: the video link is stuck"),
+        }
+
+        let start = self.report.t();
+        let (mut last_f, mut last_w) = (0, 0);
+        let mut next_outcome = 0.0;
+        let mut landing_since: Option<f64> = None;
+        let mut stopped = false;
+        let mut video_open = true;
+        let mut ended = None;
+        let mut tick = tokio::time::interval(TICK);
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        while *forager.phase() != Phase::Landed || *follower.phase() != FollowerPhase::Landed {
+            tokio::select! {
+                frame = self.video.next_frame(), if video_open => {
+                    match frame {
+                        Some(frame) if follower.watching() => recognizer.push(&frame.frame.image),
+                        Some(_) => {}
+                        None => video_open = false,
+                    }
+                    continue;
+                }
+                _ = tick.tick() => {}
+            }
+            let t = self.report.t() - start;
+            // The operator first: a landing or an emergency overrides the plan.
+            let directive = *directives.borrow_and_update();
+            let mut out_f = Vec::new();
+            let mut out_w = Vec::new();
+            match directive {
+                Directive::Emergency if !stopped => {
+                    stopped = true;
+                    ended = Some(RunState::Emergency);
+                    out_f = forager.emergency_stop(t);
+                    out_w = follower.emergency_stop(t);
+                    self.report.event(json!({ "event": "emergency" }));
+                }
+                Directive::Land | Directive::Shutdown if landing_since.is_none() => {
+                    landing_since = Some(t);
+                    ended = Some(ended_by(directive));
+                    out_f = forager.land_now(t);
+                    out_w = follower.land_now(t);
+                    self.report.event(json!({ "event": "land_all", "why": format!("{directive:?}").to_lowercase() }));
+                }
+                _ if t > ROUND_LIMIT && landing_since.is_none() => {
+                    landing_since = Some(t);
+                    out_f = forager.land_now(t);
+                    out_w = follower.land_now(t);
+                    self.report.event(json!({ "event": "round_timeout" }));
+                }
+                _ => {}
+            }
+            if landing_since.is_some_and(|since| t - since > LANDING_LIMIT) {
+                tracing::error!("the drones did not report landing within {LANDING_LIMIT} s");
+                ended.get_or_insert(RunState::Failed);
+                break;
+            }
+            let nav_f = fresh(&self.forager.drone, &mut last_f);
+            let nav_w = fresh(&self.follower.drone, &mut last_w);
+            if !stopped {
+                out_f.extend(forager.tick(t, nav_f.as_ref()));
+                let outcome = (follower.watching() && t >= next_outcome).then(|| {
+                    next_outcome = t + vision.interval;
+                    recognizer.outcome()
+                });
+                out_w.extend(follower.tick(t, nav_w.as_ref(), outcome.as_ref()));
+            }
+            apply(&self.forager.drone, out_f).await;
+            apply(&self.follower.drone, out_w).await;
+            self.note(
+                &mut live,
+                index,
+                &forager,
+                &follower,
+                nav_f.as_ref(),
+                nav_w.as_ref(),
+            );
+        }
+
+        let recording = tokio::time::timeout(RECORDING_LIMIT, self.video.stop_recording()).await;
+        let mp4 = match recording {
+            Ok(Ok(r)) => {
+                live.frames_recorded = Some(r.frames);
+                Some(r.mp4)
+            }
+            Ok(Err(e)) => {
+                tracing::warn!("round {index}: no recording: {e}");
+                None
+            }
+            Err(_) => {
+                tracing::warn!(
+                    "round {index}: the recording did not finish; its raw stream is kept"
+                );
+                None
+            }
+        };
+        if let Err(e) = write_debug_images(&dir, &recognizer) {
+            tracing::warn!("round {index}: no debug images: {e:#}");
+        }
+        live.recording = mp4;
+        live.seconds = self.report.t() - start;
+        live.forager_abort = abort_name(forager.aborted());
+        live.follower_abort = abort_name(follower.aborted());
+        // The next round takes off where this one landed.
+        for (home, p) in [
+            (&mut self.forager_home, forager.position()),
+            (&mut self.follower_home, follower.position()),
+        ] {
+            home[0] += p[0];
+            home[1] += p[1];
+        }
+        if ended.is_none()
+            && [forager.aborted(), follower.aborted()]
+                .iter()
+                .any(|a| matches!(a, Some(Abort::Safety(_))))
+        {
+            ended = Some(RunState::Failed);
+        }
+        self.report.event(json!({
+            "event": "round_end", "round": index, "sent": live.sent, "recognized": live.recognized,
+            "message": live.message, "correct": live.correct,
+        }));
+        RoundOutcome {
+            report: live,
+            ended,
+        }
+    }
+
+    /// Logs what changed this tick: telemetry rows, phase changes, the verdict.
+    fn note(
+        &mut self,
+        live: &mut RoundReport,
+        index: usize,
+        forager: &Forager,
+        follower: &Follower,
+        nav_f: Option<&Navdata>,
+        nav_w: Option<&Navdata>,
+    ) {
+        let phase_f = phase_name(forager.phase());
+        let phase_w = format!("{:?}", follower.phase());
+        if let Some(nav) = nav_f {
+            self.report
+                .telemetry(index, &self.forager.name, &phase_f, nav);
+        }
+        if let Some(nav) = nav_w {
+            self.report
+                .telemetry(index, &self.follower.name, &phase_w, nav);
+        }
+        let mut changed = false;
+        if live.forager_phase != phase_f {
+            self.report
+                .event(json!({ "event": "phase", "drone": self.forager.name, "phase": phase_f }));
+            live.forager_phase = phase_f;
+            changed = true;
+        }
+        if live.follower_phase != phase_w {
+            self.report
+                .event(json!({ "event": "phase", "drone": self.follower.name, "phase": phase_w }));
+            live.follower_phase = phase_w;
+            changed = true;
+        }
+        if let (Some(r), None) = (follower.report(), live.recognized) {
+            live.recognized = Some(r.pattern);
+            live.confidence = Some(r.confidence);
+            live.message = r.message.clone();
+            live.correct = Some(r.pattern == live.sent);
+            live.seconds_watched = Some(r.watched);
+            self.report.event(json!({
+                "event": "recognized", "pattern": r.pattern, "confidence": r.confidence, "message": r.message,
+            }));
+            changed = true;
+        }
+        if changed {
+            self.publish(index, Some(live.clone()));
+        }
+    }
+}

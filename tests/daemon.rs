@@ -1,0 +1,561 @@
+//! The `mrocs daemon` binary end to end, against simulated drones: sd_notify on a
+//! real NOTIFY_SOCKET, the control API through the `mrocs` client commands (and its
+//! token), SIGHUP reloads, and SIGTERM in the middle of a mission.
+
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use std::cell::Cell;
+use std::net::Ipv4Addr;
+use std::os::unix::net::UnixDatagram;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use common::{json, one_line_error, scratch};
+use sim::firmware::Phase;
+use sim::render::Environment;
+use sim::{SimConfig, Simulator};
+
+/// A daemon config for the two simulated drones from `first`, its API on the
+/// forager's address (so parallel tests never share a port).
+fn config(first: Ipv4Addr, reports: &Path, extra: &str) -> String {
+    let follower = Ipv4Addr::from(u32::from(first) + 1);
+    format!(
+        r#"
+[control]
+bind = "{first}:7411"
+token = "s3cret"
+
+[reports]
+dir = "{}"
+
+[[drone]]
+name = "alpha"
+role = "forager"
+address = "{first}"
+
+[[drone]]
+name = "bravo"
+role = "follower"
+address = "{follower}"
+
+[mission.paper]
+rounds = [
+  {{ pattern = "triangle", message = "victim found" }},
+  {{ pattern = "circle", message = "area clear" }},
+]
+{extra}"#,
+        reports.display()
+    )
+}
+
+/// A daemon child process with its own NOTIFY_SOCKET, read all the time (as systemd
+/// does) by a thread that keeps every datagram.
+struct Daemon {
+    child: Child,
+    notified: Arc<Mutex<Vec<String>>>,
+    /// How many datagrams `expect` has already looked at.
+    seen: Cell<usize>,
+    api: String,
+}
+
+impl Daemon {
+    fn start(tag: &str, config_file: &Path, api: String) -> Self {
+        let socket = scratch(tag, "notify.sock");
+        let _ = std::fs::remove_file(&socket);
+        let notify = UnixDatagram::bind(&socket).unwrap();
+        let notified = Arc::new(Mutex::new(Vec::new()));
+        {
+            let notified = notified.clone();
+            std::thread::spawn(move || {
+                let mut buf = [0u8; 4096];
+                while let Ok(n) = notify.recv(&mut buf) {
+                    let message = String::from_utf8_lossy(&buf[..n]).into_owned();
+                    notified.lock().unwrap().push(message);
+                }
+            });
+        }
+        let child = Command::new(env!("CARGO_BIN_EXE_mrocs"))
+            .args(["daemon", "--config"])
+            .arg(config_file)
+            .env("NOTIFY_SOCKET", &socket)
+            .env("WATCHDOG_USEC", "2000000")
+            .env("RUST_LOG", "info")
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        Self {
+            child,
+            notified,
+            seen: Cell::new(0),
+            api,
+        }
+    }
+
+    /// Waits for an sd_notify datagram holding `line`, after those already matched;
+    /// returns the datagrams looked at.
+    fn expect(&self, line: &str, limit: Duration) -> String {
+        let end = Instant::now() + limit;
+        loop {
+            let all = self.notified.lock().unwrap().clone();
+            let fresh = &all[self.seen.get()..];
+            if let Some(i) = fresh.iter().position(|m| m.lines().any(|l| l == line)) {
+                self.seen.set(self.seen.get() + i + 1);
+                return fresh[..=i].concat();
+            }
+            assert!(
+                Instant::now() < end,
+                "no {line} within {limit:?}; saw {fresh:?}"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn signal(&self, name: &str) {
+        let ok = Command::new("kill")
+            .args(["-s", name, &self.child.id().to_string()])
+            .status()
+            .unwrap()
+            .success();
+        assert!(ok, "kill -s {name}");
+    }
+
+    /// `mrocs ARGS --api ...` (with the token unless `token` says otherwise).
+    fn cli(&self, args: &[&str], token: Option<&str>) -> Output {
+        let mut command = Command::new(env!("CARGO_BIN_EXE_mrocs"));
+        command.args(args).args(["--api", &self.api]);
+        command.env_remove("MROCS_TOKEN").env_remove("MROCS_API");
+        if let Some(t) = token {
+            command.args(["--token", t]);
+        }
+        command.output().unwrap()
+    }
+
+    fn status(&self) -> serde_json::Value {
+        json(&self.cli(&["status", "--json"], Some("s3cret")))
+    }
+
+    /// Waits for the process to exit; returns its exit code and stderr.
+    fn wait(mut self, limit: Duration) -> (Option<i32>, String) {
+        let end = Instant::now() + limit;
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                let mut err = String::new();
+                std::io::Read::read_to_string(self.child.stderr.as_mut().unwrap(), &mut err)
+                    .unwrap();
+                return (status.code(), err);
+            }
+            if Instant::now() > end {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+                let mut err = String::new();
+                let _ =
+                    std::io::Read::read_to_string(self.child.stderr.as_mut().unwrap(), &mut err);
+                panic!("the daemon did not exit within {limit:?}; its log:\n{err}");
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
+/// A simulated pair on addresses of this test's own, and a daemon config for it.
+struct Setup {
+    first: Ipv4Addr,
+    sim: Simulator,
+    reports: PathBuf,
+    file: PathBuf,
+}
+
+async fn setup(tag: &str, lane: u8) -> Setup {
+    let first = common::fleet_base(lane);
+    let sim = Simulator::start(SimConfig::fleet(2, first, Environment::Indoor, 11))
+        .await
+        .unwrap();
+    let reports = scratch(tag, "reports");
+    let file = scratch(tag, "mrocs.toml");
+    std::fs::write(&file, config(first, &reports, "")).unwrap();
+    Setup {
+        first,
+        sim,
+        reports,
+        file,
+    }
+}
+
+/// Polls the daemon's status (off the runtime) until `done` holds.
+async fn until_status(
+    daemon: &Daemon,
+    limit: Duration,
+    done: impl Fn(&serde_json::Value) -> bool,
+) -> serde_json::Value {
+    let end = Instant::now() + limit;
+    loop {
+        let status = tokio::task::block_in_place(|| daemon.status());
+        if done(&status) {
+            return status;
+        }
+        assert!(Instant::now() < end, "status never got there: {status:#}");
+        tokio::time::sleep(Duration::from_millis(250)).await;
+    }
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn ready_status_token_reload_and_a_clean_stop() {
+    let Setup {
+        first,
+        sim: _sim,
+        reports,
+        file,
+    } = setup("daemon-api", 170).await;
+    let daemon = Daemon::start("daemon-api", &file, format!("{first}:7411"));
+    let ready = daemon.expect("READY=1", Duration::from_secs(20));
+    assert!(
+        ready.contains("STATUS=idle, 2/2 drones connected"),
+        "{ready}"
+    );
+    daemon.expect("WATCHDOG=1", Duration::from_secs(5));
+
+    let status = tokio::task::block_in_place(|| daemon.status());
+    let drones = status["drones"].as_array().unwrap();
+    assert_eq!(drones.len(), 2);
+    for d in drones {
+        assert_eq!(d["link"], "up", "{d}");
+        assert_eq!(d["flight_state"], "LANDED", "{d}");
+        assert_eq!(d["battery_percent"], 100, "{d}");
+        assert_eq!(d["altitude_m"], 0.0, "{d}");
+    }
+    assert_eq!(status["missions"], serde_json::json!(["paper"]));
+    assert_eq!(status["mission"], serde_json::Value::Null);
+    let human = common::stdout(&daemon.cli(&["status"], Some("s3cret")));
+    assert!(
+        human.contains("alpha") && human.contains("LANDED"),
+        "{human}"
+    );
+
+    // The token is checked, and a refusal is one clear line.
+    for token in [Some("wrong"), None] {
+        let err = one_line_error(&daemon.cli(&["status"], token));
+        assert!(err.contains("401") && err.contains("bearer token"), "{err}");
+        let err = one_line_error(&daemon.cli(&["emergency"], token));
+        assert!(err.contains("401"), "{err}");
+    }
+    let err = one_line_error(&daemon.cli(&["mission", "start", "nope"], Some("s3cret")));
+    assert!(err.contains("404") && err.contains("\"nope\""), "{err}");
+    // Landing a fleet on the ground is harmless, and says whom it told.
+    let landed = json(&daemon.cli(&["land", "--json"], Some("s3cret")));
+    assert_eq!(landed["drones"], serde_json::json!(["alpha", "bravo"]));
+
+    // SIGHUP reloads: a new mission appears; a broken file is refused and kept out.
+    let extra = "[mission.solo]\nrounds = [{ pattern = \"circle\", message = \"x\" }]\n";
+    std::fs::write(&file, config(first, &reports, extra)).unwrap();
+    daemon.signal("HUP");
+    daemon.expect("RELOADING=1", Duration::from_secs(10));
+    daemon.expect("READY=1", Duration::from_secs(10));
+    let status = tokio::task::block_in_place(|| daemon.status());
+    assert_eq!(status["missions"], serde_json::json!(["paper", "solo"]));
+    assert_eq!(status["drones"][0]["link"], "up", "connections kept");
+    std::fs::write(&file, "[control]\nbnd = 1\n").unwrap();
+    daemon.signal("HUP");
+    daemon.expect("READY=1", Duration::from_secs(10));
+    let status = tokio::task::block_in_place(|| daemon.status());
+    assert_eq!(status["missions"], serde_json::json!(["paper", "solo"]));
+
+    daemon.signal("TERM");
+    daemon.expect("STOPPING=1", Duration::from_secs(10));
+    let (code, err) = daemon.wait(Duration::from_secs(30));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        err.contains("reload refused") && err.contains("control.bnd"),
+        "{err}"
+    );
+}
+
+/// The one run folder of `mission` under `reports`.
+fn run_dir(reports: &Path, mission: &str) -> PathBuf {
+    std::fs::read_dir(reports)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| {
+            p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with(&format!("{mission}-"))
+        })
+        .unwrap()
+}
+
+fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// Starts `paper` and waits until the forager dances and the follower watches.
+async fn mid_mission(daemon: &Daemon) -> serde_json::Value {
+    let started = json(&daemon.cli(&["mission", "start", "paper", "--json"], Some("s3cret")));
+    assert_eq!(started["rounds"], 2);
+    until_status(daemon, Duration::from_secs(40), |s| {
+        s["mission"]["current"]["forager_phase"] == "Dancing(1)"
+            && s["mission"]["current"]["follower_phase"] == "Watching"
+    })
+    .await
+}
+
+fn phase(sim: &Simulator, i: usize) -> Phase {
+    sim.with_world(|w| w.drones[i].firmware.phase())
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn sigterm_mid_mission_lands_the_drones_and_keeps_the_report() {
+    let Setup {
+        first,
+        sim,
+        reports,
+        file,
+    } = setup("daemon-term", 180).await;
+    let daemon = Daemon::start("daemon-term", &file, format!("{first}:7411"));
+    daemon.expect("READY=1", Duration::from_secs(20));
+
+    let status = mid_mission(&daemon).await;
+    let again = one_line_error(&daemon.cli(&["mission", "start", "paper"], Some("s3cret")));
+    assert!(
+        again.contains("409") && again.contains("running"),
+        "{again}"
+    );
+    daemon.expect(
+        "STATUS=mission paper: round 1/2 (0 recognised so far), 2/2 drones connected",
+        Duration::from_secs(10),
+    );
+    assert_eq!(status["mission"]["state"], "running");
+    assert_eq!(status["mission"]["current"]["sent"], "triangle");
+    assert_eq!(
+        status["drones"][0]["flight_state"]
+            .as_str()
+            .unwrap()
+            .split('/')
+            .next(),
+        Some("FLYING")
+    );
+    assert!(phase(&sim, 0) != Phase::Landed && phase(&sim, 1) != Phase::Landed);
+    tokio::time::sleep(Duration::from_secs(2)).await;
+
+    daemon.signal("TERM");
+    let (code, err) = tokio::task::block_in_place(|| daemon.wait(Duration::from_secs(120)));
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(phase(&sim, 0), Phase::Landed, "the forager landed");
+    assert_eq!(phase(&sim, 1), Phase::Landed, "the follower landed");
+
+    // The report is complete: summary, the round, its recording and images.
+    let run = run_dir(&reports, "paper");
+    let summary = read_json(&run.join("summary.json"));
+    assert_eq!(summary["state"], "interrupted", "{summary:#}");
+    assert!(summary["finished"].is_string());
+    let round = &summary["rounds"][0];
+    assert_eq!(round["sent"], "triangle");
+    assert_eq!(round["forager_abort"], "landed by the operator");
+    assert_eq!(round["forager_phase"], "Landed");
+    assert_eq!(
+        summary["rounds"].as_array().unwrap().len(),
+        1,
+        "round 2 never started"
+    );
+    let mp4 = PathBuf::from(round["recording"].as_str().unwrap());
+    assert!(mp4.ends_with("round-1-triangle/follower.mp4"), "{mp4:?}");
+    // Playable: the recogniser decodes it end to end.
+    let decoded = json(&common::mrocs(&[
+        "recognize",
+        mp4.to_str().unwrap(),
+        "--json",
+    ]));
+    assert!(decoded["frames"].as_u64().unwrap() > 150, "{decoded}");
+    for png in ["fused.png", "filled.png", "track.png"] {
+        assert!(mp4.with_file_name(png).is_file(), "{png}");
+    }
+    let telemetry = std::fs::read_to_string(run.join("telemetry.csv")).unwrap();
+    assert!(telemetry.lines().count() > 100);
+    assert!(telemetry.contains(",alpha,Dancing(1),") && telemetry.contains(",bravo,Watching,"));
+    let events = std::fs::read_to_string(run.join("events.jsonl")).unwrap();
+    assert!(
+        events.contains(r#""event":"land_all","why":"shutdown""#),
+        "{events}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(run.join("rounds.jsonl"))
+            .unwrap()
+            .lines()
+            .count(),
+        1
+    );
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn the_emergency_stop_cuts_both_drones_mid_mission_and_a_new_mission_can_fly() {
+    let Setup {
+        first,
+        sim,
+        reports,
+        file,
+    } = setup("daemon-emergency", 200).await;
+    let daemon = Daemon::start("daemon-emergency", &file, format!("{first}:7411"));
+    daemon.expect("READY=1", Duration::from_secs(20));
+    mid_mission(&daemon).await;
+
+    let cut = json(&daemon.cli(&["emergency", "--json"], Some("s3cret")));
+    assert_eq!(cut["drones"], serde_json::json!(["alpha", "bravo"]));
+    assert_eq!(cut["mission_stopped"], "paper");
+    let status = until_status(&daemon, Duration::from_secs(10), |s| {
+        s["mission_running"] == false
+    })
+    .await;
+    assert_eq!(status["mission"]["state"], "emergency", "{status:#}");
+    assert!(
+        status["drones"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|d| d["emergency"] == true),
+        "{status:#}"
+    );
+    assert_eq!(phase(&sim, 0), Phase::Emergency);
+    assert_eq!(phase(&sim, 1), Phase::Emergency);
+    let run = run_dir(&reports, "paper");
+    let summary = read_json(&run.join("summary.json"));
+    assert_eq!(summary["state"], "emergency");
+    assert_eq!(summary["rounds"][0]["forager_abort"], "emergency stop");
+
+    // The next mission clears the emergency state on the ground and flies.
+    tokio::task::block_in_place(|| {
+        json(&daemon.cli(&["mission", "start", "paper", "--json"], Some("s3cret")))
+    });
+    let end = Instant::now() + Duration::from_secs(20);
+    while phase(&sim, 0) != Phase::Hovering {
+        assert!(
+            Instant::now() < end,
+            "the forager did not fly again: {:?}",
+            phase(&sim, 0)
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    daemon.signal("TERM");
+    let (code, err) = tokio::task::block_in_place(|| daemon.wait(Duration::from_secs(120)));
+    assert_eq!(code, Some(0), "{err}");
+    let second = std::fs::read_dir(&reports)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| *p != run)
+        .unwrap();
+    let events = std::fs::read_to_string(second.join("events.jsonl")).unwrap();
+    assert_eq!(phase(&sim, 0), Phase::Landed, "{err}\n{events}");
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_killed_daemon_leaves_a_playable_stream_and_the_next_one_recovers_the_run() {
+    let Setup {
+        first,
+        sim,
+        reports,
+        file,
+    } = setup("daemon-kill", 190).await;
+    let api = format!("{first}:7411");
+    let daemon = Daemon::start("daemon-kill", &file, api.clone());
+    daemon.expect("READY=1", Duration::from_secs(20));
+    mid_mission(&daemon).await;
+    tokio::time::sleep(Duration::from_secs(3)).await;
+    daemon.signal("KILL");
+    let (code, _) = tokio::task::block_in_place(|| daemon.wait(Duration::from_secs(10)));
+    assert_eq!(code, None, "killed by a signal");
+
+    let run = run_dir(&reports, "paper");
+    let round = run.join("round-1-triangle");
+    let raw = round.join("follower.mp4.h264");
+    assert!(
+        !round.join("follower.mp4").exists(),
+        "no MP4 without a clean stop"
+    );
+    let decoded = json(&common::mrocs(&[
+        "recognize",
+        raw.to_str().unwrap(),
+        "--json",
+    ]));
+    assert!(decoded["frames"].as_u64().unwrap() > 60, "{decoded}");
+    assert_eq!(read_json(&run.join("summary.json"))["state"], "running");
+    let telemetry = std::fs::read_to_string(run.join("telemetry.csv")).unwrap();
+    assert!(
+        telemetry.lines().count() > 100,
+        "telemetry was flushed as it came"
+    );
+    // Without its ground station, each drone's firmware lands it by itself.
+    let end = Instant::now() + Duration::from_secs(20);
+    while phase(&sim, 0) != Phase::Landed || phase(&sim, 1) != Phase::Landed {
+        assert!(Instant::now() < end, "the firmware did not land the drones");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+
+    // The next daemon closes the run and remuxes the recording.
+    let daemon = Daemon::start("daemon-kill", &file, api);
+    daemon.expect("READY=1", Duration::from_secs(20));
+    assert_eq!(read_json(&run.join("summary.json"))["state"], "crashed");
+    let mp4 = round.join("follower.mp4");
+    let decoded = json(&common::mrocs(&[
+        "recognize",
+        mp4.to_str().unwrap(),
+        "--json",
+    ]));
+    assert!(decoded["frames"].as_u64().unwrap() > 60, "{decoded}");
+    daemon.signal("TERM");
+    let (code, err) = tokio::task::block_in_place(|| daemon.wait(Duration::from_secs(30)));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("recovered the recording"), "{err}");
+}
+
+#[test]
+fn bad_configs_are_refused_with_file_line_and_key() {
+    for good in ["sim.toml", "real.toml"] {
+        let file = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../examples")
+            .join(good);
+        let out = common::stdout(&common::mrocs(&["check-config", file.to_str().unwrap()]));
+        assert!(out.contains(": ok ("), "{out}");
+    }
+    let cases = [
+        (
+            "[[drone]]\nname = \"a\"\nrole = \"forager\"\naddress = \"127.0.0.2\"\ncolour = \"red\"\n",
+            "bad.toml:5:1: drone[0].colour: unknown field `colour`",
+        ),
+        (
+            "[[drone]]\nname = \"a\"\nrole = \"pilot\"\naddress = \"127.0.0.2\"\n",
+            "bad.toml:3:8: drone[0].role: unknown variant `pilot`",
+        ),
+        (
+            "[[drone]]\nname = \"a\"\nrole = \"forager\"\n",
+            "bad.toml:1:1: drone[0]: missing field `address`",
+        ),
+        (
+            "[vision]\nmin_confidence = 1.5\n",
+            "bad.toml:2:18: vision.min_confidence: a confidence is between 0 and 1",
+        ),
+        (
+            "[mission.m]\nrounds = []\n",
+            "bad.toml:2:1: mission.m.rounds: a mission needs rounds",
+        ),
+    ];
+    let file = scratch("daemon-config", "bad.toml");
+    for (text, expected) in cases {
+        std::fs::write(&file, text).unwrap();
+        for command in [&["check-config"][..], &["daemon", "--config"][..]] {
+            let mut args = command.to_vec();
+            args.push(file.to_str().unwrap());
+            let err = one_line_error(&common::mrocs(&args));
+            let err = err.trim_end().strip_prefix("mrocs: ").unwrap();
+            let err = err.rsplit_once("/").map_or(err, |(_, name)| name);
+            assert!(err.starts_with(expected), "{command:?} {text:?}: {err}");
+        }
+    }
+    let err = one_line_error(&common::mrocs(&["check-config", "/nonexistent/mrocs.toml"]));
+    assert!(
+        err.contains("/nonexistent/mrocs.toml") && err.contains("No such file"),
+        "{err}"
+    );
+}
