@@ -43,6 +43,8 @@ role = "follower"
 address = "{follower}"
 
 [mission.paper]
+forager = "alpha"
+follower = "bravo"
 rounds = [
   {{ pattern = "triangle", message = "victim found" }},
   {{ pattern = "circle", message = "area clear" }},
@@ -249,15 +251,23 @@ async fn ready_status_token_reload_and_a_clean_stop() {
     let landed = json(&daemon.cli(&["land", "--json"], Some("s3cret")));
     assert_eq!(landed["drones"], serde_json::json!(["alpha", "bravo"]));
 
-    // SIGHUP reloads: a new mission appears; a broken file is refused and kept out.
-    let extra = "[mission.solo]\nrounds = [{ pattern = \"circle\", message = \"x\" }]\n";
-    std::fs::write(&file, config(first, &reports, extra)).unwrap();
+    // SIGHUP reloads: a new mission and a new drone (which nothing answers for)
+    // appear at once; a broken file is refused and kept out.
+    let nobody = Ipv4Addr::from(u32::from(first) + 2);
+    let extra = format!(
+        "[mission.solo]\nforager = \"alpha\"\nfollower = \"bravo\"\nrounds = [{{ pattern = \"circle\", message = \"x\" }}]\n\n\
+         [[drone]]\nname = \"charlie\"\nrole = \"follower\"\naddress = \"{nobody}\"\n"
+    );
+    std::fs::write(&file, config(first, &reports, &extra)).unwrap();
     daemon.signal("HUP");
     daemon.expect("RELOADING=1", Duration::from_secs(10));
     daemon.expect("READY=1", Duration::from_secs(10));
     let status = tokio::task::block_in_place(|| daemon.status());
     assert_eq!(status["missions"], serde_json::json!(["paper", "solo"]));
     assert_eq!(status["drones"][0]["link"], "up", "connections kept");
+    assert_eq!(status["drones"][2]["name"], "charlie");
+    assert_eq!(status["drones"][2]["link"], "missing");
+    assert_eq!(status["summary"], "idle, 2/3 drones connected");
     std::fs::write(&file, "[control]\nbnd = 1\n").unwrap();
     daemon.signal("HUP");
     daemon.expect("READY=1", Duration::from_secs(10));

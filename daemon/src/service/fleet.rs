@@ -39,15 +39,7 @@ pub async fn connect_all(configs: &[DroneConfig]) -> Vec<Slot> {
     for (i, config) in configs.iter().cloned().enumerate() {
         attempts.spawn(async move { (i, connect(&config).await) });
     }
-    let mut slots: Vec<Slot> = configs
-        .iter()
-        .map(|config| Slot {
-            config: config.clone(),
-            drone: None,
-            error: None,
-            connecting: false,
-        })
-        .collect();
+    let mut slots: Vec<Slot> = configs.iter().cloned().map(Slot::new).collect();
     while let Some(Ok((i, result))) = attempts.join_next().await {
         slots[i].settle(result);
     }
@@ -55,6 +47,16 @@ pub async fn connect_all(configs: &[DroneConfig]) -> Vec<Slot> {
 }
 
 impl Slot {
+    /// Not connected (yet).
+    pub fn new(config: DroneConfig) -> Self {
+        Self {
+            config,
+            drone: None,
+            error: None,
+            connecting: false,
+        }
+    }
+
     /// Takes the result of a connection attempt.
     pub fn settle(&mut self, result: Result<Drone, ardrone::DroneError>) {
         self.connecting = false;

@@ -19,7 +19,7 @@ use tokio::sync::{mpsc, oneshot, watch};
 use tokio::task::{JoinHandle, JoinSet};
 use tokio_util::sync::CancellationToken;
 
-use crate::config::{Config, Role};
+use crate::config::{Config, DroneConfig, Role};
 use fleet::{DroneStatus, Slot};
 use report::Summary;
 use runner::{Directive, Member, MissionSpec, MissionStatus};
@@ -99,7 +99,7 @@ struct Daemon {
     started: Instant,
     mission: Option<Active>,
     last_mission: Option<MissionStatus>,
-    reconnects: JoinSet<(String, Result<Drone, ardrone::DroneError>)>,
+    reconnects: JoinSet<(DroneConfig, Result<Drone, ardrone::DroneError>)>,
     last_retry: Instant,
     token: watch::Sender<Option<String>>,
 }
@@ -181,8 +181,9 @@ pub async fn serve(config_path: &Path) -> anyhow::Result<()> {
             },
             Some(request) = requests.recv() => daemon.handle(request).await,
             result = mission_end => daemon.mission_ended(result),
-            Some(Ok((name, result))) = daemon.reconnects.join_next(), if !daemon.reconnects.is_empty() => {
-                if let Some(slot) = daemon.slots.iter_mut().find(|s| s.config.name == name) {
+            Some(Ok((config, result))) = daemon.reconnects.join_next(), if !daemon.reconnects.is_empty() => {
+                // A reload may have replaced the entry meanwhile: then this is stale.
+                if let Some(slot) = daemon.slots.iter_mut().find(|s| s.config == config) {
                     slot.settle(result);
                 }
             }
@@ -400,16 +401,24 @@ impl Daemon {
             return;
         }
         self.last_retry = Instant::now();
-        for slot in self
+        let missing: Vec<_> = self
             .slots
-            .iter_mut()
+            .iter()
             .filter(|s| s.drone.is_none() && !s.connecting)
-        {
-            slot.connecting = true;
-            let config = slot.config.clone();
-            self.reconnects
-                .spawn(async move { (config.name.clone(), fleet::connect(&config).await) });
+            .map(|s| s.config.clone())
+            .collect();
+        for config in missing {
+            self.connect_in_background(config);
         }
+    }
+
+    /// A connection attempt whose result comes back to the main loop.
+    fn connect_in_background(&mut self, config: DroneConfig) {
+        if let Some(slot) = self.slots.iter_mut().find(|s| s.config == config) {
+            slot.connecting = true;
+        }
+        self.reconnects
+            .spawn(async move { (config.clone(), fleet::connect(&config).await) });
     }
 
     /// SIGHUP: a new config, unless a mission is flying (it would change under it).
@@ -431,16 +440,18 @@ impl Daemon {
                     }
                     Err(e) => tracing::error!("keeping the old API token: {e}"),
                 }
-                // Keep the connections of drones whose address did not change.
+                // Keep the connections of drones whose entry did not change; connect
+                // the others in the background, as the missing ones are.
                 let mut old = std::mem::take(&mut self.slots);
-                let mut fresh = Vec::new();
                 for config in &new.drones {
                     match old.iter().position(|s| s.config == *config) {
                         Some(i) => self.slots.push(old.swap_remove(i)),
-                        None => fresh.push(config.clone()),
+                        None => {
+                            self.slots.push(Slot::new(config.clone()));
+                            self.connect_in_background(config.clone());
+                        }
                     }
                 }
-                self.slots.extend(fleet::connect_all(&fresh).await);
                 tracing::info!(
                     "config reloaded: {} drones, {} missions",
                     new.drones.len(),
