@@ -564,8 +564,10 @@ fn bad_configs_are_refused_with_file_line_and_key() {
         }
     }
     let err = one_line_error(&common::mrocs(&["check-config", "/nonexistent/mrocs.toml"]));
-    assert!(
-        err.contains("/nonexistent/mrocs.toml") && err.contains("No such file"),
-        "{err}"
+    assert!(err.contains("/nonexistent/mrocs.toml"), "{err}");
+    assert_eq!(
+        err.matches("No such file").count(),
+        1,
+        "the cause once: {err}"
     );
 }

@@ -254,10 +254,10 @@ pub struct RoundConfig {
 /// A configuration error, located.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {cause}", path.display())]
     Read {
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     #[error("{}:{line}:{column}: {}{message}", file.display(), key_prefix(key))]
     Invalid {
@@ -323,9 +323,9 @@ impl Config {
     /// Reads, parses and validates `file`. Relative paths inside it are resolved
     /// against its folder.
     pub fn load(file: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(file).map_err(|source| ConfigError::Read {
+        let text = std::fs::read_to_string(file).map_err(|cause| ConfigError::Read {
             path: file.to_owned(),
-            source,
+            cause,
         })?;
         let mut config = Self::parse(&text, file)?;
         // Absolute, so that the daemon's working directory does not matter.
@@ -535,9 +535,9 @@ impl Config {
             (Some(t), _) => Ok(Some(t.clone())),
             (None, Some(path)) => std::fs::read_to_string(path)
                 .map(|t| Some(t.trim().to_owned()))
-                .map_err(|source| ConfigError::Read {
+                .map_err(|cause| ConfigError::Read {
                     path: path.clone(),
-                    source,
+                    cause,
                 }),
             (None, None) => Ok(None),
         }

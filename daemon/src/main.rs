@@ -1,6 +1,5 @@
 //! `mrocs`: the MRoCS ground station (see the library for the parts).
 
-use std::io::IsTerminal;
 use std::process::ExitCode;
 
 use clap::Parser;
@@ -13,15 +12,7 @@ fn main() -> ExitCode {
         Command::Daemon { .. } => "info",
         _ => "warn",
     };
-    // Logs go to stderr (the journal, under systemd) so stdout stays clean for `--json`.
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default_level)),
-        )
-        .with_ansi(std::io::stderr().is_terminal())
-        .with_writer(std::io::stderr)
-        .init();
+    mrocs::logging::init(default_level);
     match mrocs::commands::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {

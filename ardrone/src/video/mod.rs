@@ -246,7 +246,7 @@ impl VideoClient {
 fn closed() -> RecordError {
     RecordError::Io {
         path: PathBuf::new(),
-        source: std::io::Error::new(std::io::ErrorKind::BrokenPipe, "video client stopped"),
+        cause: std::io::Error::new(std::io::ErrorKind::BrokenPipe, "video client stopped"),
     }
 }
 

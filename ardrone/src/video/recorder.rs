@@ -15,13 +15,10 @@ use crate::video::h264::init_ffmpeg;
 
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: io::Error },
-    #[error("remuxing {path} to MP4: {source}")]
-    Remux {
-        path: PathBuf,
-        source: ffmpeg::Error,
-    },
+    #[error("{path}: {cause}")]
+    Io { path: PathBuf, cause: io::Error },
+    #[error("remuxing {path} to MP4: {cause}")]
+    Remux { path: PathBuf, cause: ffmpeg::Error },
     #[error("no keyframe arrived, so nothing was recorded")]
     Empty,
 }
@@ -59,9 +56,9 @@ impl Recorder {
     /// The raw stream goes to `<mp4>.h264` beside the MP4 it will become.
     pub fn create(mp4: &Path) -> Result<Self, RecordError> {
         let raw = raw_path(mp4);
-        let file = File::create(&raw).map_err(|source| RecordError::Io {
+        let file = File::create(&raw).map_err(|cause| RecordError::Io {
             path: raw.clone(),
-            source,
+            cause,
         })?;
         Ok(Self {
             mp4: mp4.to_owned(),
@@ -93,9 +90,9 @@ impl Recorder {
         if frame.payload.is_empty() {
             return Ok(());
         }
-        let io = |source| RecordError::Io {
+        let io = |cause| RecordError::Io {
             path: self.raw.clone(),
-            source,
+            cause,
         };
         self.out.write_all(&frame.payload).map_err(io)?;
         self.out.flush().map_err(io)?;
@@ -123,9 +120,9 @@ impl Recorder {
 
     /// Flushes the raw stream and remuxes it into the MP4. The raw file is kept.
     pub fn finish(mut self) -> Result<Recording, RecordError> {
-        let io = |source| RecordError::Io {
+        let io = |cause| RecordError::Io {
             path: self.raw.clone(),
-            source,
+            cause,
         };
         self.out.flush().map_err(io)?;
         self.out.get_ref().sync_all().map_err(io)?;
@@ -154,9 +151,9 @@ pub fn raw_path(mp4: &Path) -> PathBuf {
 /// Copies a raw H.264 stream into an MP4 container at `fps`, without re-encoding.
 /// Also the way to recover a recording whose process was killed.
 pub fn remux_to_mp4(raw: &Path, mp4: &Path, fps: f64) -> Result<u64, RecordError> {
-    let remux = |source| RecordError::Remux {
+    let remux = |cause| RecordError::Remux {
         path: raw.to_owned(),
-        source,
+        cause,
     };
     init_ffmpeg().map_err(remux)?;
     let mut input = ffmpeg::format::input(&raw).map_err(remux)?;
