@@ -7,9 +7,15 @@
 mod common;
 
 use std::path::PathBuf;
+use std::sync::Mutex;
+
+/// The flying tests take turns: each simulates, encodes and decodes video in real
+/// time, and two at once on a 2-core machine would starve each other's control loop.
+static FLYING: Mutex<()> = Mutex::new(());
 
 #[test]
 fn the_demo_recognises_all_three_patterns() {
+    let _turn = FLYING.lock().unwrap_or_else(|p| p.into_inner());
     let out_dir = common::scratch("demo", "reports");
     let out = common::mrocs(&["demo", "--json", "--out", out_dir.to_str().unwrap()]);
     let summary = common::json(&out);
@@ -46,4 +52,56 @@ fn the_demo_refuses_a_non_loopback_address() {
     let out = common::mrocs(&["demo", "--addr", "10.0.0.2"]);
     let err = common::one_line_error(&out);
     assert!(err.contains("loopback"), "{err}");
+}
+
+#[test]
+fn ctrl_c_lands_the_drones_and_keeps_the_report() {
+    let _turn = FLYING.lock().unwrap_or_else(|p| p.into_inner());
+    use std::io::{BufRead, BufReader};
+    use std::process::{Command, Stdio};
+
+    let out_dir = common::scratch("demo-int", "reports");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mrocs"))
+        .args([
+            "demo",
+            "--pattern",
+            "circle",
+            "--json",
+            "--addr",
+            "127.0.0.12",
+            "--out",
+        ])
+        .arg(&out_dir)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = BufReader::new(child.stderr.take().unwrap());
+    let mut lines = stderr.lines();
+    for line in lines.by_ref() {
+        if line.unwrap().contains("forager Dancing(1)") {
+            break;
+        }
+    }
+    let sent = Command::new("kill")
+        .args(["-s", "INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let rest: Vec<String> = lines.map(Result::unwrap).collect();
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(1), "{rest:?}");
+    let last = rest.last().unwrap();
+    assert!(last.contains("interrupted; both drones landed"), "{rest:?}");
+    let mut stdout = String::new();
+    std::io::Read::read_to_string(&mut child.stdout.take().unwrap(), &mut stdout).unwrap();
+    let summary: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(summary["state"], "interrupted");
+    let report = PathBuf::from(summary["report"].as_str().unwrap());
+    let on_disk: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(report.join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(on_disk["rounds"][0]["forager_phase"], "Landed");
+    assert_eq!(on_disk["rounds"][0]["follower_phase"], "Landed");
+    assert!(report.join("round-1-circle/follower.mp4").is_file());
 }

@@ -143,13 +143,17 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
             summary.dir.display()
         );
     }
-    if summary.state == RunState::Failed {
-        bail!(
+    match summary.state {
+        RunState::Failed => bail!(
             "the mission failed; see {}",
             summary.dir.join("events.jsonl").display()
-        );
+        ),
+        RunState::Interrupted => bail!(
+            "interrupted; both drones landed, the report so far is in {}",
+            summary.dir.display()
+        ),
+        _ => Ok(()),
     }
-    Ok(())
 }
 
 /// `round 1/3 (triangle): forager Dancing(1), follower Watching`.
