@@ -93,6 +93,9 @@ pub struct VisionConfig {
     pub interval: f64,
     /// The longest the follower watches before reporting `none`, seconds.
     pub watch_timeout: f64,
+    /// Where in the follower's picture the dance is expected, as fractions of its
+    /// width and height: the robust method follows the moving drone nearest to it.
+    pub expect_at: [f64; 2],
 }
 
 impl Default for VisionConfig {
@@ -103,6 +106,8 @@ impl Default for VisionConfig {
             confirmations: 2,
             interval: 0.5,
             watch_timeout: 90.0,
+            // The follower faces the forager, the dance at about its own height.
+            expect_at: [0.5, 0.5],
         }
     }
 }
@@ -460,6 +465,12 @@ impl Config {
                 ));
             }
         }
+        if !v.expect_at.iter().all(|f| (0.0..=1.0).contains(f)) {
+            return Err(problem(
+                vec![name("vision"), name("expect_at")],
+                "fractions of the picture's width and height, each between 0 and 1",
+            ));
+        }
         if v.confirmations == 0 {
             return Err(problem(
                 vec![name("vision"), name("confirmations")],
@@ -786,6 +797,7 @@ rounds = [
                             confirmations,
                             interval,
                             watch_timeout,
+                            expect_at: [min_confidence, 1.0 - min_confidence],
                         },
                         safety: SafetyPolicy::default(),
                         dance: DanceConfig {

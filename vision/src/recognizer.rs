@@ -6,7 +6,7 @@ use crate::Pattern;
 use crate::mask::Mask;
 use crate::paper::PaperPipeline;
 use crate::region::{fill_holes, largest_region};
-use crate::robust::RobustPipeline;
+use crate::robust::{RobustConfig, RobustPipeline};
 use crate::trajectory::{Features, TrackPoint};
 
 /// Which recogniser.
@@ -68,6 +68,8 @@ enum Inner {
 #[derive(Debug, Clone)]
 pub struct Recognizer {
     method: Method,
+    /// See `RobustConfig::expect_at`.
+    expect_at: Option<[f64; 2]>,
     inner: Option<Inner>,
 }
 
@@ -75,7 +77,18 @@ impl Recognizer {
     pub fn new(method: Method) -> Self {
         Self {
             method,
+            expect_at: None,
             inner: None,
+        }
+    }
+
+    /// A recogniser told where in the frame the dance is expected (fractions of
+    /// width and height), so that the robust method follows that dancer rather than
+    /// the largest moving thing. The paper's method fuses everything regardless.
+    pub fn expecting(method: Method, at: [f64; 2]) -> Self {
+        Self {
+            expect_at: Some(at),
+            ..Self::new(method)
         }
     }
 
@@ -83,7 +96,14 @@ impl Recognizer {
         let (w, h) = (frame.width() as usize, frame.height() as usize);
         let inner = self.inner.get_or_insert_with(|| match self.method {
             Method::Paper => Inner::Paper(Box::new(PaperPipeline::new(w, h))),
-            Method::Robust => Inner::Robust(Box::new(RobustPipeline::new(w, h))),
+            Method::Robust => Inner::Robust(Box::new(RobustPipeline::with_config(
+                w,
+                h,
+                RobustConfig {
+                    expect_at: self.expect_at,
+                    ..RobustConfig::default()
+                },
+            ))),
         });
         match inner {
             Inner::Paper(p) => p.push(frame),

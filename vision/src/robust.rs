@@ -27,6 +27,11 @@ pub struct RobustConfig {
     /// a few pixels tall, which the paper's 7×7 erases.
     pub filter_radius: usize,
     pub classifier: ClassifierConfig,
+    /// Where the dancer is expected, as fractions of the frame's width and height
+    /// (a follower facing the forager: the middle). With other drones in view the
+    /// tracker then acquires the blob nearest to it, not merely the largest.
+    /// `None`: the largest.
+    pub expect_at: Option<[f64; 2]>,
 }
 
 impl Default for RobustConfig {
@@ -40,32 +45,40 @@ impl Default for RobustConfig {
             beta: 0.3,
             filter_radius: 2,
             classifier: ClassifierConfig::default(),
+            expect_at: None,
         }
     }
 }
 
 /// A gated α-β (constant-velocity) tracker of one blob.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct BlobTracker {
     position: Option<[f64; 2]>,
     velocity: [f64; 2],
     coasted: u32,
     /// The last matched blob's radius, for the freeze region.
     radius: f64,
-}
-
-impl Default for BlobTracker {
-    fn default() -> Self {
-        Self {
-            position: None,
-            velocity: [0.0; 2],
-            coasted: 0,
-            radius: 0.0,
-        }
-    }
+    /// Where the dancer is expected (pixels).
+    expected: Option<[f64; 2]>,
 }
 
 impl BlobTracker {
+    /// A tracker that acquires the blob nearest to `point` rather than the largest.
+    pub fn expecting(point: [f64; 2]) -> Self {
+        Self {
+            expected: Some(point),
+            ..Self::default()
+        }
+    }
+
+    /// Higher is better: nearness to the expectation, or else size.
+    fn acquisition_score(&self, centroid: [f64; 2], area: usize) -> f64 {
+        match self.expected {
+            Some(p) => -(centroid[0] - p[0]).hypot(centroid[1] - p[1]),
+            None => area as f64,
+        }
+    }
+
     /// Advances one frame with this frame's blob centroids and areas; returns the
     /// track point, or `None` while nothing is tracked.
     pub fn update(
@@ -74,8 +87,12 @@ impl BlobTracker {
         config: &RobustConfig,
     ) -> Option<TrackPoint> {
         let Some(pos) = self.position else {
-            // Acquire the largest blob.
-            let &(c, area) = blobs.iter().max_by_key(|(_, a)| *a)?;
+            // Acquire the blob nearest to where the dancer is expected, or else
+            // the largest (noise was cut by area already).
+            let &(c, area) = blobs.iter().max_by(|a, b| {
+                self.acquisition_score(a.0, a.1)
+                    .total_cmp(&self.acquisition_score(b.0, b.1))
+            })?;
             self.position = Some(c);
             self.velocity = [0.0; 2];
             self.coasted = 0;
@@ -109,7 +126,10 @@ impl BlobTracker {
             None => {
                 self.coasted += 1;
                 if self.coasted > config.max_coast {
-                    *self = Self::default();
+                    *self = Self {
+                        expected: self.expected,
+                        ..Self::default()
+                    };
                     return None;
                 }
                 self.position = Some(predicted);
@@ -169,7 +189,10 @@ impl RobustPipeline {
             raw: Mask::new(width, height),
             filtered: Mask::new(width, height),
             fused: Mask::new(width, height),
-            tracker: BlobTracker::default(),
+            tracker: match config.expect_at {
+                Some([fx, fy]) => BlobTracker::expecting([fx * width as f64, fy * height as f64]),
+                None => BlobTracker::default(),
+            },
             track: Vec::new(),
             frames: 0,
         }
@@ -259,6 +282,67 @@ mod tests {
         }
         assert_eq!(p.result().pattern, Pattern::None);
         assert!(p.track().is_empty());
+    }
+
+    /// The triangle's synthetic video with a bigger dark square sliding up and down
+    /// the left edge at the same time: another drone passing through the view.
+    fn with_a_passing_drone(frames: Vec<RgbImage>) -> Vec<RgbImage> {
+        frames
+            .into_iter()
+            .enumerate()
+            .map(|(t, mut frame)| {
+                if t >= 30 {
+                    let phase = ((t - 30) as f64 / 40.0).sin();
+                    let (cx, cy) = (12.0, 60.0 + 40.0 * phase);
+                    for y in 0..frame.height() {
+                        for x in 0..frame.width() {
+                            if (f64::from(x) - cx).abs() <= 7.0 && (f64::from(y) - cy).abs() <= 7.0
+                            {
+                                frame.put_pixel(x, y, image::Rgb([25, 25, 30]));
+                            }
+                        }
+                    }
+                }
+                frame
+            })
+            .collect()
+    }
+
+    #[test]
+    fn with_another_drone_in_view_it_follows_the_one_where_the_dance_is() {
+        let video = with_a_passing_drone(synthetic_video(Shape::Triangle, 160, 120, 240, 3));
+        let run = |expect_at| {
+            let config = RobustConfig {
+                expect_at,
+                ..RobustConfig::default()
+            };
+            let mut p = RobustPipeline::with_config(160, 120, config);
+            for frame in &video {
+                p.push(frame);
+            }
+            p.result().pattern
+        };
+        assert_eq!(run(Some([0.5, 0.5])), Pattern::Triangle);
+        assert_ne!(
+            run(None),
+            Pattern::Triangle,
+            "the largest blob is the passer-by: the test shows what the expectation buys"
+        );
+    }
+
+    #[test]
+    fn acquisition_takes_the_nearest_to_the_expectation() {
+        let config = RobustConfig::default();
+        let far_and_big = ([10.0, 10.0], 200);
+        let near_and_small = ([70.0, 50.0], 60);
+        let mut t = BlobTracker::expecting([80.0, 60.0]);
+        let p = t.update(&[far_and_big, near_and_small], &config).unwrap();
+        assert_eq!((p.x, p.y), (70.0, 50.0));
+        let mut plain = BlobTracker::default();
+        let p = plain
+            .update(&[far_and_big, near_and_small], &config)
+            .unwrap();
+        assert_eq!((p.x, p.y), (10.0, 10.0), "without one, the largest");
     }
 
     #[test]

@@ -370,7 +370,7 @@ impl Run {
             confirmations: vision.confirmations,
             ..FollowerConfig::default()
         });
-        let mut recognizer = Recognizer::new(vision.method);
+        let mut recognizer = Recognizer::expecting(vision.method, vision.expect_at);
         let mp4 = dir.join("follower.mp4");
         match tokio::time::timeout(RECORDING_LIMIT, self.video.start_recording(mp4)).await {
             Ok(Ok(())) => {}
