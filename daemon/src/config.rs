@@ -508,6 +508,16 @@ impl Config {
             (Some(t), None) if t.trim().is_empty() => {
                 return Err(problem(control("token"), "an empty token protects nothing"));
             }
+            // Beyond loopback anyone on the network could land or cut the fleet.
+            (None, None) if !self.control.bind.ip().is_loopback() => {
+                return Err(problem(
+                    control("bind"),
+                    format!(
+                        "{} is reachable from the network: set a token or token_file too",
+                        self.control.bind
+                    ),
+                ));
+            }
             _ => {}
         }
         Ok(())
@@ -703,6 +713,13 @@ rounds = [
             err(&text),
             "f.toml:16:12: mission.survey.follower: drone \"alpha\" is a forager, not a follower"
         );
+        let open = GOOD.replace("127.0.0.1:7411", "0.0.0.0:7411");
+        assert_eq!(
+            err(&open),
+            "f.toml:3:8: control.bind: 0.0.0.0:7411 is reachable from the network: set a token or token_file too"
+        );
+        let guarded = open.replace("[control]", "[control]\ntoken = \"s3cret\"");
+        assert!(Config::parse(&guarded, Path::new("f.toml")).is_ok());
         let text = format!("{GOOD}\n[safety]\nbattery_land = 50\n");
         assert!(err(&text).contains("safety.battery_land: battery thresholds must rise"));
         let e = err(&format!("{GOOD}\n[control]\n"));
