@@ -5,6 +5,8 @@
 
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
 use std::time::Duration;
 
 use ardrone::proto::at::RefFlags;
@@ -97,15 +99,13 @@ async fn config_set_times_out_without_an_ack() {
 #[tokio::test]
 async fn config_dump_reflects_what_was_set() {
     let (_fake, drone) = drone_and_client().await;
-    drone
-        .set_config("control:altitude_max", "1800")
-        .await
-        .unwrap();
-    let dump = drone.config().await.unwrap();
-    assert_eq!(
-        dump.get("control:altitude_max"),
-        Some(&ConfigValue::Int(1800))
-    );
+    let dump = common::set_then_dump(
+        &drone,
+        "control:altitude_max",
+        "1800",
+        ConfigValue::Int(1800),
+    )
+    .await;
     assert_eq!(
         dump.get("general:navdata_demo"),
         Some(&ConfigValue::Bool(true))

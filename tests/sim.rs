@@ -95,43 +95,26 @@ async fn the_driver_flies_the_simulator() {
 async fn config_ack_dump_multiconfig_and_emergency() {
     let sim = fleet(1, false).await;
     let drone = connect(&sim, 0).await;
-    drone
-        .set_config("control:altitude_max", "2000")
-        .await
-        .unwrap();
-    let dump = drone.config().await.unwrap();
-    assert_eq!(
-        dump.get("control:altitude_max"),
-        Some(&ConfigValue::Int(2000))
-    );
+    let dump = common::set_then_dump(
+        &drone,
+        "control:altitude_max",
+        "2000",
+        ConfigValue::Int(2000),
+    )
+    .await;
     assert_eq!(
         dump.get("general:num_version_soft"),
         Some(&ConfigValue::Text("2.4.8".into()))
     );
     // A USER key without multiconfig is acknowledged but not applied...
-    drone
-        .set_config("control:euler_angle_max", "0.3")
-        .await
-        .unwrap();
-    let before = drone.config().await.unwrap();
-    assert_eq!(
-        before.get("control:euler_angle_max"),
-        Some(&ConfigValue::Float(0.20944))
-    );
+    let euler = "control:euler_angle_max";
+    common::set_then_dump(&drone, euler, "0.3", ConfigValue::Float(0.20944)).await;
     // ...and applied once the ids are active.
     drone
         .activate_multiconfig(ConfigIds::generate("mrocs-test", "1", "pilot", 0x51))
         .await
         .unwrap();
-    drone
-        .set_config("control:euler_angle_max", "0.3")
-        .await
-        .unwrap();
-    let after = drone.config().await.unwrap();
-    assert_eq!(
-        after.get("control:euler_angle_max"),
-        Some(&ConfigValue::Float(0.3))
-    );
+    common::set_then_dump(&drone, euler, "0.3", ConfigValue::Float(0.3)).await;
 
     airborne(&sim, &drone, 0).await;
     drone.emergency().await.unwrap();

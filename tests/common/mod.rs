@@ -68,3 +68,21 @@ pub fn fleet_base(lane: u8) -> std::net::Ipv4Addr {
     let o = first.octets();
     std::net::Ipv4Addr::new(o[0], o[1], o[2].wrapping_add(lane), 2 + (o[3] % 50) * 4)
 }
+
+/// Sets `key` to `value`, then reads a fresh configuration dump and asserts it
+/// shows `expected` there (not always `value`: see multiconfig); returns the dump.
+pub async fn set_then_dump(
+    drone: &ardrone::Drone,
+    key: &str,
+    value: &str,
+    expected: ardrone::proto::config::ConfigValue,
+) -> ardrone::proto::config::ConfigDump {
+    drone.set_config(key, value).await.unwrap();
+    let dump = drone.config().await.unwrap();
+    assert_eq!(
+        dump.get(key),
+        Some(&expected),
+        "{key} after setting {value}"
+    );
+    dump
+}
