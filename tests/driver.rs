@@ -224,16 +224,7 @@ async fn emergency_and_reset() {
     until(Duration::from_secs(2), || fake.firmware().flying).await;
     drone.emergency().await.unwrap();
     // A reset applies to an emergency the client has seen in its navdata.
-    let mut telemetry = drone.telemetry();
-    let seen = telemetry.wait_for(|t| {
-        t.navdata
-            .as_ref()
-            .is_some_and(|n| n.state.contains(DroneState::EMERGENCY))
-    });
-    tokio::time::timeout(Duration::from_secs(2), seen)
-        .await
-        .unwrap()
-        .unwrap();
+    common::navdata_shows(&drone, DroneState::EMERGENCY, Duration::from_secs(2)).await;
     assert!(!fake.firmware().flying);
     drone.reset_emergency().await.unwrap();
     until(Duration::from_secs(2), || {

@@ -123,16 +123,7 @@ async fn config_ack_dump_multiconfig_and_emergency() {
     })
     .await;
     until(Duration::from_secs(3), || sim.body(0).position[2] == 0.0).await;
-    let mut telemetry = drone.telemetry();
-    let seen = telemetry.wait_for(|t| {
-        t.navdata
-            .as_ref()
-            .is_some_and(|n| n.state.contains(DroneState::EMERGENCY))
-    });
-    tokio::time::timeout(Duration::from_secs(2), seen)
-        .await
-        .unwrap()
-        .unwrap();
+    common::navdata_shows(&drone, DroneState::EMERGENCY, Duration::from_secs(2)).await;
     drone.reset_emergency().await.unwrap();
     until(Duration::from_secs(3), || phase(&sim, 0) == Phase::Landed).await;
 }

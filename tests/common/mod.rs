@@ -86,3 +86,17 @@ pub async fn set_then_dump(
     );
     dump
 }
+
+/// Waits (up to `limit`) until the drone's own navdata shows `bit` set.
+pub async fn navdata_shows(
+    drone: &ardrone::Drone,
+    bit: ardrone::proto::navdata::DroneState,
+    limit: std::time::Duration,
+) {
+    let mut telemetry = drone.telemetry();
+    let seen = telemetry.wait_for(|t| t.navdata.as_ref().is_some_and(|n| n.state.contains(bit)));
+    tokio::time::timeout(limit, seen)
+        .await
+        .unwrap_or_else(|_| panic!("navdata never showed {bit:?} within {limit:?}"))
+        .unwrap();
+}
