@@ -106,6 +106,9 @@ pub struct DemoArgs {
     /// The simulated forager's address; the follower takes the next one. Loopback only.
     #[arg(long, default_value = "127.0.0.2")]
     pub addr: Ipv4Addr,
+    /// `indoor` (a textured room) or `outdoor` (grass and sky).
+    #[arg(long, default_value = "indoor")]
+    pub env: String,
 }
 
 /// Where the daemon's control API is.

@@ -33,6 +33,7 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
             args.addr
         );
     }
+    let environment: Environment = args.env.parse().map_err(anyhow::Error::msg)?;
     let mut config = Config::parse(SIM_CONFIG, Path::new("examples/sim.toml"))?;
     let follower_ip = Ipv4Addr::from(u32::from(args.addr) + 1);
     config.drones[0].address = IpAddr::V4(args.addr);
@@ -52,7 +53,7 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
         "mrocs demo: simulating a forager on {} and a follower on {follower_ip}, 5 m apart",
         args.addr
     );
-    let sim = Simulator::start(SimConfig::fleet(2, args.addr, Environment::Indoor, SEED))
+    let sim = Simulator::start(SimConfig::fleet(2, args.addr, environment, SEED))
         .await
         .context("starting the simulator")?;
     let mut slots = fleet::connect_all(&config.drones).await;
