@@ -428,6 +428,8 @@ async fn the_emergency_stop_cuts_both_drones_mid_mission_and_a_new_mission_can_f
             .all(|d| d["emergency"] == true),
         "{status:#}"
     );
+    let human = common::stdout(&daemon.cli(&["status"], Some("s3cret")));
+    assert_eq!(human.matches("EMERGENCY").count(), 2, "{human}");
     assert_eq!(phase(&sim, 0), Phase::Emergency);
     assert_eq!(phase(&sim, 1), Phase::Emergency);
     let run = run_dir(&reports, "paper");

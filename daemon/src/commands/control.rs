@@ -101,7 +101,11 @@ pub fn status(api: &ApiArgs, json: bool) -> anyhow::Result<()> {
             text("role"),
             text("address"),
             text("link"),
-            text("flight_state"),
+            if d["emergency"] == true {
+                "EMERGENCY".to_owned()
+            } else {
+                text("flight_state")
+            },
             d["battery_percent"]
                 .as_u64()
                 .map_or("-".into(), |b| format!("{b}%")),
