@@ -64,6 +64,30 @@ pub struct RoundReport {
     pub seconds: f64,
 }
 
+impl RoundReport {
+    /// A round about to start: nothing recognised, both drones on the ground.
+    pub fn new(round: usize, sent: Pattern, message: &str, dir: PathBuf) -> Self {
+        Self {
+            round,
+            sent,
+            message_sent: message.to_owned(),
+            recognized: None,
+            confidence: None,
+            message: None,
+            correct: None,
+            seconds_watched: None,
+            forager_phase: "Start".into(),
+            follower_phase: "Start".into(),
+            forager_abort: None,
+            follower_abort: None,
+            frames_recorded: None,
+            dir,
+            recording: None,
+            seconds: 0.0,
+        }
+    }
+}
+
 /// The whole run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
@@ -395,22 +419,11 @@ mod tests {
         w.telemetry(1, "a", "TakingOff", &Navdata::default());
         let round_dir = w.round_dir(1, Pattern::Circle).unwrap();
         w.finish_round(RoundReport {
-            round: 1,
-            sent: Pattern::Circle,
-            message_sent: "area clear".into(),
             recognized: Some(Pattern::Circle),
             confidence: Some(0.9),
             message: Some("area clear".into()),
             correct: Some(true),
-            seconds_watched: Some(12.0),
-            forager_phase: "Landed".into(),
-            follower_phase: "Landed".into(),
-            forager_abort: None,
-            follower_abort: None,
-            frames_recorded: None,
-            dir: round_dir,
-            recording: None,
-            seconds: 20.0,
+            ..RoundReport::new(1, Pattern::Circle, "area clear", round_dir)
         });
         // Before the run is closed, everything so far is on disk.
         let s = read(&dir.join("summary.json"));

@@ -5,7 +5,7 @@
 //! as it happens. No radio message passes between the drones: the daemon never
 //! tells the follower what the forager flies.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use ardrone::Drone;
@@ -196,6 +196,66 @@ struct RoundOutcome {
     ended: Option<RunState>,
 }
 
+/// One round's sans-IO machines and the follower's recogniser.
+struct Crew {
+    forager: Forager,
+    follower: Follower,
+    recognizer: Recognizer,
+}
+
+impl Crew {
+    fn landed(&self) -> bool {
+        *self.forager.phase() == Phase::Landed && *self.follower.phase() == FollowerPhase::Landed
+    }
+}
+
+/// What the operator's directives (and the round's time limit) did so far.
+#[derive(Debug, Default)]
+struct Operator {
+    /// When a landing was ordered, round time.
+    landing_since: Option<f64>,
+    /// The motors were cut: the machines get no more ticks.
+    stopped: bool,
+    ended: Option<RunState>,
+}
+
+impl Operator {
+    /// Acts on `directive` once: the commands it makes each machine send now.
+    fn obey(
+        &mut self,
+        directive: Directive,
+        t: f64,
+        crew: &mut Crew,
+        report: &mut ReportWriter,
+    ) -> (Vec<Command>, Vec<Command>) {
+        match directive {
+            Directive::Emergency if !self.stopped => {
+                self.stopped = true;
+                self.ended = Some(RunState::Emergency);
+                report.event(json!({ "event": "emergency" }));
+                (
+                    crew.forager.emergency_stop(t),
+                    crew.follower.emergency_stop(t),
+                )
+            }
+            Directive::Land | Directive::Shutdown if self.landing_since.is_none() => {
+                self.landing_since = Some(t);
+                self.ended = Some(ended_by(directive));
+                report.event(
+                    json!({ "event": "land_all", "why": format!("{directive:?}").to_lowercase() }),
+                );
+                (crew.forager.land_now(t), crew.follower.land_now(t))
+            }
+            _ if t > ROUND_LIMIT && self.landing_since.is_none() => {
+                self.landing_since = Some(t);
+                report.event(json!({ "event": "round_timeout" }));
+                (crew.forager.land_now(t), crew.follower.land_now(t))
+            }
+            _ => (Vec::new(), Vec::new()),
+        }
+    }
+}
+
 /// The newest navdata of `drone` if it is newer than `last`.
 fn fresh(drone: &Drone, last: &mut u32) -> Option<Navdata> {
     let nav = drone.telemetry().borrow().navdata.clone()?;
@@ -284,6 +344,7 @@ impl Run {
         }));
     }
 
+    /// One round: checks, fresh machines, the flight, and its report.
     async fn round(
         &mut self,
         index: usize,
@@ -299,181 +360,37 @@ impl Run {
                     .join(format!("round-{index}-{}", round.pattern))
             }
         };
-        let mut live = RoundReport {
-            round: index,
-            sent: round.pattern,
-            message_sent: round.message.clone(),
-            recognized: None,
-            confidence: None,
-            message: None,
-            correct: None,
-            seconds_watched: None,
-            forager_phase: "Start".into(),
-            follower_phase: "Start".into(),
-            forager_abort: None,
-            follower_abort: None,
-            frames_recorded: None,
-            dir: dir.clone(),
-            recording: None,
-            seconds: 0.0,
-        };
+        let mut live = RoundReport::new(index, round.pattern, &round.message, dir.clone());
         self.report.event(json!({
             "event": "round_start", "round": index, "pattern": round.pattern, "message": round.message,
         }));
-        let failed = |why: String, live: &mut RoundReport, report: &mut ReportWriter| {
-            tracing::error!("round {index} cannot start: {why}");
-            report.event(json!({ "event": "round_failed", "why": why }));
-            live.forager_phase = "Landed".into();
-            live.follower_phase = "Landed".into();
-            RoundOutcome {
-                report: live.clone(),
-                ended: Some(RunState::Failed),
+        let mut crew = match self.prepare(round).await {
+            Ok(crew) => crew,
+            Err(why) => {
+                tracing::error!("round {index} cannot start: {why}");
+                self.report
+                    .event(json!({ "event": "round_failed", "why": why }));
+                live.forager_phase = "Landed".into();
+                live.follower_phase = "Landed".into();
+                return RoundOutcome {
+                    report: live,
+                    ended: Some(RunState::Failed),
+                };
             }
         };
-        for member in [&self.forager, &self.follower] {
-            if let Err(why) = ready_to_fly(member).await {
-                return failed(
-                    format!("{}: {why}", member.name),
-                    &mut live,
-                    &mut self.report,
-                );
-            }
-        }
-        let centre = [-self.forager_home[0], -self.forager_home[1]];
-        let forager = self
-            .spec
-            .dance
-            .plan(round.pattern, centre)
-            .ok_or_else(|| format!("{} cannot be danced", round.pattern))
-            .and_then(|plan| {
-                Forager::new(ForagerConfig {
-                    safety: self.spec.safety,
-                    ..ForagerConfig::new(plan)
-                })
-                .map_err(|e| e.to_string())
-            });
-        let mut forager = match forager {
-            Ok(forager) => forager,
-            Err(why) => return failed(why, &mut live, &mut self.report),
-        };
-        let vision = self.spec.vision;
-        let mut follower = Follower::new(FollowerConfig {
-            standoff: [
-                -self.follower_home[0],
-                -self.follower_home[1],
-                self.spec.dance.follower_altitude,
-            ],
-            safety: self.spec.safety,
-            vocabulary: self.spec.vocabulary.clone(),
-            watch_timeout: vision.watch_timeout,
-            min_confidence: vision.min_confidence,
-            confirmations: vision.confirmations,
-            ..FollowerConfig::default()
-        });
-        let mut recognizer = Recognizer::expecting(vision.method, vision.expect_at);
-        let mp4 = dir.join("follower.mp4");
-        match tokio::time::timeout(RECORDING_LIMIT, self.video.start_recording(mp4)).await {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => tracing::warn!("round {index} is not recorded: {e}"),
-            Err(_) => tracing::warn!("round {index} is not recorded: the video link is stuck"),
-        }
-
+        self.start_recording(index, &dir).await;
         let start = self.report.t();
-        let (mut last_f, mut last_w) = (0, 0);
-        let mut next_outcome = 0.0;
-        let mut landing_since: Option<f64> = None;
-        let mut stopped = false;
-        let mut video_open = true;
-        let mut ended = None;
-        let mut tick = tokio::time::interval(TICK);
-        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-        while *forager.phase() != Phase::Landed || *follower.phase() != FollowerPhase::Landed {
-            tokio::select! {
-                frame = self.video.next_frame(), if video_open => {
-                    match frame {
-                        Some(frame) if follower.watching() => recognizer.push(&frame.frame.image),
-                        Some(_) => {}
-                        None => video_open = false,
-                    }
-                    continue;
-                }
-                _ = tick.tick() => {}
-            }
-            let t = self.report.t() - start;
-            // The operator first: a landing or an emergency overrides the plan.
-            let directive = *directives.borrow_and_update();
-            let mut out_f = Vec::new();
-            let mut out_w = Vec::new();
-            match directive {
-                Directive::Emergency if !stopped => {
-                    stopped = true;
-                    ended = Some(RunState::Emergency);
-                    out_f = forager.emergency_stop(t);
-                    out_w = follower.emergency_stop(t);
-                    self.report.event(json!({ "event": "emergency" }));
-                }
-                Directive::Land | Directive::Shutdown if landing_since.is_none() => {
-                    landing_since = Some(t);
-                    ended = Some(ended_by(directive));
-                    out_f = forager.land_now(t);
-                    out_w = follower.land_now(t);
-                    self.report.event(json!({ "event": "land_all", "why": format!("{directive:?}").to_lowercase() }));
-                }
-                _ if t > ROUND_LIMIT && landing_since.is_none() => {
-                    landing_since = Some(t);
-                    out_f = forager.land_now(t);
-                    out_w = follower.land_now(t);
-                    self.report.event(json!({ "event": "round_timeout" }));
-                }
-                _ => {}
-            }
-            if landing_since.is_some_and(|since| t - since > LANDING_LIMIT) {
-                tracing::error!("the drones did not report landing within {LANDING_LIMIT} s");
-                ended.get_or_insert(RunState::Failed);
-                break;
-            }
-            let nav_f = fresh(&self.forager.drone, &mut last_f);
-            let nav_w = fresh(&self.follower.drone, &mut last_w);
-            if !stopped {
-                out_f.extend(forager.tick(t, nav_f.as_ref()));
-                let outcome = (follower.watching() && t >= next_outcome).then(|| {
-                    next_outcome = t + vision.interval;
-                    recognizer.outcome()
-                });
-                out_w.extend(follower.tick(t, nav_w.as_ref(), outcome.as_ref()));
-            }
-            apply(&self.forager.drone, out_f).await;
-            apply(&self.follower.drone, out_w).await;
-            self.note(
-                &mut live,
-                index,
-                &forager,
-                &follower,
-                nav_f.as_ref(),
-                nav_w.as_ref(),
-            );
-        }
-
-        let recording = tokio::time::timeout(RECORDING_LIMIT, self.video.stop_recording()).await;
-        let mp4 = match recording {
-            Ok(Ok(r)) => {
-                live.frames_recorded = Some(r.frames);
-                Some(r.mp4)
-            }
-            Ok(Err(e)) => {
-                tracing::warn!("round {index}: no recording: {e}");
-                None
-            }
-            Err(_) => {
-                tracing::warn!(
-                    "round {index}: the recording did not finish; its raw stream is kept"
-                );
-                None
-            }
-        };
-        if let Err(e) = write_debug_images(&dir, &recognizer) {
+        let mut ended = self
+            .fly(index, &mut crew, &mut live, directives, start)
+            .await;
+        let (frames, mp4) = self.stop_recording(index).await;
+        if let Err(e) = write_debug_images(&dir, &crew.recognizer) {
             tracing::warn!("round {index}: no debug images: {e:#}");
         }
+        let Crew {
+            forager, follower, ..
+        } = crew;
+        live.frames_recorded = frames;
         live.recording = mp4;
         live.seconds = self.report.t() - start;
         live.forager_abort = abort_name(forager.aborted());
@@ -500,6 +417,137 @@ impl Run {
         RoundOutcome {
             report: live,
             ended,
+        }
+    }
+
+    /// Both drones ready, and the round's machines: the forager's plan shifted to
+    /// where it now stands, the follower's stand-off likewise.
+    async fn prepare(&self, round: &RoundConfig) -> Result<Crew, String> {
+        for member in [&self.forager, &self.follower] {
+            ready_to_fly(member)
+                .await
+                .map_err(|why| format!("{}: {why}", member.name))?;
+        }
+        let centre = [-self.forager_home[0], -self.forager_home[1]];
+        let plan = self
+            .spec
+            .dance
+            .plan(round.pattern, centre)
+            .ok_or_else(|| format!("{} cannot be danced", round.pattern))?;
+        let forager = Forager::new(ForagerConfig {
+            safety: self.spec.safety,
+            ..ForagerConfig::new(plan)
+        })
+        .map_err(|e| e.to_string())?;
+        let vision = self.spec.vision;
+        let follower = Follower::new(FollowerConfig {
+            standoff: [
+                -self.follower_home[0],
+                -self.follower_home[1],
+                self.spec.dance.follower_altitude,
+            ],
+            safety: self.spec.safety,
+            vocabulary: self.spec.vocabulary.clone(),
+            watch_timeout: vision.watch_timeout,
+            min_confidence: vision.min_confidence,
+            confirmations: vision.confirmations,
+            ..FollowerConfig::default()
+        });
+        Ok(Crew {
+            forager,
+            follower,
+            recognizer: Recognizer::expecting(vision.method, vision.expect_at),
+        })
+    }
+
+    /// Ticks both machines every 10 ms until both have landed, feeding the follower's
+    /// frames to the recogniser while it watches; returns how the mission must end,
+    /// if the operator (or a timeout) ended it.
+    async fn fly(
+        &mut self,
+        index: usize,
+        crew: &mut Crew,
+        live: &mut RoundReport,
+        directives: &mut watch::Receiver<Directive>,
+        start: f64,
+    ) -> Option<RunState> {
+        let interval = self.spec.vision.interval;
+        let (mut last_f, mut last_w) = (0, 0);
+        let mut next_outcome = 0.0;
+        let mut operator = Operator::default();
+        let mut video_open = true;
+        let mut tick = tokio::time::interval(TICK);
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        while !crew.landed() {
+            tokio::select! {
+                frame = self.video.next_frame(), if video_open => {
+                    match frame {
+                        Some(frame) if crew.follower.watching() => crew.recognizer.push(&frame.frame.image),
+                        Some(_) => {}
+                        None => video_open = false,
+                    }
+                    continue;
+                }
+                _ = tick.tick() => {}
+            }
+            let t = self.report.t() - start;
+            // The operator first: a landing or an emergency overrides the plan.
+            let (mut out_f, mut out_w) =
+                operator.obey(*directives.borrow_and_update(), t, crew, &mut self.report);
+            if operator
+                .landing_since
+                .is_some_and(|since| t - since > LANDING_LIMIT)
+            {
+                tracing::error!("the drones did not report landing within {LANDING_LIMIT} s");
+                return Some(operator.ended.unwrap_or(RunState::Failed));
+            }
+            let nav_f = fresh(&self.forager.drone, &mut last_f);
+            let nav_w = fresh(&self.follower.drone, &mut last_w);
+            if !operator.stopped {
+                out_f.extend(crew.forager.tick(t, nav_f.as_ref()));
+                let outcome = (crew.follower.watching() && t >= next_outcome).then(|| {
+                    next_outcome = t + interval;
+                    crew.recognizer.outcome()
+                });
+                out_w.extend(crew.follower.tick(t, nav_w.as_ref(), outcome.as_ref()));
+            }
+            apply(&self.forager.drone, out_f).await;
+            apply(&self.follower.drone, out_w).await;
+            self.note(
+                live,
+                index,
+                &crew.forager,
+                &crew.follower,
+                nav_f.as_ref(),
+                nav_w.as_ref(),
+            );
+        }
+        operator.ended
+    }
+
+    async fn start_recording(&self, index: usize, dir: &Path) {
+        let mp4 = dir.join("follower.mp4");
+        match tokio::time::timeout(RECORDING_LIMIT, self.video.start_recording(mp4)).await {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => tracing::warn!("round {index} is not recorded: {e}"),
+            Err(_) => tracing::warn!("round {index} is not recorded: the video link is stuck"),
+        }
+    }
+
+    /// Frames recorded and the MP4, if the recording finished.
+    async fn stop_recording(&self, index: usize) -> (Option<u64>, Option<PathBuf>) {
+        match tokio::time::timeout(RECORDING_LIMIT, self.video.stop_recording()).await {
+            Ok(Ok(r)) => (Some(r.frames), Some(r.mp4)),
+            Ok(Err(e)) => {
+                tracing::warn!("round {index}: no recording: {e}");
+                (None, None)
+            }
+            Err(_) => {
+                tracing::warn!(
+                    "round {index}: the recording did not finish; its raw stream is kept"
+                );
+                (None, None)
+            }
         }
     }
 
