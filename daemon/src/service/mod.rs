@@ -354,46 +354,53 @@ impl Daemon {
     }
 
     async fn land_all(&mut self) -> Action {
-        let mut action = Action {
-            drones: Vec::new(),
-            mission_stopped: None,
-        };
-        if let Some(active) = &self.mission {
-            active.directive.send_replace(Directive::Land);
-            action.mission_stopped = Some(active.name.clone());
+        let mission_stopped = self.direct_mission(Directive::Land);
+        let drones = self
+            .tell_every_drone("land", |d| async move { d.land().await })
+            .await;
+        tracing::warn!("land all: {drones:?}");
+        Action {
+            drones,
+            mission_stopped,
         }
-        for slot in self.slots.iter().filter(|s| s.drone.is_some()) {
-            if let Some(drone) = &slot.drone {
-                if let Err(e) = drone.land().await {
-                    tracing::warn!(drone = %slot.config.name, "land not sent: {e}");
-                }
-                action.drones.push(slot.config.name.clone());
-            }
-        }
-        tracing::warn!("land all: {:?}", action.drones);
-        action
     }
 
     async fn emergency(&mut self) -> Action {
-        let mut action = Action {
-            drones: Vec::new(),
-            mission_stopped: None,
-        };
         // The motors first, the mission's bookkeeping second.
+        let drones = self
+            .tell_every_drone("emergency", |d| async move { d.emergency().await })
+            .await;
+        let mission_stopped = self.direct_mission(Directive::Emergency);
+        tracing::error!("EMERGENCY: motors cut on {drones:?}");
+        Action {
+            drones,
+            mission_stopped,
+        }
+    }
+
+    /// Tells the running mission, if any, what to do; its name.
+    fn direct_mission(&self, directive: Directive) -> Option<String> {
+        let active = self.mission.as_ref()?;
+        active.directive.send_replace(directive);
+        Some(active.name.clone())
+    }
+
+    /// Sends a command to every connected drone; the names of those told.
+    async fn tell_every_drone<F, Fut>(&self, what: &str, command: F) -> Vec<String>
+    where
+        F: Fn(Drone) -> Fut,
+        Fut: std::future::Future<Output = Result<(), ardrone::DroneError>>,
+    {
+        let mut told = Vec::new();
         for slot in &self.slots {
             if let Some(drone) = &slot.drone {
-                if let Err(e) = drone.emergency().await {
-                    tracing::error!(drone = %slot.config.name, "emergency not sent: {e}");
+                if let Err(e) = command(drone.clone()).await {
+                    tracing::error!(drone = %slot.config.name, "{what} not sent: {e}");
                 }
-                action.drones.push(slot.config.name.clone());
+                told.push(slot.config.name.clone());
             }
         }
-        if let Some(active) = &self.mission {
-            active.directive.send_replace(Directive::Emergency);
-            action.mission_stopped = Some(active.name.clone());
-        }
-        tracing::error!("EMERGENCY: motors cut on {:?}", action.drones);
-        action
+        told
     }
 
     fn retry_missing(&mut self) {
