@@ -522,6 +522,30 @@ async fn a_killed_daemon_leaves_a_playable_stream_and_the_next_one_recovers_the_
     assert!(err.contains("recovered the recording"), "{err}");
 }
 
+#[tokio::test(flavor = "multi_thread")]
+async fn a_mission_that_cannot_keep_its_report_does_not_take_off() {
+    let Setup {
+        first, sim, file, ..
+    } = setup("daemon-noreport", 220).await;
+    // The reports "directory" is a file.
+    let blocker = scratch("daemon-noreport", "not-a-dir");
+    std::fs::write(&blocker, "").unwrap();
+    let text = config(first, &blocker, "");
+    std::fs::write(&file, text).unwrap();
+    let daemon = Daemon::start("daemon-noreport", &file, format!("{first}:7411"));
+    daemon.expect("READY=1", Duration::from_secs(20));
+    let err = one_line_error(&daemon.cli(&["mission", "start", "paper"], Some("s3cret")));
+    assert!(
+        err.contains("500") && err.contains("cannot write reports"),
+        "{err}"
+    );
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    assert_eq!(phase(&sim, 0), Phase::Landed, "nothing took off");
+    daemon.signal("TERM");
+    let (code, err) = tokio::task::block_in_place(|| daemon.wait(Duration::from_secs(30)));
+    assert_eq!(code, Some(0), "{err}");
+}
+
 #[test]
 fn bad_configs_are_refused_with_file_line_and_key() {
     for good in ["sim.toml", "real.toml"] {

@@ -180,7 +180,7 @@ pub async fn serve(config_path: &Path) -> anyhow::Result<()> {
                 Intent::Reload => daemon.reload().await,
             },
             Some(request) = requests.recv() => daemon.handle(request).await,
-            result = mission_end => daemon.mission_ended(result),
+            result = mission_end => daemon.mission_ended(result).await,
             Some(Ok((config, result))) = daemon.reconnects.join_next(), if !daemon.reconnects.is_empty() => {
                 // A reload may have replaced the entry meanwhile: then this is stale.
                 if let Some(slot) = daemon.slots.iter_mut().find(|s| s.config == config) {
@@ -283,6 +283,14 @@ impl Daemon {
                 format!("mission {:?} is running: land it first", active.name),
             ));
         }
+        // Before anything flies: a mission that cannot keep its report does not start.
+        let reports = &self.config.reports.dir;
+        if let Err(e) = std::fs::create_dir_all(reports) {
+            return Err(refuse(
+                500,
+                format!("cannot write reports to {}: {e}", reports.display()),
+            ));
+        }
         let mut crew = Vec::new();
         for role in [Role::Forager, Role::Follower] {
             // Validated at load time, so the pick succeeds.
@@ -329,23 +337,36 @@ impl Daemon {
         Ok(started)
     }
 
-    fn mission_ended(&mut self, result: Result<anyhow::Result<Summary>, tokio::task::JoinError>) {
+    async fn mission_ended(
+        &mut self,
+        result: Result<anyhow::Result<Summary>, tokio::task::JoinError>,
+    ) {
         let Some(active) = self.mission.take() else {
             return;
         };
         self.last_mission = active.progress.borrow().clone();
-        match result {
-            Ok(Ok(summary)) => tracing::info!(
-                mission = active.name,
-                "ended {:?}: {}/{} recognised; report in {}",
-                summary.state,
-                summary.correct(),
-                summary.rounds_planned,
-                summary.dir.display()
-            ),
-            Ok(Err(e)) => tracing::error!(mission = active.name, "failed: {e:#}"),
-            Err(e) => tracing::error!(mission = active.name, "crashed: {e}"),
-        }
+        let failure = match result {
+            Ok(Ok(summary)) => {
+                tracing::info!(
+                    mission = active.name,
+                    "ended {:?}: {}/{} recognised; report in {}",
+                    summary.state,
+                    summary.correct(),
+                    summary.rounds_planned,
+                    summary.dir.display()
+                );
+                return;
+            }
+            Ok(Err(e)) => format!("failed: {e:#}"),
+            Err(e) => format!("crashed: {e}"),
+        };
+        tracing::error!(mission = active.name, "{failure}");
+        // The runner is gone, perhaps mid-flight: the drivers still repeat its last
+        // command, which may be a move. Land everything.
+        let drones = self
+            .tell_every_drone("land", |d| async move { d.land().await })
+            .await;
+        tracing::warn!("landed {drones:?} after the mission's end");
     }
 
     /// Drones flying outside any mission (a mission lands its own).
@@ -477,7 +498,7 @@ impl Daemon {
             match tokio::time::timeout(MISSION_SHUTDOWN_LIMIT, &mut active.task).await {
                 Ok(result) => {
                     self.mission = Some(active);
-                    self.mission_ended(result);
+                    self.mission_ended(result).await;
                 }
                 Err(_) => {
                     tracing::error!("mission {:?} did not end in time", active.name);
