@@ -376,8 +376,19 @@ impl Config {
         Ok(config)
     }
 
-    /// What serde cannot check.
+    /// What serde cannot check, table by table.
     pub fn validate(&self) -> Result<(), Problem> {
+        self.validate_drones()?;
+        self.validate_missions()?;
+        self.safety
+            .validate()
+            .map_err(|(field, message)| problem(vec![name("safety"), name(field)], message))?;
+        self.validate_vision()?;
+        self.validate_dance()?;
+        self.validate_control()
+    }
+
+    fn validate_drones(&self) -> Result<(), Problem> {
         let drone_key = |i: usize, field: &str| vec![name("drone"), Key::Index(i), name(field)];
         for (i, d) in self.drones.iter().enumerate() {
             if d.name.trim().is_empty() {
@@ -402,6 +413,10 @@ impl Config {
                 ));
             }
         }
+        Ok(())
+    }
+
+    fn validate_missions(&self) -> Result<(), Problem> {
         for (mission_name, m) in &self.missions {
             let at = |rest: &[Key]| {
                 let mut path = vec![name("mission"), name(mission_name)];
@@ -447,9 +462,10 @@ impl Config {
                 })?;
             }
         }
-        self.safety
-            .validate()
-            .map_err(|(field, message)| problem(vec![name("safety"), name(field)], message))?;
+        Ok(())
+    }
+
+    fn validate_vision(&self) -> Result<(), Problem> {
         let v = &self.vision;
         if !(0.0..=1.0).contains(&v.min_confidence) {
             return Err(problem(
@@ -477,6 +493,10 @@ impl Config {
                 "at least one",
             ));
         }
+        Ok(())
+    }
+
+    fn validate_dance(&self) -> Result<(), Problem> {
         let d = &self.dance;
         if !(d.vertex_hover >= 0.0 && d.vertex_hover.is_finite()) {
             return Err(problem(
@@ -497,6 +517,10 @@ impl Config {
                 "must be at least 0.5 m and below the safety ceiling",
             ));
         }
+        Ok(())
+    }
+
+    fn validate_control(&self) -> Result<(), Problem> {
         let control = |field| vec![name("control"), name(field)];
         match (&self.control.token, &self.control.token_file) {
             (Some(_), Some(_)) => {
