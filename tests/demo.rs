@@ -48,13 +48,16 @@ fn the_demo_recognises_all_three_patterns() {
 }
 
 #[test]
-fn the_demo_refuses_a_non_loopback_address_and_an_unknown_world() {
+fn the_demo_refuses_a_non_loopback_address_an_unknown_world_and_method() {
     let out = common::mrocs(&["demo", "--addr", "10.0.0.2"]);
     let err = common::one_line_error(&out);
     assert!(err.contains("loopback"), "{err}");
     let out = common::mrocs(&["demo", "--env", "mars"]);
     let err = common::one_line_error(&out);
     assert!(err.contains("mars"), "{err}");
+    let out = common::mrocs(&["demo", "--method", "guess"]);
+    let err = common::one_line_error(&out);
+    assert!(err.contains("guess"), "{err}");
 }
 
 #[test]

@@ -109,6 +109,10 @@ pub struct DemoArgs {
     /// `indoor` (a textured room) or `outdoor` (grass and sky).
     #[arg(long, default_value = "indoor")]
     pub env: String,
+    /// The follower's recogniser: `robust` (the default) or `paper` (the paper's
+    /// Algorithm 1 exactly).
+    #[arg(long, default_value = "robust")]
+    pub method: String,
 }
 
 /// Where the daemon's control API is.

@@ -34,11 +34,13 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
         );
     }
     let environment: Environment = args.env.parse().map_err(anyhow::Error::msg)?;
+    let method: vision::Method = args.method.parse().map_err(anyhow::Error::msg)?;
     let mut config = Config::parse(SIM_CONFIG, Path::new("examples/sim.toml"))?;
     let follower_ip = Ipv4Addr::from(u32::from(args.addr) + 1);
     config.drones[0].address = IpAddr::V4(args.addr);
     config.drones[1].address = IpAddr::V4(follower_ip);
     config.reports.dir = args.out.clone();
+    config.vision.method = method;
     let mission = config
         .missions
         .get("paper")
