@@ -28,6 +28,10 @@ pub struct FollowerConfig {
     pub landing_timeout: f64,
     /// The longest it watches before giving up with `none`.
     pub watch_timeout: f64,
+    /// Verdicts before this much watching are not counted: for a recogniser that
+    /// names a shape for any silhouette, the shortest dance's duration (agreed
+    /// beforehand, like the vocabulary). 0 for one that says `none` until sure.
+    pub min_watch: f64,
     /// A recognition counts once it reaches this confidence...
     pub min_confidence: f64,
     /// ...in this many consecutive outcomes.
@@ -50,6 +54,7 @@ impl Default for FollowerConfig {
             settle_timeout: 20.0,
             landing_timeout: 20.0,
             watch_timeout: 120.0,
+            min_watch: 0.0,
             min_confidence: 0.55,
             confirmations: 2,
             settle_distance: 0.15,
@@ -245,7 +250,7 @@ impl Follower {
             }
             FollowerPhase::Watching => {
                 self.hold(now, navdata.is_some(), &mut out);
-                if let Some(o) = outcome {
+                if let Some(o) = outcome.filter(|_| in_phase >= self.config.min_watch) {
                     let counts =
                         o.pattern != Pattern::None && o.confidence >= self.config.min_confidence;
                     self.streak = match (counts, self.streak) {
@@ -318,6 +323,37 @@ mod tests {
             reason: None,
             frames: 100,
         }
+    }
+
+    #[test]
+    fn verdicts_before_the_shortest_dance_could_end_do_not_count() {
+        let mut f = Follower::new(FollowerConfig {
+            min_watch: 10.0,
+            settle_time: 0.0,
+            ..FollowerConfig::default()
+        });
+        f.tick(0.0, None, None);
+        f.tick(0.1, Some(&nav(MajorState::Hovering, 1600)), None);
+        let mut t = 0.2;
+        while !f.watching() {
+            f.tick(t, Some(&nav(MajorState::Hovering, 1600)), None);
+            t += 0.1;
+            assert!(t < 5.0, "never settled");
+        }
+        let sure = outcome(Pattern::Triangle, 0.95);
+        let hovering = nav(MajorState::Hovering, 1600);
+        for _ in 0..5 {
+            f.tick(t, Some(&hovering), Some(&sure));
+            t += 0.5;
+        }
+        assert!(f.watching(), "too early to believe it");
+        while t < 12.0 {
+            f.tick(t, Some(&hovering), None);
+            t += 0.1;
+        }
+        f.tick(t, Some(&hovering), Some(&sure));
+        f.tick(t + 0.5, Some(&hovering), Some(&sure));
+        assert_eq!(f.report().map(|r| r.pattern), Some(Pattern::Triangle));
     }
 
     #[test]

@@ -18,7 +18,7 @@ use mission::vocabulary::Vocabulary;
 use serde::Serialize;
 use serde_json::json;
 use tokio::sync::watch;
-use vision::Recognizer;
+use vision::{Method, Recognizer};
 
 use crate::config::{Config, DanceConfig, MissionConfig, RoundConfig, VisionConfig};
 use crate::service::report::{
@@ -55,6 +55,9 @@ pub struct MissionSpec {
     pub vision: VisionConfig,
     pub safety: SafetyPolicy,
     pub reports: PathBuf,
+    /// The shortest dance of the mission, seconds: agreed beforehand like the
+    /// vocabulary, so the follower may know it without a radio.
+    pub shortest_dance: f64,
 }
 
 impl MissionSpec {
@@ -67,6 +70,12 @@ impl MissionSpec {
             vision: config.vision,
             safety: config.safety,
             reports: config.reports.dir.clone(),
+            shortest_dance: mission
+                .rounds
+                .iter()
+                .filter_map(|r| config.dance.plan(r.pattern, [0.0; 2]))
+                .map(|plan| plan.trajectory().duration())
+                .fold(f64::INFINITY, f64::min),
         }
     }
 }
@@ -451,6 +460,12 @@ impl Run {
             watch_timeout: vision.watch_timeout,
             min_confidence: vision.min_confidence,
             confirmations: vision.confirmations,
+            // The paper's classifier names a shape for any silhouette; the robust
+            // one says `none` until the path closes.
+            min_watch: match vision.method {
+                Method::Paper => self.spec.shortest_dance,
+                Method::Robust => 0.0,
+            },
             ..FollowerConfig::default()
         });
         Ok(Crew {
