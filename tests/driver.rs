@@ -138,28 +138,24 @@ async fn reconnect_never_lands_a_flying_drone() {
         k.mute_navdata = true;
         k.drop_at = true;
     }
-    let lost = tokio::time::timeout(Duration::from_secs(3), async {
-        while let Ok(e) = events.recv().await {
-            if e == Event::LinkLost {
-                return;
-            }
-        }
-    });
-    lost.await.unwrap();
+    tokio::time::timeout(
+        Duration::from_secs(3),
+        common::until_event(&mut events, Event::LinkLost),
+    )
+    .await
+    .unwrap();
     assert_eq!(drone.telemetry().borrow().link, LinkState::Lost);
     {
         let mut k = fake.knobs();
         k.mute_navdata = false;
         k.drop_at = false;
     }
-    let regained = tokio::time::timeout(Duration::from_secs(3), async {
-        while let Ok(e) = events.recv().await {
-            if e == Event::LinkRegained {
-                return;
-            }
-        }
-    });
-    regained.await.unwrap();
+    tokio::time::timeout(
+        Duration::from_secs(3),
+        common::until_event(&mut events, Event::LinkRegained),
+    )
+    .await
+    .unwrap();
     tokio::time::sleep(Duration::from_millis(300)).await;
     let fw = fake.firmware();
     assert!(fw.flying);

@@ -177,6 +177,19 @@ async fn navdata_record_writes_json_lines() {
     assert!(lines[0]["t"].as_f64().unwrap() >= 0.0);
 }
 
+/// `mrocs video decode FILE --out <scratch>/FRAMES --json`, its JSON.
+async fn decode(file: &std::path::Path, frames: &str) -> serde_json::Value {
+    let args = vec![
+        "video".to_owned(),
+        "decode".to_owned(),
+        file.to_str().unwrap().to_owned(),
+        "--out".to_owned(),
+        scratch(frames).to_str().unwrap().to_owned(),
+        "--json".to_owned(),
+    ];
+    serde_json::from_str(&stdout(&mrocs(args).await)).unwrap()
+}
+
 #[tokio::test(flavor = "multi_thread")]
 async fn video_record_gives_a_playable_mp4() {
     let fake = LoopbackDrone::start(unique_loopback_ip(), frames_of(PAVE))
@@ -189,15 +202,7 @@ async fn video_record_gives_a_playable_mp4() {
     ))
     .await;
     assert!(stdout(&out).contains("frames"));
-    let args = vec![
-        "video".to_owned(),
-        "decode".to_owned(),
-        file.to_str().unwrap().to_owned(),
-        "--out".to_owned(),
-        scratch("video-frames").to_str().unwrap().to_owned(),
-        "--json".to_owned(),
-    ];
-    let v: serde_json::Value = serde_json::from_str(&stdout(&mrocs(args).await)).unwrap();
+    let v = decode(&file, "video-frames").await;
     assert!(v["frames_decoded"].as_u64().unwrap() >= 20, "{v}");
     assert_eq!(
         (v["width"].as_u64(), v["height"].as_u64()),
@@ -232,15 +237,7 @@ async fn a_killed_recording_stays_playable() {
     child.kill().unwrap();
     child.wait().unwrap();
     // The raw stream written so far decodes, with FFmpeg's own demuxer.
-    let args = vec![
-        "video".to_owned(),
-        "decode".to_owned(),
-        raw.to_str().unwrap().to_owned(),
-        "--out".to_owned(),
-        scratch("killed-frames").to_str().unwrap().to_owned(),
-        "--json".to_owned(),
-    ];
-    let v: serde_json::Value = serde_json::from_str(&stdout(&mrocs(args).await)).unwrap();
+    let v = decode(&raw, "killed-frames").await;
     assert!(v["frames_decoded"].as_u64().unwrap() >= 5, "{v}");
     assert_eq!(v["width"], 640);
 }

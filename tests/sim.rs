@@ -233,14 +233,8 @@ async fn a_cut_link_loses_and_regains_without_landing() {
     airborne(&sim, &drone, 0).await;
     sim.cut_link(0, Duration::from_millis(1500));
     let seen = async {
-        let (mut lost, mut regained) = (false, false);
-        while let Ok(e) = events.recv().await {
-            lost |= e == Event::LinkLost;
-            regained |= lost && e == Event::LinkRegained;
-            if regained {
-                return;
-            }
-        }
+        common::until_event(&mut events, Event::LinkLost).await;
+        common::until_event(&mut events, Event::LinkRegained).await;
     };
     tokio::time::timeout(Duration::from_secs(6), seen)
         .await
@@ -281,16 +275,12 @@ async fn a_reboot_is_noticed_and_the_handshake_runs_again() {
     let drone = connect(&sim, 0).await;
     let mut events = drone.events();
     sim.reboot(0);
-    let rebooted = async {
-        while let Ok(e) = events.recv().await {
-            if e == Event::Connected {
-                return;
-            }
-        }
-    };
-    tokio::time::timeout(Duration::from_secs(6), rebooted)
-        .await
-        .unwrap();
+    tokio::time::timeout(
+        Duration::from_secs(6),
+        common::until_event(&mut events, Event::Connected),
+    )
+    .await
+    .unwrap();
     let t = drone.telemetry().borrow().clone();
     assert!(t.ready);
     assert!(t.navdata.unwrap().state.contains(DroneState::NAVDATA_DEMO));

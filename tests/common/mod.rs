@@ -100,3 +100,19 @@ pub async fn navdata_shows(
         .unwrap_or_else(|_| panic!("navdata never showed {bit:?} within {limit:?}"))
         .unwrap();
 }
+
+/// Waits for the next `wanted` event of a drone (callers bound it with a timeout).
+pub async fn until_event(
+    events: &mut tokio::sync::broadcast::Receiver<ardrone::proto::session::Event>,
+    wanted: ardrone::proto::session::Event,
+) {
+    loop {
+        match events.recv().await {
+            Ok(e) if e == wanted => return,
+            Ok(_) | Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
+            Err(tokio::sync::broadcast::error::RecvError::Closed) => {
+                panic!("the driver stopped before {wanted:?}")
+            }
+        }
+    }
+}
