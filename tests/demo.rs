@@ -48,10 +48,12 @@ fn the_demo_recognises_all_three_patterns() {
 }
 
 #[test]
-fn the_demo_refuses_a_non_loopback_address_an_unknown_world_and_method() {
-    let out = common::mrocs(&["demo", "--addr", "10.0.0.2"]);
+fn the_demo_refuses_a_fleet_past_loopback_an_unknown_world_and_method() {
+    // The follower would take the next address, which is past loopback (only
+    // loopback addresses appear in tests; the guard itself is unit-tested).
+    let out = common::mrocs(&["demo", "--addr", "127.255.255.255"]);
     let err = common::one_line_error(&out);
-    assert!(err.contains("loopback"), "{err}");
+    assert!(err.contains("past the loopback range"), "{err}");
     let out = common::mrocs(&["demo", "--env", "mars"]);
     let err = common::one_line_error(&out);
     assert!(err.contains("mars"), "{err}");

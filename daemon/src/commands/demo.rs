@@ -16,6 +16,7 @@ use tokio::sync::watch;
 use crate::cli::DemoArgs;
 use crate::commands::control::round_line;
 use crate::commands::shutdown_signal;
+use crate::commands::sim::loopback_fleet;
 use crate::config::Config;
 use crate::service::fleet;
 use crate::service::report::RunState;
@@ -27,12 +28,8 @@ const SIM_CONFIG: &str = include_str!("../../../examples/sim.toml");
 const SEED: u64 = 11;
 
 pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
-    if !args.addr.is_loopback() {
-        bail!(
-            "--addr {}: the simulator lives on loopback (127.0.0.2 and up)",
-            args.addr
-        );
-    }
+    // A forager and a follower, both on loopback.
+    loopback_fleet(args.addr, 2)?;
     let environment: Environment = args.env.parse().map_err(anyhow::Error::msg)?;
     let method: vision::Method = args.method.parse().map_err(anyhow::Error::msg)?;
     let mut config = Config::parse(SIM_CONFIG, Path::new("examples/sim.toml"))?;

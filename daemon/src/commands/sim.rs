@@ -1,5 +1,6 @@
 //! `mrocs sim`: simulated drones for any AR.Drone client.
 
+use std::net::Ipv4Addr;
 use std::time::Duration;
 
 use anyhow::{Context, bail};
@@ -11,24 +12,24 @@ use sim::{SimConfig, Simulator};
 use crate::cli::SimArgs;
 use crate::commands::shutdown_signal;
 
-pub async fn run(args: SimArgs) -> anyhow::Result<()> {
-    if !args.addr.is_loopback() {
-        bail!(
-            "--addr {}: the simulator only listens on loopback addresses (127.0.0.0/8)",
-            args.addr
-        );
+/// Checks that `n` simulated drones from `first` all stay on loopback: the
+/// simulator (and the demo that embeds it) must never use another address.
+pub(crate) fn loopback_fleet(first: Ipv4Addr, n: usize) -> anyhow::Result<()> {
+    if !first.is_loopback() {
+        bail!("--addr {first}: the simulator only listens on loopback addresses (127.0.0.0/8)");
     }
+    let last = u64::from(u32::from(first)) + n.saturating_sub(1) as u64;
+    if last >> 24 != 127 {
+        bail!("{n} drones from {first} run past the loopback range");
+    }
+    Ok(())
+}
+
+pub async fn run(args: SimArgs) -> anyhow::Result<()> {
     if args.drones == 0 {
         bail!("--drones must be at least 1");
     }
-    let last = u32::from(args.addr) + args.drones as u32 - 1;
-    if last >> 24 != 127 {
-        bail!(
-            "{} drones from {} run past the loopback range",
-            args.drones,
-            args.addr
-        );
-    }
+    loopback_fleet(args.addr, args.drones)?;
     let env: Environment = args.env.parse().map_err(anyhow::Error::msg)?;
     let mut config = SimConfig::fleet(args.drones, args.addr, env, args.seed);
     for pose in &args.poses {
@@ -158,6 +159,19 @@ fn parse_faults(text: &str) -> anyhow::Result<(usize, Faults)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_fleet_stays_on_loopback() {
+        assert!(loopback_fleet(Ipv4Addr::new(127, 0, 0, 2), 2).is_ok());
+        assert!(loopback_fleet(Ipv4Addr::new(127, 255, 255, 254), 2).is_ok());
+        let past = loopback_fleet(Ipv4Addr::new(127, 255, 255, 255), 2).unwrap_err();
+        assert!(
+            past.to_string().contains("past the loopback range"),
+            "{past}"
+        );
+        let outside = loopback_fleet(Ipv4Addr::UNSPECIFIED, 1).unwrap_err();
+        assert!(outside.to_string().contains("loopback"), "{outside}");
+    }
 
     #[test]
     fn poses_parse_and_bad_ones_say_why() {
