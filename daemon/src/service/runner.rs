@@ -267,11 +267,12 @@ impl Operator {
 
 /// The newest navdata of `drone` if it is newer than `last`.
 fn fresh(drone: &Drone, last: &mut u32) -> Option<Navdata> {
-    let nav = drone.telemetry().borrow().navdata.clone()?;
-    (nav.sequence != *last).then(|| {
-        *last = nav.sequence;
-        nav
-    })
+    // Compared in place: this runs every tick, and most ticks bring nothing new.
+    let telemetry = drone.telemetry();
+    let newest = telemetry.borrow();
+    let nav = newest.navdata.as_ref().filter(|n| n.sequence != *last)?;
+    *last = nav.sequence;
+    Some(nav.clone())
 }
 
 /// A round needs the link up; a drone left in emergency by the last mission is
