@@ -11,7 +11,8 @@ use crate::dynamics::Body;
 use crate::rng::Rng;
 
 /// Where the drones fly.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Environment {
     /// A 16 × 12 × 4 m room: plank floor, walls with posters, lit ceiling.
     Indoor,
@@ -117,10 +118,56 @@ impl Texture {
     }
 }
 
-/// The static world: environment and its textures.
+/// A vertical cylinder standing in the world (a pillar, a lamp post). It is
+/// static, so to a camera it is background, and it hides whatever passes behind it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pillar {
+    /// Its axis (x north, y east), metres.
+    pub centre: [f64; 2],
+    pub radius: f64,
+    /// From the ground up, metres.
+    pub height: f64,
+    pub colour: [f32; 3],
+}
+
+impl Pillar {
+    /// The nearest hit along a world ray from `o` in direction `d` (unit): the
+    /// distance and the shaded colour (lit from one side, so it has an edge to see).
+    fn hit(&self, o: [f64; 3], d: [f64; 3]) -> Option<(f64, [f32; 3])> {
+        let t = self.hit_distance(o, d)?;
+        let (nx, ny) = (
+            (o[0] + d[0] * t - self.centre[0]) / self.radius,
+            (o[1] + d[1] * t - self.centre[1]) / self.radius,
+        );
+        let light = (0.65 + 0.35 * (0.6 * nx + 0.8 * ny)) as f32;
+        Some((t, self.colour.map(|c| c * light)))
+    }
+
+    /// How far along a world ray (from `o`, direction `d`) it stands, if the ray
+    /// meets it.
+    pub fn hit_distance(&self, o: [f64; 3], d: [f64; 3]) -> Option<f64> {
+        let (px, py) = (o[0] - self.centre[0], o[1] - self.centre[1]);
+        let a = d[0] * d[0] + d[1] * d[1];
+        if a < 1e-12 {
+            return None;
+        }
+        let b = px * d[0] + py * d[1];
+        let c = px * px + py * py - self.radius * self.radius;
+        let disc = b * b - a * c;
+        if disc < 0.0 {
+            return None;
+        }
+        let t = (-b - disc.sqrt()) / a;
+        let z = o[2] + d[2] * t;
+        (t > 0.0 && (0.0..=self.height).contains(&z)).then_some(t)
+    }
+}
+
+/// The static world: environment, its textures, and what stands in it.
 #[derive(Debug, Clone)]
 pub struct Scene {
     pub environment: Environment,
+    pub pillars: Vec<Pillar>,
     floor: Texture,
     wall: Texture,
     ceiling: Texture,
@@ -179,6 +226,7 @@ impl Scene {
         });
         Self {
             environment,
+            pillars: Vec::new(),
             floor,
             wall,
             ceiling,
@@ -186,8 +234,27 @@ impl Scene {
         }
     }
 
-    /// The colour the environment shows along a world ray from `o`.
+    /// The same world with these pillars standing in it.
+    pub fn with_pillars(mut self, pillars: Vec<Pillar>) -> Self {
+        self.pillars = pillars;
+        self
+    }
+
+    /// The colour the static world shows along a world ray from `o`, and how far.
     fn background(&self, o: [f64; 3], d: [f64; 3]) -> ([f32; 3], f64) {
+        let (mut colour, mut depth) = self.environment_hit(o, d);
+        for pillar in &self.pillars {
+            if let Some((t, c)) = pillar.hit(o, d) {
+                if t < depth {
+                    (colour, depth) = (c, t);
+                }
+            }
+        }
+        (colour, depth)
+    }
+
+    /// The room or the landscape along a world ray.
+    fn environment_hit(&self, o: [f64; 3], d: [f64; 3]) -> ([f32; 3], f64) {
         match self.environment {
             Environment::Indoor => {
                 // The nearest wall, floor or ceiling hit from inside the room.

@@ -10,6 +10,7 @@
 
 pub mod h264;
 pub mod recorder;
+pub mod writer;
 
 use std::collections::VecDeque;
 use std::net::SocketAddr;
