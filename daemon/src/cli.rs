@@ -148,15 +148,87 @@ pub struct EvalArgs {
     /// (confusion-*.png, extent.png) here.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// One condition, or all three when not given.
+    #[arg(long, value_enum)]
+    pub condition: Option<Condition>,
+    /// `test`: seeds nothing was tuned on (the figures to report); `dev`: the seeds
+    /// to tune on.
+    #[arg(long, value_enum, default_value_t = Split::Test)]
+    pub split: Split,
     /// Sequences per class and condition (the paper flew 12).
-    #[arg(long, default_value_t = 12)]
-    pub per_class: usize,
-    /// Rendered frame size.
-    #[arg(long, default_value = "320x180")]
-    pub size: String,
-    /// Seeds the sequences: the same seed gives the same tables.
+    #[arg(long, default_value_t = 12, value_parser = clap::value_parser!(u16).range(1..=1000))]
+    pub per_class: u16,
+    /// Rendered frame size, WIDTHxHEIGHT (default: 320x180 for the paper's
+    /// conditions, the drone's 640x360 for the field).
+    #[arg(long)]
+    pub size: Option<String>,
+    /// Seeds the sequences within the split: the same seed gives the same tables.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Keep the compressed field sequences here, with a manifest.json that
+    /// `--videos` (and the benchmarks) read back.
+    #[arg(long, conflicts_with = "videos")]
+    pub save_videos: Option<PathBuf>,
+    /// Evaluate the labelled videos listed in DIR/manifest.json instead of
+    /// rendering (e.g. videos made by another renderer, or your own flights).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["condition", "size", "seed", "per_class"])]
+    pub videos: Option<PathBuf>,
+    /// Run one method only (default: both, the robust one and the paper's).
+    #[arg(long, value_enum)]
+    pub method: Option<MethodArg>,
+    /// Sequences evaluated at once (default: one per core).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..=16))]
+    pub jobs: Option<u16>,
+}
+
+/// A recogniser, as the command line names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum MethodArg {
+    /// Tracking, stabilisation and the trajectory classifier (the default).
+    Robust,
+    /// The paper's Algorithm 1, exactly.
+    Paper,
+}
+
+impl From<MethodArg> for vision::Method {
+    fn from(m: MethodArg) -> Self {
+        match m {
+            MethodArg::Robust => Self::Robust,
+            MethodArg::Paper => Self::Paper,
+        }
+    }
+}
+
+/// The rendered conditions of `mrocs eval`.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, clap::ValueEnum, serde::Serialize,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum Condition {
+    /// The paper's simulation: face-on, steady, clean.
+    SimulationLike,
+    /// Harder views of the paper's real flights: up to 60° off-axis, rotated,
+    /// a slightly shaking camera, clutter.
+    RealLike,
+    /// A hovering follower as it really is: sway to 2.5°, yaw drift, 4 to 11 m,
+    /// noise, flicker, pillars, crossing drones, H.264 and MPEG-4 compression.
+    Field,
+}
+
+/// Which seeds: kept apart so that what was tuned on is never what is reported.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Split {
+    Dev,
+    Test,
+}
+
+impl Split {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Dev => "dev",
+            Self::Test => "test",
+        }
+    }
 }
 
 #[derive(Debug, Args)]

@@ -1,0 +1,442 @@
+//! `mrocs eval`: the paper's experiment (Figure 14, Tables 1 and 2) reproduced on
+//! rendered flights for both methods, beside the paper's own figures; a field
+//! condition with the nuisances of a real hovering follower; and the same tables
+//! for any folder of labelled videos (`--videos DIR`, e.g. made by another
+//! renderer). Development and test seeds are kept apart (`--split`).
+
+mod dataset;
+mod figures;
+mod report;
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::Context;
+use serde::Serialize;
+use sim::dance::{record_dance, render_dance};
+use vision::{Method, Outcome, Pattern, Recognizer};
+
+use crate::cli::{Condition, EvalArgs};
+use dataset::{Entry, Job, Manifest, Source};
+
+/// What one method made of one sequence.
+#[derive(Debug, Clone, Serialize)]
+pub struct Verdict {
+    pub pattern: Pattern,
+    pub confidence: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub extent: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<&'static str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub features: Option<vision::trajectory::Features>,
+}
+
+impl From<Outcome> for Verdict {
+    fn from(o: Outcome) -> Self {
+        Self {
+            pattern: o.pattern,
+            confidence: o.confidence,
+            extent: o.extent,
+            reason: o.reason,
+            features: o.trajectory,
+        }
+    }
+}
+
+/// One sequence and what each method made of it.
+#[derive(Debug, Clone, Serialize)]
+pub struct Trial {
+    pub set: String,
+    pub actual: Pattern,
+    pub kind: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
+    #[serde(skip)]
+    pub truth: Option<String>,
+    pub hard: bool,
+    pub attributes: std::collections::BTreeMap<String, dataset::Attribute>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub paper: Option<Verdict>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robust: Option<Verdict>,
+    pub frames: u64,
+    /// How close the robust method's decided path came to the true dancer
+    /// (rendered sequences only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tracking: Option<TrackingError>,
+}
+
+/// The decided path against the dancer's true position in the stabilised view.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct TrackingError {
+    /// Share of the dancing frames with a visible path point within 10 px.
+    pub within_10px: f64,
+    /// Median distance over the frames with a visible point, pixels.
+    pub median_px: f64,
+}
+
+impl TrackingError {
+    fn of(
+        truth: &[Option<[f64; 2]>],
+        start: u64,
+        points: &[vision::trajectory::TrackPoint],
+    ) -> Option<Self> {
+        let dancing = truth.iter().filter(|t| t.is_some()).count();
+        if dancing == 0 {
+            return None;
+        }
+        let mut distances: Vec<f64> = points
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.visible)
+            .filter_map(|(k, p)| {
+                let t = (*truth.get(start as usize + k)?)?;
+                Some((p.x - t[0]).hypot(p.y - t[1]))
+            })
+            .collect();
+        distances.sort_by(f64::total_cmp);
+        let within = distances.iter().filter(|&&d| d <= 10.0).count();
+        Some(Self {
+            within_10px: within as f64 / dancing as f64,
+            median_px: distances
+                .get(distances.len() / 2)
+                .copied()
+                .unwrap_or(f64::NAN),
+        })
+    }
+}
+
+impl Trial {
+    pub fn verdict(&self, method: Method) -> Option<&Verdict> {
+        match method {
+            Method::Paper => self.paper.as_ref(),
+            Method::Robust => self.robust.as_ref(),
+        }
+    }
+}
+
+pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
+    let size = args.size.as_deref().map(parse_size).transpose()?;
+    let (jobs, generator) = match &args.videos {
+        Some(dir) => {
+            let manifest = Manifest::load(dir)?;
+            let generator = manifest.generator.clone();
+            (dataset::from_manifest(dir, &manifest), Some(generator))
+        }
+        None => {
+            let conditions = match args.condition {
+                None => vec![
+                    Condition::SimulationLike,
+                    Condition::RealLike,
+                    Condition::Field,
+                ],
+                Some(c) => vec![c],
+            };
+            let jobs = conditions
+                .into_iter()
+                .flat_map(|c| {
+                    dataset::rendered(c, args.split, args.seed, usize::from(args.per_class), size)
+                })
+                .collect();
+            (jobs, None)
+        }
+    };
+    let scratch = Scratch::new(args.save_videos.as_deref())?;
+    let started = Instant::now();
+    let methods: Vec<Method> = match args.method {
+        Some(m) => vec![m.into()],
+        None => vec![Method::Robust, Method::Paper],
+    };
+    let trials = run_jobs(jobs, &scratch, &methods, args.jobs.map(usize::from))?;
+    let elapsed = started.elapsed();
+    if let Some(dir) = &args.save_videos {
+        write_manifests(dir, &trials, args)?;
+    }
+    let header = report::Header {
+        split: args.videos.is_none().then_some(args.split),
+        seed: args.videos.is_none().then_some(args.seed),
+        generator,
+        seconds: elapsed.as_secs_f64(),
+    };
+    let text = report::markdown(&trials, &methods, &header);
+    print!("{text}");
+    if let Some(out) = &args.out {
+        std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+        std::fs::write(out.join("results.md"), &text)?;
+        std::fs::write(
+            out.join("trials.json"),
+            serde_json::to_string_pretty(&trials)?,
+        )?;
+        figures::write_all(out, &trials, &methods)?;
+        println!("figures and tables written to {}", out.display());
+    }
+    Ok(())
+}
+
+fn parse_size(text: &str) -> anyhow::Result<(u32, u32)> {
+    let (w, h) = text
+        .split_once('x')
+        .context("--size is WIDTHxHEIGHT, e.g. 320x180")?;
+    let (w, h): (u32, u32) = (
+        w.parse().context("--size: bad width")?,
+        h.parse().context("--size: bad height")?,
+    );
+    anyhow::ensure!(
+        (64..=1280).contains(&w) && (36..=720).contains(&h) && w % 2 == 0 && h % 2 == 0,
+        "--size {text}: width 64..1280 and height 36..720, both even"
+    );
+    Ok((w, h))
+}
+
+/// Where compressed sequences are written: the user's `--save-videos` folder, or
+/// a temporary one removed when the evaluation ends (even on an error).
+struct Scratch {
+    dir: PathBuf,
+    temporary: bool,
+}
+
+impl Scratch {
+    fn new(keep: Option<&Path>) -> anyhow::Result<Self> {
+        let (dir, temporary) = match keep {
+            Some(d) => (d.to_owned(), false),
+            None => (
+                std::env::temp_dir().join(format!("mrocs-eval-{}", std::process::id())),
+                true,
+            ),
+        };
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("cannot create {}", dir.display()))?;
+        Ok(Self { dir, temporary })
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if self.temporary {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
+}
+
+fn file_name(job: &Job, index: usize) -> String {
+    format!("{}-{:03}-{}.mp4", job.set, index, job.entry.kind)
+}
+
+fn run_jobs(
+    jobs: Vec<Job>,
+    scratch: &Scratch,
+    methods: &[Method],
+    workers: Option<usize>,
+) -> anyhow::Result<Vec<Trial>> {
+    let total = jobs.len();
+    let progress = Progress::new(total);
+    let queue = Mutex::new(jobs.into_iter().enumerate());
+    let results = Mutex::new(Vec::with_capacity(total));
+    let workers = workers
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .clamp(1, 16);
+    std::thread::scope(|s| {
+        for _ in 0..workers {
+            s.spawn(|| {
+                loop {
+                    let next = queue.lock().ok().and_then(|mut q| q.next());
+                    let Some((index, job)) = next else { return };
+                    let label = format!("{} {}", job.set, job.entry.kind);
+                    let result = run_job(index, job, scratch, methods);
+                    progress.step(&label);
+                    let failed = result.is_err();
+                    if let Ok(mut r) = results.lock() {
+                        r.push((index, result));
+                    }
+                    if failed {
+                        // Stop handing out work: the first error ends the run.
+                        if let Ok(mut q) = queue.lock() {
+                            q.by_ref().for_each(drop);
+                        }
+                    }
+                }
+            });
+        }
+    });
+    progress.finish();
+    let mut results = results.into_inner().unwrap_or_default();
+    results.sort_by_key(|(i, _)| *i);
+    results.into_iter().map(|(_, r)| r).collect()
+}
+
+fn run_job(index: usize, job: Job, scratch: &Scratch, methods: &[Method]) -> anyhow::Result<Trial> {
+    let mut recognisers: Vec<Recognizer> = methods.iter().map(|&m| Recognizer::new(m)).collect();
+    let mut entry = job.entry.clone();
+    let mut truth = Vec::new();
+    match &job.source {
+        Source::Render(r) if r.spec.codec.is_none() => {
+            let rendered = render_dance(&r.spec, r.size.0, r.size.1, |frame| {
+                for rec in &mut recognisers {
+                    rec.push(frame);
+                }
+            });
+            entry.attributes = dataset::attributes(&r.spec, &rendered);
+            truth = rendered.truth;
+        }
+        Source::Render(r) => {
+            let name = file_name(&job, index);
+            let path = scratch.dir.join(&name);
+            let rendered = record_dance(&r.spec, r.size.0, r.size.1, &path)
+                .with_context(|| format!("writing {}", path.display()))?;
+            entry.attributes = dataset::attributes(&r.spec, &rendered);
+            truth = rendered.truth;
+            if !scratch.temporary {
+                let truth_name = name.replace(".mp4", ".truth.json");
+                std::fs::write(
+                    scratch.dir.join(&truth_name),
+                    serde_json::to_string(&truth)?,
+                )?;
+                entry.truth = Some(truth_name);
+            }
+            entry.file = Some(name);
+            recognise_file(&path, &mut recognisers)?;
+            if scratch.temporary {
+                let _ = std::fs::remove_file(&path);
+            }
+        }
+        Source::File(path) => {
+            if let (Some(name), Some(dir)) = (&entry.truth, path.parent()) {
+                truth = dataset::load_truth(&dir.join(name))?;
+            }
+            recognise_file(path, &mut recognisers)?;
+        }
+    }
+    let tracking = recognisers
+        .iter()
+        .find(|r| r.method() == Method::Robust)
+        .and_then(|r| {
+            let (start, points) = r.track();
+            TrackingError::of(&truth, start, &points)
+        });
+    let outcomes: Vec<Outcome> = recognisers.iter().map(Recognizer::outcome).collect();
+    let verdict = |m: Method| {
+        outcomes
+            .iter()
+            .find(|o| o.method == m)
+            .map(|o| Verdict::from(o.clone()))
+    };
+    Ok(Trial {
+        set: job.set,
+        actual: entry.pattern,
+        kind: entry.kind,
+        seed: job.seed,
+        file: entry.file,
+        truth: entry.truth,
+        hard: entry.hard,
+        attributes: entry.attributes,
+        paper: verdict(Method::Paper),
+        robust: verdict(Method::Robust),
+        frames: outcomes.first().map_or(0, |o| o.frames),
+        tracking,
+    })
+}
+
+fn recognise_file(path: &Path, recognisers: &mut [Recognizer]) -> anyhow::Result<()> {
+    crate::media::decode_file(path, |frame| {
+        for r in recognisers.iter_mut() {
+            r.push(&frame.image);
+        }
+        Ok(())
+    })?;
+    Ok(())
+}
+
+/// A `manifest.json` per set of saved sequences, so `--videos DIR` replays them and
+/// other tools (the benchmarks, a user's own recogniser) read the same labels.
+fn write_manifests(dir: &Path, trials: &[Trial], args: &EvalArgs) -> anyhow::Result<()> {
+    let saved: Vec<&Trial> = trials.iter().filter(|t| t.file.is_some()).collect();
+    if saved.is_empty() {
+        return Ok(());
+    }
+    let manifest = Manifest {
+        name: format!("{}-{}", saved[0].set, args.split.name()),
+        generator: format!(
+            "mrocs eval --condition {} --split {} --seed {} (sim::dance, the simulator's renderer)",
+            saved[0].set,
+            args.split.name(),
+            args.seed
+        ),
+        videos: saved
+            .iter()
+            .map(|t| Entry {
+                file: t.file.clone(),
+                pattern: t.actual,
+                kind: t.kind.clone(),
+                hard: t.hard,
+                attributes: t.attributes.clone(),
+                truth: t.truth.clone(),
+            })
+            .collect(),
+    };
+    let path = dir.join("manifest.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&manifest)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    eprintln!(
+        "{} videos and their manifest saved in {}",
+        saved.len(),
+        dir.display()
+    );
+    Ok(())
+}
+
+/// A bar on a terminal; a line every tenth of the way otherwise (logs, CI).
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    total: usize,
+    done: Mutex<usize>,
+}
+
+impl Progress {
+    fn new(total: usize) -> Self {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let bar = indicatif::ProgressBar::new(total as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} {pos}/{len} sequences {msg} ({eta})",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            bar
+        });
+        if bar.is_none() {
+            eprintln!("evaluating {total} sequences");
+        }
+        Self {
+            bar,
+            total,
+            done: Mutex::new(0),
+        }
+    }
+
+    fn step(&self, label: &str) {
+        if let Some(bar) = &self.bar {
+            bar.set_message(label.to_owned());
+            bar.inc(1);
+            return;
+        }
+        let Ok(mut done) = self.done.lock() else {
+            return;
+        };
+        *done += 1;
+        let tenth = (self.total / 10).max(1);
+        if *done % tenth == 0 || *done == self.total {
+            eprintln!("{}/{} sequences", *done, self.total);
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
