@@ -316,12 +316,10 @@ mod tests {
     fn outcome(pattern: Pattern, confidence: f64) -> Outcome {
         Outcome {
             pattern,
-            method: vision::Method::Robust,
             confidence,
-            extent: None,
-            trajectory: None,
             reason: None,
             frames: 100,
+            ..Outcome::nothing(vision::Method::Robust)
         }
     }
 

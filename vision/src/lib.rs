@@ -16,11 +16,16 @@
 pub mod background;
 pub mod filter;
 pub mod mask;
+pub mod motion;
+pub mod overlay;
 pub mod paper;
+pub mod paths;
 pub mod recognizer;
 pub mod region;
 pub mod robust;
+pub mod stabilise;
 pub mod synth;
+pub mod tracking;
 pub mod trajectory;
 
 pub use mask::Mask;

@@ -1,12 +1,13 @@
 //! One entry point for both methods: feed frames, ask for the outcome.
 
-use image::RgbImage;
+use image::{GrayImage, RgbImage};
 
 use crate::Pattern;
 use crate::mask::Mask;
 use crate::paper::PaperPipeline;
 use crate::region::{fill_holes, largest_region};
-use crate::robust::{RobustConfig, RobustPipeline};
+use crate::robust::{PipelineStats, RobustConfig, RobustPipeline};
+use crate::stabilise::Attitude;
 use crate::trajectory::{Features, TrackPoint};
 
 /// Which recogniser.
@@ -56,6 +57,29 @@ pub struct Outcome {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reason: Option<&'static str>,
     pub frames: u64,
+    /// How the robust method saw the video: alignment, flooded frames, tracks.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pipeline: Option<PipelineStats>,
+    /// The paths the robust method weighed (the decision is about the best).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub candidates: Vec<crate::paths::Candidate>,
+}
+
+impl Outcome {
+    /// What a recogniser says before any frame: `none`, for want of frames.
+    pub fn nothing(method: Method) -> Self {
+        Self {
+            pattern: Pattern::None,
+            method,
+            confidence: 1.0,
+            extent: None,
+            trajectory: None,
+            reason: Some("no frames"),
+            frames: 0,
+            pipeline: None,
+            candidates: Vec::new(),
+        }
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -92,22 +116,64 @@ impl Recognizer {
         }
     }
 
-    pub fn push(&mut self, frame: &RgbImage) {
-        let (w, h) = (frame.width() as usize, frame.height() as usize);
-        let inner = self.inner.get_or_insert_with(|| match self.method {
+    fn inner(&mut self, w: usize, h: usize) -> &mut Inner {
+        let (method, expect_at) = (self.method, self.expect_at);
+        self.inner.get_or_insert_with(|| match method {
             Method::Paper => Inner::Paper(Box::new(PaperPipeline::new(w, h))),
             Method::Robust => Inner::Robust(Box::new(RobustPipeline::with_config(
                 w,
                 h,
                 RobustConfig {
-                    expect_at: self.expect_at,
+                    expect_at,
                     ..RobustConfig::default()
                 },
             ))),
-        });
-        match inner {
+        })
+    }
+
+    pub fn method(&self) -> Method {
+        self.method
+    }
+
+    /// One colour frame.
+    pub fn push(&mut self, frame: &RgbImage) {
+        self.push_with_attitude(frame, None);
+    }
+
+    /// One colour frame and the camera's attitude when it was taken (the live
+    /// follower's navdata): the robust method's stabiliser starts from it.
+    pub fn push_with_attitude(&mut self, frame: &RgbImage, attitude: Option<Attitude>) {
+        let (w, h) = (frame.width() as usize, frame.height() as usize);
+        match self.inner(w, h) {
             Inner::Paper(p) => p.push(frame),
-            Inner::Robust(r) => r.push(frame),
+            Inner::Robust(r) => {
+                let mut gray = GrayImage::new(0, 0);
+                crate::background::mog2::to_gray(frame, &mut gray);
+                r.push_luma(&gray, attitude);
+            }
+        }
+    }
+
+    /// Whether this method needs colour ([`Recognizer::push`]); the robust one
+    /// works on grey ([`Recognizer::push_luma`], a decoder's luma plane, no
+    /// conversion at all).
+    pub fn wants_colour(&self) -> bool {
+        self.method == Method::Paper
+    }
+
+    /// One grey frame (the paper's method, which models colour, sees it as grey
+    /// colour).
+    pub fn push_luma(&mut self, frame: &GrayImage, attitude: Option<Attitude>) {
+        let (w, h) = (frame.width() as usize, frame.height() as usize);
+        match self.inner(w, h) {
+            Inner::Paper(p) => {
+                let rgb = RgbImage::from_fn(frame.width(), frame.height(), |x, y| {
+                    let v = frame.get_pixel(x, y).0[0];
+                    image::Rgb([v, v, v])
+                });
+                p.push(&rgb);
+            }
+            Inner::Robust(r) => r.push_luma(frame, attitude),
         }
     }
 
@@ -119,24 +185,45 @@ impl Recognizer {
         }
     }
 
-    /// The tracked path (robust method).
-    pub fn track(&self) -> &[TrackPoint] {
+    /// Draws what the robust method sees now (see [`crate::overlay`]): the
+    /// stabilised frame, its foreground and the tracks, the most watched live one
+    /// highlighted. `false` for the paper's method or before any frame.
+    pub fn overlay(&self, out: &mut RgbImage) -> bool {
+        let Some(Inner::Robust(r)) = &self.inner else {
+            return false;
+        };
+        let highlight = r
+            .tracks()
+            .iter()
+            .filter(|t| t.alive())
+            .max_by_key(|t| t.detections)
+            .map(|t| t.id);
+        crate::overlay::draw(r.canvas(), Some(r.mask()), r.tracks(), highlight, out);
+        true
+    }
+
+    /// Every track the robust method kept (empty for the paper's).
+    pub fn tracks(&self) -> &[crate::tracking::Track] {
         match &self.inner {
-            Some(Inner::Robust(r)) => r.track(),
+            Some(Inner::Robust(r)) => r.tracks(),
             _ => &[],
         }
     }
 
+    /// The decided path (robust method), and the frame (0-based) it starts at.
+    pub fn track(&self) -> (u64, Vec<TrackPoint>) {
+        match &self.inner {
+            Some(Inner::Robust(r)) => r
+                .decide()
+                .path
+                .map(|p| (p.start, p.points))
+                .unwrap_or_default(),
+            _ => (0, Vec::new()),
+        }
+    }
+
     pub fn outcome(&self) -> Outcome {
-        let none = Outcome {
-            pattern: Pattern::None,
-            method: self.method,
-            confidence: 1.0,
-            extent: None,
-            trajectory: None,
-            reason: Some("no frames"),
-            frames: 0,
-        };
+        let none = Outcome::nothing(self.method);
         match &self.inner {
             None => none,
             Some(Inner::Paper(p)) => {
@@ -151,7 +238,8 @@ impl Recognizer {
                 }
             }
             Some(Inner::Robust(r)) => {
-                let c = r.result();
+                let decision = r.decide();
+                let c = decision.classification;
                 let extent = largest_region(&fill_holes(r.fused())).map(|region| region.extent());
                 Outcome {
                     pattern: c.pattern,
@@ -160,6 +248,8 @@ impl Recognizer {
                     trajectory: Some(c.features),
                     reason: c.reason,
                     frames: r.frames(),
+                    pipeline: Some(r.stats()),
+                    candidates: decision.candidates,
                     ..none
                 }
             }

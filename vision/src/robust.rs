@@ -1,159 +1,67 @@
-//! The robust recogniser: MOG2-style foreground → 7×7 majority → blobs → a gated
-//! constant-velocity tracker that coasts through missed frames → the trajectory
-//! classifier. The tracked blob's neighbourhood is frozen in the background model,
-//! so a drone pausing at a vertex stays foreground.
+//! The robust recogniser: each frame is stabilised (the follower's sway measured
+//! from the background and, where known, its attitude) and warped into one
+//! reference view; a MOG2-style model there gives the foreground; a 5×5 majority
+//! cleans it; every moving blob is tracked (several at once, coasting through
+//! occlusions); the track whose path is most dance-like is classified. The tracked
+//! blobs' neighbourhoods are frozen in the background model, so a drone pausing at
+//! a vertex stays foreground.
 
 use image::{GrayImage, RgbImage};
 
-use crate::background::mog2::{Mog2, Mog2Config, Rect, to_gray};
+use crate::background::mog2::{Mog2, Mog2Config, Rect, Roles, to_gray};
 use crate::filter::MajorityFilter;
 use crate::mask::Mask;
-use crate::region::regions;
-use crate::trajectory::{Classification, ClassifierConfig, TrackPoint, classify_loop};
+use crate::paths::{Decision, JoinConfig, decide};
+use crate::stabilise::{Attitude, Stabiliser, StabiliserConfig, warp::warp_into};
+use crate::tracking::{MultiTracker, Track, TrackerConfig, blobs};
+use crate::trajectory::{Classification, ClassifierConfig, TrackPoint};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobustConfig {
     pub background: Mog2Config,
-    /// Blobs smaller than this (pixels, after filtering) are noise.
-    pub min_blob_area: usize,
-    /// How far from the prediction a blob may be, pixels.
-    pub gate: f64,
-    /// Frames the tracker coasts before it gives the target up.
-    pub max_coast: u32,
-    /// α-β filter gains.
-    pub alpha: f64,
-    pub beta: f64,
+    pub tracker: TrackerConfig,
+    pub join: JoinConfig,
+    /// Ego-motion compensation; `None` for a camera known to be fixed.
+    pub stabiliser: Option<StabiliserConfig>,
     /// The majority filter's radius: 2 (5×5) keeps a distant drone seen edge-on,
     /// a few pixels tall, which the paper's 7×7 erases.
     pub filter_radius: usize,
     pub classifier: ClassifierConfig,
     /// Where the dancer is expected, as fractions of the frame's width and height
-    /// (a follower facing the forager: the middle). With other drones in view the
-    /// tracker then acquires the blob nearest to it, not merely the largest.
-    /// `None`: the largest.
+    /// (a follower facing the forager: the middle). Among dance-like tracks the
+    /// nearest to it wins. `None`: no preference.
     pub expect_at: Option<[f64; 2]>,
+    /// A frame whose foreground covers more than this share of the pixels seen
+    /// is not believed (an exposure jump, a failed alignment): tracks coast.
+    pub max_foreground: f64,
 }
 
 impl Default for RobustConfig {
     fn default() -> Self {
         Self {
             background: Mog2Config::default(),
-            min_blob_area: 8,
-            gate: 40.0,
-            max_coast: 60,
-            alpha: 0.7,
-            beta: 0.3,
+            tracker: TrackerConfig::default(),
+            join: JoinConfig::default(),
+            stabiliser: Some(StabiliserConfig::default()),
             filter_radius: 2,
             classifier: ClassifierConfig::default(),
             expect_at: None,
+            max_foreground: 0.05,
         }
     }
 }
 
-/// A gated α-β (constant-velocity) tracker of one blob.
-#[derive(Debug, Clone, Default)]
-pub struct BlobTracker {
-    position: Option<[f64; 2]>,
-    velocity: [f64; 2],
-    coasted: u32,
-    /// The last matched blob's radius, for the freeze region.
-    radius: f64,
-    /// Where the dancer is expected (pixels).
-    expected: Option<[f64; 2]>,
-}
-
-impl BlobTracker {
-    /// A tracker that acquires the blob nearest to `point` rather than the largest.
-    pub fn expecting(point: [f64; 2]) -> Self {
-        Self {
-            expected: Some(point),
-            ..Self::default()
-        }
-    }
-
-    /// Higher is better: nearness to the expectation, or else size.
-    fn acquisition_score(&self, centroid: [f64; 2], area: usize) -> f64 {
-        match self.expected {
-            Some(p) => -(centroid[0] - p[0]).hypot(centroid[1] - p[1]),
-            None => area as f64,
-        }
-    }
-
-    /// Advances one frame with this frame's blob centroids and areas; returns the
-    /// track point, or `None` while nothing is tracked.
-    pub fn update(
-        &mut self,
-        blobs: &[([f64; 2], usize)],
-        config: &RobustConfig,
-    ) -> Option<TrackPoint> {
-        let Some(pos) = self.position else {
-            // Acquire the blob nearest to where the dancer is expected, or else
-            // the largest (noise was cut by area already).
-            let &(c, area) = blobs.iter().max_by(|a, b| {
-                self.acquisition_score(a.0, a.1)
-                    .total_cmp(&self.acquisition_score(b.0, b.1))
-            })?;
-            self.position = Some(c);
-            self.velocity = [0.0; 2];
-            self.coasted = 0;
-            self.radius = (area as f64 / std::f64::consts::PI).sqrt();
-            return Some(TrackPoint::seen(c[0], c[1]));
-        };
-        let predicted = [pos[0] + self.velocity[0], pos[1] + self.velocity[1]];
-        let gate = config.gate * (1.0 + 0.1 * f64::from(self.coasted));
-        let nearest = blobs
-            .iter()
-            .map(|&(c, area)| (c, area, (c[0] - predicted[0]).hypot(c[1] - predicted[1])))
-            .filter(|&(_, _, d)| d <= gate)
-            .min_by(|a, b| a.2.total_cmp(&b.2));
-        match nearest {
-            Some((c, area, _)) => {
-                let r = [c[0] - predicted[0], c[1] - predicted[1]];
-                let p = [
-                    predicted[0] + config.alpha * r[0],
-                    predicted[1] + config.alpha * r[1],
-                ];
-                self.velocity = [
-                    self.velocity[0] + config.beta * r[0],
-                    self.velocity[1] + config.beta * r[1],
-                ];
-                self.position = Some(p);
-                self.coasted = 0;
-                self.radius = (area as f64 / std::f64::consts::PI).sqrt();
-                // The measurement, not the smoothed estimate: the classifier smooths.
-                Some(TrackPoint::seen(c[0], c[1]))
-            }
-            None => {
-                self.coasted += 1;
-                if self.coasted > config.max_coast {
-                    *self = Self {
-                        expected: self.expected,
-                        ..Self::default()
-                    };
-                    return None;
-                }
-                self.position = Some(predicted);
-                Some(TrackPoint {
-                    x: predicted[0],
-                    y: predicted[1],
-                    visible: false,
-                })
-            }
-        }
-    }
-
-    /// Where the target probably is, as a rectangle to keep out of learning.
-    pub fn freeze_region(&self, width: usize, height: usize) -> Option<Rect> {
-        let p = self.position?;
-        let r = (self.radius * 2.5).max(6.0) + self.velocity[0].hypot(self.velocity[1]);
-        let clamp = |v: f64, max: usize| v.clamp(0.0, (max - 1) as f64) as usize;
-        Some(Rect {
-            x0: clamp(p[0] - r, width),
-            y0: clamp(p[1] - r, height),
-            x1: clamp(p[0] + r, width),
-            y1: clamp(p[1] + r, height),
-        })
-    }
+/// How the pipeline saw its frames.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct PipelineStats {
+    pub frames: u64,
+    /// Frames the image alignment succeeded on (the rest used a prediction).
+    pub aligned: u64,
+    /// Frames not believed (see [`RobustConfig::max_foreground`]).
+    pub flooded: u64,
+    pub keyframes: u64,
+    /// Tracks started.
+    pub tracks: u64,
 }
 
 /// The robust pipeline, fed one frame at a time.
@@ -162,16 +70,26 @@ pub struct RobustPipeline {
     config: RobustConfig,
     width: usize,
     height: usize,
+    stabiliser: Option<Stabiliser>,
     background: Mog2,
     filter: MajorityFilter,
     gray: GrayImage,
+    warped: GrayImage,
+    valid: Vec<u8>,
     raw: Mask,
     filtered: Mask,
     fused: Mask,
-    tracker: BlobTracker,
-    track: Vec<TrackPoint>,
-    frames: u64,
+    /// Per pixel, a running share of recent frames it was foreground in (256 =
+    /// always), and from it the pixels to absorb next frame.
+    heat: Vec<u16>,
+    absorb: Vec<u8>,
+    tracker: MultiTracker,
+    stats: PipelineStats,
 }
+
+/// Foreground this often (of 256) in the last half second or so, outside a
+/// moving track, is something that stays put: the background takes it in.
+const HOT: u16 = 160;
 
 impl RobustPipeline {
     pub fn new(width: usize, height: usize) -> Self {
@@ -183,68 +101,172 @@ impl RobustPipeline {
             config,
             width,
             height,
+            stabiliser: config.stabiliser.map(Stabiliser::new),
             background: Mog2::new(width, height, config.background),
             filter: MajorityFilter::with_radius(config.filter_radius),
             gray: GrayImage::new(width as u32, height as u32),
+            warped: GrayImage::new(width as u32, height as u32),
+            valid: Vec::new(),
             raw: Mask::new(width, height),
             filtered: Mask::new(width, height),
             fused: Mask::new(width, height),
-            tracker: match config.expect_at {
-                Some([fx, fy]) => BlobTracker::expecting([fx * width as f64, fy * height as f64]),
-                None => BlobTracker::default(),
-            },
-            track: Vec::new(),
-            frames: 0,
+            heat: vec![0; width * height],
+            absorb: vec![0; width * height],
+            tracker: MultiTracker::new(config.tracker),
+            stats: PipelineStats::default(),
         }
     }
 
     pub fn push(&mut self, frame: &RgbImage) {
-        to_gray(frame, &mut self.gray);
-        self.push_gray_internal();
+        let mut gray = std::mem::take(&mut self.gray);
+        to_gray(frame, &mut gray);
+        self.push_luma(&gray, None);
+        self.gray = gray;
     }
 
-    fn push_gray_internal(&mut self) {
-        self.frames += 1;
-        let frozen: Vec<Rect> = self
-            .tracker
-            .freeze_region(self.width, self.height)
-            .into_iter()
-            .collect();
-        self.background.apply(&self.gray, &frozen, &mut self.raw);
+    /// One grey frame (a decoder's luma plane), with the camera's attitude when
+    /// it was taken, if known.
+    pub fn push_luma(&mut self, frame: &GrayImage, attitude: Option<Attitude>) {
+        assert_eq!(
+            frame.dimensions(),
+            (self.width as u32, self.height as u32),
+            "frame size changed"
+        );
+        self.stats.frames += 1;
+        let frozen = self.tracker.freeze_regions(self.width, self.height);
+        let (image, valid) = match &mut self.stabiliser {
+            Some(stabiliser) => {
+                let motion = stabiliser.push(frame, attitude);
+                self.stats.aligned += u64::from(motion.aligned);
+                self.stats.keyframes += u64::from(motion.rekeyed);
+                warp_into(
+                    frame,
+                    &motion.frame_from_canvas,
+                    &mut self.warped,
+                    &mut self.valid,
+                );
+                (&self.warped, Some(self.valid.as_slice()))
+            }
+            None => {
+                // Kept for `canvas()`.
+                self.warped.clone_from(frame);
+                (&self.warped, None)
+            }
+        };
+        let roles = Roles {
+            valid,
+            frozen: &frozen,
+            absorb: Some(&self.absorb),
+        };
+        self.background.apply_within(image, &roles, &mut self.raw);
         if self.background.warming_up() {
+            // Nothing to track yet; the tracker's frames still count with ours.
+            self.tracker.update(None);
             return;
         }
         self.filter.apply(&self.raw, &mut self.filtered);
+        let seen = valid.map_or(self.width * self.height, |v| {
+            v.iter().map(|&b| usize::from(b)).sum()
+        });
+        if self.filtered.count() as f64 > self.config.max_foreground * seen as f64 {
+            self.stats.flooded += 1;
+            self.tracker.update(None);
+            return;
+        }
         self.fused.or_assign(&self.filtered);
-        let blobs: Vec<([f64; 2], usize)> = regions(&self.filtered)
-            .into_iter()
-            .filter(|r| r.area >= self.config.min_blob_area)
-            .map(|r| (r.centroid(), r.area))
-            .collect();
-        if let Some(point) = self.tracker.update(&blobs, &self.config) {
-            self.track.push(point);
+        self.update_heat(&frozen);
+        let found = blobs(&self.filtered, &self.config.tracker);
+        let before = self
+            .tracker
+            .tracks()
+            .iter()
+            .map(|t| t.id)
+            .max()
+            .unwrap_or(0);
+        self.tracker.update(Some(&found));
+        let after = self
+            .tracker
+            .tracks()
+            .iter()
+            .map(|t| t.id)
+            .max()
+            .unwrap_or(0);
+        self.stats.tracks += u64::from(after.saturating_sub(before));
+    }
+
+    /// Ages the heat map by this frame's foreground and marks for absorbing the hot
+    /// pixels no moving track covers.
+    fn update_heat(&mut self, frozen: &[Rect]) {
+        for ((h, a), &f) in self
+            .heat
+            .iter_mut()
+            .zip(&mut self.absorb)
+            .zip(self.filtered.as_bytes())
+        {
+            *h = *h - (*h >> 4) + u16::from(f) * 16;
+            *a = u8::from(*h >= HOT);
+        }
+        let w = self.width;
+        for r in frozen {
+            for y in r.y0..=r.y1 {
+                self.absorb[y * w + r.x0..=y * w + r.x1].fill(0);
+            }
         }
     }
 
-    /// The track so far (with coasted points marked invisible).
-    pub fn track(&self) -> &[TrackPoint] {
-        &self.track
-    }
-
-    /// The OR of every filtered mask after the warm-up (for debug output).
+    /// The OR of every believed filtered mask after the warm-up (stabilised
+    /// coordinates; for debug output).
     pub fn fused(&self) -> &Mask {
         &self.fused
     }
 
     pub fn frames(&self) -> u64 {
-        self.frames
+        self.stats.frames
     }
 
-    /// Classifies the track (coasted points included: they tell an occlusion
-    /// from an open path), or the dance loop inside it when the dancer's arrival
-    /// and departure are on the recording too.
+    /// The last frame as the background model saw it (stabilised).
+    pub fn canvas(&self) -> &GrayImage {
+        &self.warped
+    }
+
+    /// The last frame's filtered foreground (canvas coordinates).
+    pub fn mask(&self) -> &Mask {
+        &self.filtered
+    }
+
+    pub fn stats(&self) -> PipelineStats {
+        self.stats
+    }
+
+    /// Every track kept so far.
+    pub fn tracks(&self) -> &[Track] {
+        self.tracker.tracks()
+    }
+
+    /// The decision: the candidate path (a track, or tracks joined across gaps)
+    /// it is about, and its classification (see [`crate::paths::decide`]).
+    pub fn decide(&self) -> Decision {
+        let expected = self.config.expect_at.map(|[fx, fy]| {
+            (
+                [fx * self.width as f64, fy * self.height as f64],
+                self.width.max(self.height) as f64 / 3.0,
+            )
+        });
+        decide(
+            self.tracker.tracks(),
+            &self.config.join,
+            &self.config.classifier,
+            expected,
+        )
+    }
+
+    /// The decided path's points (canvas coordinates, coasted ones not visible).
+    pub fn track(&self) -> Vec<TrackPoint> {
+        self.decide().path.map(|p| p.points).unwrap_or_default()
+    }
+
     pub fn result(&self) -> Classification {
-        classify_loop(&self.track, &self.config.classifier)
+        self.decide().classification
     }
 }
 
@@ -309,9 +331,12 @@ mod tests {
     }
 
     #[test]
-    fn with_another_drone_in_view_it_follows_the_one_where_the_dance_is() {
+    fn another_drone_in_view_does_not_take_the_dancers_place() {
+        // The old single tracker took the largest blob, the passer-by, and missed
+        // the triangle unless told where the dance was; tracking every blob finds
+        // it either way.
         let video = with_a_passing_drone(synthetic_video(Shape::Triangle, 160, 120, 240, 3));
-        let run = |expect_at| {
+        for expect_at in [Some([0.5, 0.5]), None] {
             let config = RobustConfig {
                 expect_at,
                 ..RobustConfig::default()
@@ -320,50 +345,8 @@ mod tests {
             for frame in &video {
                 p.push(frame);
             }
-            p.result().pattern
-        };
-        assert_eq!(run(Some([0.5, 0.5])), Pattern::Triangle);
-        assert_ne!(
-            run(None),
-            Pattern::Triangle,
-            "the largest blob is the passer-by: the test shows what the expectation buys"
-        );
-    }
-
-    #[test]
-    fn acquisition_takes_the_nearest_to_the_expectation() {
-        let config = RobustConfig::default();
-        let far_and_big = ([10.0, 10.0], 200);
-        let near_and_small = ([70.0, 50.0], 60);
-        let mut t = BlobTracker::expecting([80.0, 60.0]);
-        let p = t.update(&[far_and_big, near_and_small], &config).unwrap();
-        assert_eq!((p.x, p.y), (70.0, 50.0));
-        let mut plain = BlobTracker::default();
-        let p = plain
-            .update(&[far_and_big, near_and_small], &config)
-            .unwrap();
-        assert_eq!((p.x, p.y), (10.0, 10.0), "without one, the largest");
-    }
-
-    #[test]
-    fn the_tracker_coasts_through_a_gap_and_gives_up_later() {
-        let config = RobustConfig {
-            max_coast: 3,
-            ..RobustConfig::default()
-        };
-        let mut t = BlobTracker::default();
-        for i in 0..5 {
-            let p = t
-                .update(&[([10.0 + 2.0 * f64::from(i), 10.0], 20)], &config)
-                .unwrap();
-            assert!(p.visible);
+            assert_eq!(p.result().pattern, Pattern::Triangle, "{expect_at:?}");
+            assert!(p.tracks().len() >= 2, "the passer-by has its own track");
         }
-        let coasting = t.update(&[], &config).unwrap();
-        assert!(!coasting.visible);
-        assert!(coasting.x > 18.0, "predicted forward: {}", coasting.x);
-        // A blob far outside the gate is not the target.
-        assert!(!t.update(&[([150.0, 150.0], 20)], &config).unwrap().visible);
-        t.update(&[], &config);
-        assert!(t.update(&[], &config).is_none(), "given up after max_coast");
     }
 }

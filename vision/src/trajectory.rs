@@ -16,7 +16,7 @@
 use crate::Pattern;
 
 /// One tracked position (pixels); `visible` is false where the tracker coasted.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct TrackPoint {
     pub x: f64,
     pub y: f64,
@@ -60,6 +60,10 @@ pub struct Features {
     pub extent: f64,
     /// Fraction of the track the tracker coasted.
     pub occluded: f64,
+    /// Share of the path's length walked in short steps between frames where it
+    /// was seen: a dancer moves continuously, a track pieced together from
+    /// jumps between scattered blobs does not.
+    pub continuity: f64,
 }
 
 /// A decision and why.
@@ -77,6 +81,11 @@ pub struct Classification {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ClassifierConfig {
     pub min_points: usize,
+    /// A path coasted for more than this share of its frames was not seen enough
+    /// to be a dance: straight lines drawn across gaps make easy polygons.
+    pub max_occluded: f64,
+    /// The least [`Features::continuity`] of a dance.
+    pub min_continuity: f64,
     /// A path smaller than this (bounding-box diagonal, pixels) is hovering.
     pub min_size: f64,
     /// The largest closure gap (over the perimeter) of a path seen to its end...
@@ -100,6 +109,8 @@ impl Default for ClassifierConfig {
     fn default() -> Self {
         Self {
             min_points: 20,
+            max_occluded: 0.5,
+            min_continuity: 0.6,
             min_size: 30.0,
             max_closure_gap: 0.1,
             max_occluded_closure_gap: 0.35,
@@ -205,6 +216,13 @@ pub fn classify(track: &[TrackPoint], config: &ClassifierConfig) -> Classificati
     if visible.len() < config.min_points {
         return none(f, "too few points");
     }
+    if f.occluded > config.max_occluded {
+        return none(f, "mostly unseen");
+    }
+    f.continuity = continuity(track);
+    if f.continuity < config.min_continuity {
+        return none(f, "not a continuous path");
+    }
     let (lo, hi) = bounds(&visible);
     f.size = (hi[0] - lo[0]).hypot(hi[1] - lo[1]);
     if f.size < config.min_size {
@@ -281,6 +299,42 @@ pub fn classify(track: &[TrackPoint], config: &ClassifierConfig) -> Classificati
         features: f,
         reason: None,
     }
+}
+
+/// See [`Features::continuity`]: steps between consecutive seen points count as
+/// continuous when they are at most three times the typical step per frame
+/// (and 12 px) long, for the frames between them.
+fn continuity(track: &[TrackPoint]) -> f64 {
+    let seen: Vec<(usize, [f64; 2])> = track
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.visible)
+        .map(|(i, p)| (i, [p.x, p.y]))
+        .collect();
+    let steps: Vec<(f64, f64)> = seen
+        .windows(2)
+        .map(|w| {
+            let frames = (w[1].0 - w[0].0) as f64;
+            (dist(w[0].1, w[1].1), frames)
+        })
+        .collect();
+    let total: f64 = steps.iter().map(|s| s.0).sum();
+    if total <= 0.0 {
+        return 0.0;
+    }
+    let mut per_frame: Vec<f64> = steps.iter().filter(|s| s.1 == 1.0).map(|s| s.0).collect();
+    if per_frame.is_empty() {
+        return 0.0;
+    }
+    per_frame.sort_by(f64::total_cmp);
+    let typical = per_frame[per_frame.len() / 2];
+    let limit = (3.0 * typical).max(12.0);
+    steps
+        .iter()
+        .filter(|(d, frames)| *d <= limit * frames.min(3.0))
+        .map(|s| s.0)
+        .sum::<f64>()
+        / total
 }
 
 fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {

@@ -10,6 +10,8 @@ use vision::{Method, Recognizer};
 
 use crate::media;
 use crate::service::report::write_debug_images;
+use ardrone::video::writer::{Codec, VideoWriter};
+use image::RgbImage;
 
 pub fn run(
     file: &Path,
@@ -28,14 +30,24 @@ pub fn run(
         bar.set_message(format!("recognising {}", file.display()));
         bar
     });
+    if let Some(dir) = debug_dir {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    let mut overlay = debug_dir.map(|dir| Overlay::new(dir.join("overlay.mp4")));
     let start = Instant::now();
     let summary = media::decode_file(file, |frame| {
         recognizer.push(&frame.image);
+        if let Some(o) = &mut overlay {
+            o.add(&recognizer)?;
+        }
         if let Some(bar) = &progress {
             bar.inc(1);
         }
         Ok(())
     })?;
+    if let Some(o) = overlay {
+        o.finish()?;
+    }
     let seconds = start.elapsed().as_secs_f64();
     if let Some(bar) = progress {
         bar.finish_and_clear();
@@ -44,6 +56,9 @@ pub fn run(
     if let Some(dir) = debug_dir {
         write_debug_images(dir, &recognizer)
             .with_context(|| format!("writing debug images to {}", dir.display()))?;
+        let tracks = dir.join("tracks.json");
+        std::fs::write(&tracks, serde_json::to_string(recognizer.tracks())?)
+            .with_context(|| format!("writing {}", tracks.display()))?;
     }
     if as_json {
         let mut value = serde_json::to_value(&outcome)?;
@@ -69,4 +84,50 @@ pub fn run(
         );
     }
     Ok(())
+}
+
+/// The robust method's view, frame by frame, as a video (`--debug-dir`).
+struct Overlay {
+    path: std::path::PathBuf,
+    writer: Option<VideoWriter>,
+    picture: RgbImage,
+}
+
+impl Overlay {
+    fn new(path: std::path::PathBuf) -> Self {
+        Self {
+            path,
+            writer: None,
+            picture: RgbImage::new(0, 0),
+        }
+    }
+
+    fn add(&mut self, recognizer: &Recognizer) -> anyhow::Result<()> {
+        if !recognizer.overlay(&mut self.picture) {
+            return Ok(());
+        }
+        let writer = match &mut self.writer {
+            Some(w) => w,
+            None => self.writer.insert(
+                VideoWriter::create(
+                    &self.path,
+                    Codec::H264 { bitrate: 3_000_000 },
+                    self.picture.dimensions(),
+                    30,
+                )
+                .with_context(|| format!("writing {}", self.path.display()))?,
+            ),
+        };
+        writer
+            .write(&self.picture)
+            .with_context(|| format!("writing {}", self.path.display()))
+    }
+
+    fn finish(self) -> anyhow::Result<()> {
+        if let Some(w) = self.writer {
+            w.finish()
+                .with_context(|| format!("writing {}", self.path.display()))?;
+        }
+        Ok(())
+    }
 }

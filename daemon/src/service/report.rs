@@ -321,7 +321,7 @@ pub fn write_debug_images(dir: &Path, recognizer: &Recognizer) -> anyhow::Result
     fused.to_image().save(dir.join("fused.png"))?;
     fill_holes(fused).to_image().save(dir.join("filled.png"))?;
     let mut track = GrayImage::new(fused.width() as u32, fused.height() as u32);
-    for p in recognizer.track() {
+    for p in recognizer.track().1 {
         let (x, y) = (p.x.round() as i64, p.y.round() as i64);
         if x >= 0 && y >= 0 && (x as u32) < track.width() && (y as u32) < track.height() {
             // Seen points white, coasted ones grey.

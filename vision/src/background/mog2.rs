@@ -36,6 +36,8 @@ pub struct Mog2Config {
     pub warm_up: u32,
     pub compensate_exposure: bool,
     pub shake_radius: usize,
+    /// The learning rate of pixels marked for absorbing (see [`Roles::absorb`]).
+    pub absorb_rate: f32,
 }
 
 impl Default for Mog2Config {
@@ -53,6 +55,7 @@ impl Default for Mog2Config {
             warm_up: 30,
             compensate_exposure: true,
             shake_radius: 1,
+            absorb_rate: 0.05,
         }
     }
 }
@@ -78,9 +81,39 @@ pub struct Mog2 {
     frames: u32,
     /// The last exposure gain applied.
     gain: f32,
-    /// Per-frame scratch: pixels not to learn, pixels for the general update.
-    frozen: Vec<bool>,
+    /// Frames each pixel has been seen, up to the warm-up.
+    age: Vec<u16>,
+    /// Pixels whose age reached the warm-up.
+    mature: usize,
+    /// Per-frame scratch: each pixel's [`FROZEN`] and [`UNSEEN`] flags, pixels for
+    /// the general update.
+    state: Vec<u8>,
     slow: Vec<u32>,
+}
+
+/// A pixel value this bright may be clipped: the sensor could not say how bright.
+const SATURATED: u8 = 250;
+
+/// Compared, not learned this frame (the tracked dancer's neighbourhood).
+const FROZEN: u8 = 1;
+/// Not seen this frame (outside the stabilised frame).
+const UNSEEN: u8 = 2;
+/// Learned at [`Mog2Config::absorb_rate`] (foreground that stays put).
+const ABSORB: u8 = 4;
+
+/// What each pixel does this frame.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Roles<'a> {
+    /// Non-zero where the frame shows the pixel (a stabilised frame does not
+    /// cover the whole canvas); the others neither learn nor report foreground.
+    /// `None`: every pixel.
+    pub valid: Option<&'a [u8]>,
+    /// Compared, not learned (a tracked dancer pausing stays foreground).
+    pub frozen: &'a [Rect],
+    /// Non-zero where the background should take the pixel in quickly: foreground
+    /// that stays where it is without being a moving target (the edge of a near
+    /// pillar swaying with the camera, a ghost).
+    pub absorb: Option<&'a [u8]>,
 }
 
 impl Mog2 {
@@ -96,7 +129,9 @@ impl Mog2 {
             used: vec![0; width * height],
             frames: 0,
             gain: 1.0,
-            frozen: Vec::new(),
+            age: vec![0; width * height],
+            mature: 0,
+            state: Vec::new(),
             slow: Vec::new(),
         }
     }
@@ -117,29 +152,62 @@ impl Mog2 {
     /// Learns `frame` (except inside `frozen`) and writes its foreground into
     /// `mask` (all background while warming up).
     pub fn apply(&mut self, frame: &GrayImage, frozen: &[Rect], mask: &mut Mask) {
+        self.apply_within(
+            frame,
+            &Roles {
+                frozen,
+                ..Roles::default()
+            },
+            mask,
+        );
+    }
+
+    /// [`Mog2::apply`] with each pixel's role this frame (see [`Roles`]). A pixel
+    /// reports foreground only once it has been seen for the warm-up's number of
+    /// frames, so a part of the canvas coming into view learns before it speaks.
+    pub fn apply_within(&mut self, frame: &GrayImage, roles: &Roles<'_>, mask: &mut Mask) {
+        let (valid, frozen) = (roles.valid, roles.frozen);
         let (w, h) = (self.width, self.height);
         super::fit_output((w, h), frame.dimensions(), mask);
+        let n = w * h;
+        if let Some(v) = valid {
+            assert_eq!(v.len(), n, "validity mask size");
+        }
         self.frames += 1;
         let alpha = 1.0 / (2 * self.frames).min(self.config.history) as f32;
         self.gain = if self.config.compensate_exposure && self.frames > 1 {
-            self.estimate_gain(frame)
+            self.estimate_gain(frame, valid)
         } else {
             1.0
         };
         let inv_gain = 1.0 / self.gain;
-        let warming = self.warming_up();
         let pixels = frame.as_raw();
-        let n = w * h;
-        // Frozen pixels must not learn: mark them, so the fast pass leaves them to
-        // the general update.
-        self.frozen.clear();
-        self.frozen
-            .resize(if frozen.is_empty() { 0 } else { n }, false);
-        for r in frozen {
-            for y in r.y0..=r.y1.min(h - 1) {
-                self.frozen[y * w + r.x0..=y * w + r.x1.min(w - 1)].fill(true);
+        // Per pixel: learn (0), learn quickly (ABSORB), compare without learning
+        // (FROZEN), skip (UNSEEN).
+        self.state.clear();
+        if let Some(v) = valid {
+            self.state
+                .extend(v.iter().map(|&ok| if ok == 0 { UNSEEN } else { 0 }));
+        } else if !frozen.is_empty() || roles.absorb.is_some() {
+            self.state.resize(n, 0);
+        }
+        if let Some(a) = roles.absorb {
+            assert_eq!(a.len(), n, "absorb mask size");
+            for (s, &fast) in self.state.iter_mut().zip(a) {
+                if fast != 0 {
+                    *s |= ABSORB;
+                }
             }
         }
+        for r in frozen {
+            for y in r.y0..=r.y1.min(h - 1) {
+                for s in &mut self.state[y * w + r.x0..=y * w + r.x1.min(w - 1)] {
+                    *s |= FROZEN;
+                }
+            }
+        }
+        self.age_pixels();
+        let warm_up = self.config.warm_up.min(u32::from(u16::MAX)) as u16;
         let out = mask.as_bytes_mut();
         // Fast pass: a pixel with a single mode that fits is background, and only
         // that mode's mean and variance move (its weight stays 1).
@@ -156,14 +224,26 @@ impl Mog2 {
         {
             let (mean0, var0) = (&mut self.mean[..n], &mut self.var[..n]);
             let pixels_used = pixels.iter().zip(&self.used);
+            let plain = self.state.is_empty();
             for (i, ((((&p, &used), m), v), o)) in pixels_used
                 .zip(mean0)
                 .zip(var0)
                 .zip(out.iter_mut())
                 .enumerate()
             {
+                let state = if plain { 0 } else { self.state[i] };
+                if state & UNSEEN != 0 {
+                    *o = 0;
+                    continue;
+                }
+                // Clipped white where the model expects near-white after the
+                // exposure change: no evidence either way, so background.
+                if p >= SATURATED && used > 0 && *m * self.gain >= f32::from(SATURATED) - 12.0 {
+                    *o = 0;
+                    continue;
+                }
                 let x = f32::from(p) * inv_gain;
-                if used == 1 && (self.frozen.is_empty() || !self.frozen[i]) {
+                if used == 1 && state & (FROZEN | ABSORB) == 0 {
                     let d = x - *m;
                     let d2 = d * d;
                     if d2 < tg * *v {
@@ -176,25 +256,52 @@ impl Mog2 {
                 slow.push(i as u32);
             }
         }
+        let absorb_rate = alpha.max(self.config.absorb_rate);
         for &i in &slow {
             let i = i as usize;
-            let learn = self.frozen.is_empty() || !self.frozen[i];
+            let state = if self.state.is_empty() {
+                0
+            } else {
+                self.state[i]
+            };
+            let learn = state & FROZEN == 0;
+            let rate = if state & ABSORB != 0 {
+                absorb_rate
+            } else {
+                alpha
+            };
             let value = f32::from(pixels[i]) * inv_gain;
-            let background = self.update_pixel(i, value, alpha, learn);
-            out[i] = u8::from(!background && !warming);
+            let background = self.update_pixel(i, value, rate, learn);
+            out[i] = u8::from(!background && self.age[i] >= warm_up);
         }
         self.slow = slow;
-        if !warming && self.config.shake_radius > 0 {
+        if !self.warming_up() && self.config.shake_radius > 0 {
             self.suppress_shake(pixels, inv_gain, out);
         }
     }
 
+    /// Counts this frame for every pixel seen (until all have warmed up).
+    fn age_pixels(&mut self) {
+        if self.mature == self.age.len() {
+            return;
+        }
+        let limit = self.config.warm_up.min(u32::from(u16::MAX)) as u16;
+        let mut mature = 0;
+        for (i, a) in self.age.iter_mut().enumerate() {
+            if *a < limit && (self.state.is_empty() || self.state[i] & UNSEEN == 0) {
+                *a += 1;
+            }
+            mature += usize::from(*a >= limit);
+        }
+        self.mature = mature;
+    }
+
     /// The median ratio of this frame to the dominant background mean, on a grid.
-    fn estimate_gain(&self, frame: &GrayImage) -> f32 {
+    fn estimate_gain(&self, frame: &GrayImage, valid: Option<&[u8]>) -> f32 {
         let pixels = frame.as_raw();
         let mut ratios: Vec<f32> = (0..self.width * self.height)
             .step_by(37)
-            .filter(|&i| self.used[i] > 0 && self.mean[i] > 20.0)
+            .filter(|&i| self.used[i] > 0 && self.mean[i] > 20.0 && valid.is_none_or(|v| v[i] != 0))
             .map(|i| f32::from(pixels[i]) / self.mean[i])
             .collect();
         if ratios.len() < 16 {
@@ -324,13 +431,11 @@ impl Mog2 {
     /// background mode: the scene moved by a pixel, nothing entered it.
     fn suppress_shake(&self, pixels: &[u8], inv_gain: f32, out: &mut [u8]) {
         let (w, h, r) = (self.width, self.height, self.config.shake_radius);
-        let candidates: Vec<usize> = out
-            .iter()
-            .enumerate()
-            .filter(|(_, v)| **v != 0)
-            .map(|(i, _)| i)
-            .collect();
-        for i in candidates {
+        // Foreground only ever comes from the general update's pixels.
+        for i in self.slow.iter().map(|&i| i as usize) {
+            if out[i] == 0 {
+                continue;
+            }
             let (x, y) = (i % w, i / w);
             let value = f32::from(pixels[i]) * inv_gain;
             let matches_neighbour = (y.saturating_sub(r)..=(y + r).min(h - 1)).any(|ny| {

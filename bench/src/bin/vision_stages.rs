@@ -1,0 +1,152 @@
+//! Where the robust recogniser's time goes, stage by stage, on a real video file:
+//! the file is decoded into memory first (grey frames), then every stage runs over
+//! all frames on one thread, best of 3.
+//!
+//!   cargo run --release -p mrocs-bench --bin vision_stages -- FILE.mp4
+
+use std::time::Instant;
+
+use ffmpeg_next as ffmpeg;
+use image::GrayImage;
+use vision::Mask;
+use vision::background::mog2::{Mog2, Mog2Config, Roles};
+use vision::filter::MajorityFilter;
+use vision::robust::RobustPipeline;
+use vision::stabilise::pyramid::Pyramid;
+use vision::stabilise::warp::warp_into;
+use vision::stabilise::{Stabiliser, StabiliserConfig};
+use vision::tracking::{TrackerConfig, blobs};
+
+fn luma_frames(path: &str) -> Vec<GrayImage> {
+    ardrone::video::h264::init_ffmpeg().expect("ffmpeg");
+    let mut input = ffmpeg::format::input(&path).expect("a video file");
+    let stream = input
+        .streams()
+        .best(ffmpeg::media::Type::Video)
+        .expect("video");
+    let index = stream.index();
+    let context =
+        ffmpeg::codec::context::Context::from_parameters(stream.parameters()).expect("codec");
+    let mut decoder = context.decoder().video().expect("decoder");
+    let mut out = Vec::new();
+    let mut frame = ffmpeg::frame::Video::empty();
+    let mut take = |decoder: &mut ffmpeg::decoder::Video, out: &mut Vec<GrayImage>| {
+        while decoder.receive_frame(&mut frame).is_ok() {
+            let (w, h) = (frame.width(), frame.height());
+            let stride = frame.stride(0);
+            let data = frame.data(0);
+            out.push(GrayImage::from_fn(w, h, |x, y| {
+                image::Luma([data[y as usize * stride + x as usize]])
+            }));
+        }
+    };
+    for (s, packet) in input.packets() {
+        if s.index() == index && decoder.send_packet(&packet).is_ok() {
+            take(&mut decoder, &mut out);
+        }
+    }
+    let _ = decoder.send_eof();
+    take(&mut decoder, &mut out);
+    out
+}
+
+fn best_of_3(mut run: impl FnMut()) -> f64 {
+    (0..3)
+        .map(|_| {
+            let start = Instant::now();
+            run();
+            start.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn main() {
+    let path = std::env::args().nth(1).expect("usage: vision_stages FILE");
+    let frames = luma_frames(&path);
+    let n = frames.len();
+    let (w, h) = (frames[0].width() as usize, frames[0].height() as usize);
+    let ms = |s: f64| 1000.0 * s / n as f64;
+    println!("{path}: {n} frames of {w}x{h}, ms per frame, one thread, best of 3");
+
+    let whole = best_of_3(|| {
+        let mut p = RobustPipeline::new(w, h);
+        for f in &frames {
+            p.push_luma(f, None);
+        }
+        std::hint::black_box(p.result());
+    });
+    println!(
+        "  whole pipeline (stabilise .. classify)  {:7.3}",
+        ms(whole)
+    );
+
+    let mut pyramid = Pyramid::default();
+    let t = best_of_3(|| {
+        for f in &frames {
+            pyramid.build(f, 2, 4);
+        }
+    });
+    println!("  pyramid                                 {:7.3}", ms(t));
+
+    let mut motions = Vec::with_capacity(n);
+    let t = best_of_3(|| {
+        motions.clear();
+        let mut s = Stabiliser::new(StabiliserConfig::default());
+        for f in &frames {
+            motions.push(s.push(f, None));
+        }
+    });
+    println!("  stabiliser (pyramid + alignment)        {:7.3}", ms(t));
+    let aligned = motions.iter().filter(|m| m.aligned).count();
+    println!("    aligned {aligned}/{n}");
+
+    let mut warped: Vec<(GrayImage, Vec<u8>)> = Vec::with_capacity(n);
+    let t = best_of_3(|| {
+        warped.clear();
+        for (f, m) in frames.iter().zip(&motions) {
+            let mut out = GrayImage::new(1, 1);
+            let mut valid = Vec::new();
+            warp_into(f, &m.frame_from_canvas, &mut out, &mut valid);
+            warped.push((out, valid));
+        }
+    });
+    println!("  warp                                    {:7.3}", ms(t));
+
+    let mut masks = Vec::with_capacity(n);
+    let t = best_of_3(|| {
+        masks.clear();
+        let mut model = Mog2::new(w, h, Mog2Config::default());
+        for (img, valid) in &warped {
+            let mut mask = Mask::new(w, h);
+            let roles = Roles {
+                valid: Some(valid),
+                ..Roles::default()
+            };
+            model.apply_within(img, &roles, &mut mask);
+            masks.push(mask);
+        }
+    });
+    println!("  background model                        {:7.3}", ms(t));
+
+    let mut filtered = Vec::with_capacity(n);
+    let mut filter = MajorityFilter::with_radius(2);
+    let t = best_of_3(|| {
+        filtered.clear();
+        for m in &masks {
+            let mut out = Mask::new(w, h);
+            filter.apply(m, &mut out);
+            filtered.push(out);
+        }
+    });
+    println!("  5x5 majority                            {:7.3}", ms(t));
+    let fg: usize = filtered.iter().map(Mask::count).sum();
+    println!("    foreground {:.0} px per frame", fg as f64 / n as f64);
+
+    let config = TrackerConfig::default();
+    let t = best_of_3(|| {
+        for m in &filtered {
+            std::hint::black_box(blobs(m, &config));
+        }
+    });
+    println!("  blobs                                   {:7.3}", ms(t));
+}
