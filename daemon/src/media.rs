@@ -1,14 +1,54 @@
 //! Reading video files: a raw PaVE capture (recognised by its signature) goes through
 //! the driver's PaVE framing and H.264 decoder; anything else through FFmpeg's
-//! demuxers. Either way, frames are handed over one at a time, so memory stays flat.
+//! demuxers. Either way, frames are handed over one at a time, so memory stays flat,
+//! as RGB pictures or (for a grey-level recogniser) their luma alone.
 
 use std::path::Path;
 
 use anyhow::{Context, bail};
 use ardrone::proto::pave::{PaveDecoder, SIGNATURE};
-use ardrone::video::h264::RgbConverter;
+use ardrone::video::h264::Converter;
 use ardrone::video::{H264Decoder, VideoFrame};
 use ffmpeg_next as ffmpeg;
+use image::{GrayImage, RgbImage};
+
+/// A picture format a decode pass can hand over.
+pub trait Picture: Sized {
+    fn dimensions(&self) -> (u32, u32);
+    fn decode(d: &mut H264Decoder, payload: &[u8], number: u32, ts: u32) -> Vec<VideoFrame<Self>>;
+    fn flush(d: &mut H264Decoder) -> Vec<VideoFrame<Self>>;
+    fn convert(c: &mut Converter, frame: &ffmpeg::frame::Video) -> Result<Self, ffmpeg::Error>;
+}
+
+impl Picture for RgbImage {
+    fn dimensions(&self) -> (u32, u32) {
+        image::GenericImageView::dimensions(self)
+    }
+    fn decode(d: &mut H264Decoder, payload: &[u8], number: u32, ts: u32) -> Vec<VideoFrame<Self>> {
+        d.decode(payload, number, ts)
+    }
+    fn flush(d: &mut H264Decoder) -> Vec<VideoFrame<Self>> {
+        d.flush()
+    }
+    fn convert(c: &mut Converter, frame: &ffmpeg::frame::Video) -> Result<Self, ffmpeg::Error> {
+        c.rgb(frame)
+    }
+}
+
+impl Picture for GrayImage {
+    fn dimensions(&self) -> (u32, u32) {
+        image::GenericImageView::dimensions(self)
+    }
+    fn decode(d: &mut H264Decoder, payload: &[u8], number: u32, ts: u32) -> Vec<VideoFrame<Self>> {
+        d.decode_luma(payload, number, ts)
+    }
+    fn flush(d: &mut H264Decoder) -> Vec<VideoFrame<Self>> {
+        d.flush_luma()
+    }
+    fn convert(c: &mut Converter, frame: &ffmpeg::frame::Video) -> Result<Self, ffmpeg::Error> {
+        c.luma(frame)
+    }
+}
 
 /// What a decode pass saw.
 #[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
@@ -27,10 +67,11 @@ pub struct DecodeSummary {
     pub decode_errors: u64,
 }
 
-/// Decodes every frame of `path`, calling `on_frame` with each in order.
-pub fn decode_file(
+/// Decodes every frame of `path`, calling `on_frame` with each in order (RGB or
+/// luma, as `on_frame` takes).
+pub fn decode_file<P: Picture>(
     path: &Path,
-    mut on_frame: impl FnMut(&VideoFrame) -> anyhow::Result<()>,
+    mut on_frame: impl FnMut(&VideoFrame<P>) -> anyhow::Result<()>,
 ) -> anyhow::Result<DecodeSummary> {
     let mut head = [0u8; 4];
     let is_pave = std::fs::File::open(path)
@@ -49,14 +90,14 @@ pub fn decode_file(
     Ok(summary)
 }
 
-fn note(summary: &mut DecodeSummary, frame: &VideoFrame) {
+fn note<P: Picture>(summary: &mut DecodeSummary, frame: &VideoFrame<P>) {
     summary.frames_decoded += 1;
-    (summary.width, summary.height) = frame.image.dimensions();
+    (summary.width, summary.height) = P::dimensions(&frame.image);
 }
 
-fn decode_pave(
+fn decode_pave<P: Picture>(
     path: &Path,
-    on_frame: &mut impl FnMut(&VideoFrame) -> anyhow::Result<()>,
+    on_frame: &mut impl FnMut(&VideoFrame<P>) -> anyhow::Result<()>,
 ) -> anyhow::Result<DecodeSummary> {
     use std::io::Read;
     let mut file =
@@ -87,13 +128,18 @@ fn decode_pave(
                 .first_frame_number
                 .get_or_insert(f.header.frame_number);
             summary.last_frame_number = Some(f.header.frame_number);
-            for frame in decoder.decode(&f.payload, f.header.frame_number, f.header.timestamp) {
+            for frame in P::decode(
+                &mut decoder,
+                &f.payload,
+                f.header.frame_number,
+                f.header.timestamp,
+            ) {
                 note(&mut summary, &frame);
                 on_frame(&frame)?;
             }
         }
     }
-    for frame in decoder.flush() {
+    for frame in P::flush(&mut decoder) {
         note(&mut summary, &frame);
         on_frame(&frame)?;
     }
@@ -101,9 +147,9 @@ fn decode_pave(
     Ok(summary)
 }
 
-fn decode_container(
+fn decode_container<P: Picture>(
     path: &Path,
-    on_frame: &mut impl FnMut(&VideoFrame) -> anyhow::Result<()>,
+    on_frame: &mut impl FnMut(&VideoFrame<P>) -> anyhow::Result<()>,
 ) -> anyhow::Result<DecodeSummary> {
     ardrone::video::h264::init_ffmpeg()?;
     let mut input = ffmpeg::format::input(&path)
@@ -119,7 +165,7 @@ fn decode_container(
         container: input.format().name().to_owned(),
         ..DecodeSummary::default()
     };
-    let mut rgb = RgbConverter::default();
+    let mut converter = Converter::default();
     let mut decoded = ffmpeg::frame::Video::empty();
     let mut number = 0u32;
     let mut emit =
@@ -128,7 +174,7 @@ fn decode_container(
                 let frame = VideoFrame {
                     number,
                     timestamp_ms: 0,
-                    image: rgb.convert(&decoded)?,
+                    image: P::convert(&mut converter, &decoded)?,
                 };
                 number += 1;
                 note(summary, &frame);
@@ -149,4 +195,70 @@ fn decode_container(
     let _ = decoder.send_eof();
     emit(&mut decoder, &mut summary)?;
     Ok(summary)
+}
+
+/// [`decode_file`] on a thread of its own, which also runs `prepare` on each frame
+/// (the first stage of the work); at most `ahead` prepared frames wait for
+/// `consume`, which runs on this thread. Decoding, preparing and consuming share
+/// the machine's cores. If `consume` fails, decoding stops too.
+pub fn decode_file_pipelined<P: Picture, T: Send>(
+    path: &Path,
+    ahead: usize,
+    mut prepare: impl FnMut(&VideoFrame<P>) -> T + Send,
+    mut consume: impl FnMut(T) -> anyhow::Result<()>,
+) -> anyhow::Result<DecodeSummary> {
+    let (tx, rx) = std::sync::mpsc::sync_channel::<T>(ahead.max(1));
+    std::thread::scope(|s| {
+        let decoder = s.spawn(move || {
+            decode_file(path, |frame: &VideoFrame<P>| {
+                tx.send(prepare(frame))
+                    .map_err(|_| anyhow::anyhow!("the consumer stopped"))
+            })
+        });
+        let mut consumed = Ok(());
+        for item in rx.iter() {
+            if let Err(e) = consume(item) {
+                consumed = Err(e);
+                break;
+            }
+        }
+        // Dropping the receiver ends a decoder still sending.
+        drop(rx);
+        let decoded = decoder
+            .join()
+            .map_err(|_| anyhow::anyhow!("the decoding thread panicked"))?;
+        consumed?;
+        decoded
+    })
+}
+
+/// Feeds every frame of `path` to `recognizer` the fastest way its method allows,
+/// calling `after` once per frame: the robust method reads luma straight from the
+/// decoder and stabilises it on the decoding thread (its first stage), the paper's
+/// reads colour. `mrocs recognize` and `mrocs eval` both come through here.
+pub fn recognise_file(
+    path: &Path,
+    recognizer: &mut vision::Recognizer,
+    mut after: impl FnMut(&vision::Recognizer) -> anyhow::Result<()>,
+) -> anyhow::Result<DecodeSummary> {
+    match recognizer.front_end() {
+        Some(mut front) => decode_file_pipelined(
+            path,
+            8,
+            |frame: &VideoFrame<GrayImage>| front.process(&frame.image, None),
+            |stabilised| {
+                recognizer.push_stabilised(stabilised);
+                after(recognizer)
+            },
+        ),
+        None => decode_file_pipelined(
+            path,
+            8,
+            |frame: &VideoFrame| frame.image.clone(),
+            |image| {
+                recognizer.push(&image);
+                after(recognizer)
+            },
+        ),
+    }
 }

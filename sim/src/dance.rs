@@ -75,7 +75,9 @@ pub struct DanceSpec {
     pub rounding: f64,
     /// Seconds spent at each vertex.
     pub pause: f64,
-    /// Position noise of the flight, metres.
+    /// How far the flight wanders off its path (standard deviation, metres): a
+    /// smooth deviation with a 0.7 s time constant, as a drone's position
+    /// controller leaves it, not a jump every frame.
     pub jitter: f64,
     /// The follower camera's vibration, radians (standard deviation, per frame).
     pub shake: f64,
@@ -356,6 +358,10 @@ pub struct Rendered {
     pub truth: Vec<Option<[f64; 2]>>,
 }
 
+/// The flight's wander keeps this much of itself each frame: a 0.7 s time
+/// constant at 30 fps.
+const WANDER_KEEP: f64 = 0.953;
+
 /// Seconds the sequence runs on after the dance (the follower still watching).
 const LEAD_OUT: f64 = 0.7;
 
@@ -419,19 +425,22 @@ impl Sway {
 }
 
 /// Pillars between the follower (at the origin, facing north) and the pattern,
-/// each in front of a random point across it.
+/// each in front of a random point across it, as wide as 8 to 20 % of the
+/// pattern where its shadow falls on the pattern's plane: it hides part of the
+/// path (typically a tenth to a quarter of it), not the dance.
 fn place_pillars(spec: &DanceSpec, right: [f64; 3], rng: &mut Rng) -> Vec<Pillar> {
     (0..spec.pillars)
         .map(|_| {
             let u = rng.symmetric(0.6 * spec.size / 2.0);
             let target = [spec.distance + u * right[0], u * right[1]];
             let along = 0.35 + 0.35 * rng.unit();
-            let depth = along * spec.distance;
+            let shadow = (0.08 + 0.12 * rng.unit()) * spec.size;
             let shade = (0.8 + 0.3 * rng.unit()) as f32;
             Pillar {
                 centre: [target[0] * along, target[1] * along],
-                // At most about 4.5° wide as seen from the follower.
-                radius: (0.08 + 0.1 * rng.unit()).min(0.04 * depth),
+                // Similar triangles: a pillar of radius r at `along` of the way
+                // casts a shadow 2r / along wide on the pattern's plane.
+                radius: (shadow * along / 2.0).max(0.03),
                 height: 4.0,
                 colour: if rng.chance(0.5) {
                     [150.0 * shade, 148.0 * shade, 142.0 * shade]
@@ -506,6 +515,9 @@ pub fn render_dance(
     };
     let mut hidden = 0u64;
     let mut reference = None;
+    // An Ornstein–Uhlenbeck wander of standard deviation `jitter`.
+    let mut wander = [0.0f64; 2];
+    let wander_kick = spec.jitter * (1.0 - WANDER_KEEP * WANDER_KEEP).sqrt();
     for i in 0..lead_in + path.len() + lead_out {
         let t = i as f64 / FPS;
         let follower = sway.body(spec, home, t, &mut rng);
@@ -514,7 +526,8 @@ pub fn render_dance(
         let mut truth = None;
         let mut drones = Vec::with_capacity(2);
         if let Some(&[u, v]) = i.checked_sub(lead_in).and_then(|j| path.get(j)) {
-            let (u, v) = (u + rng.gaussian(spec.jitter), v + rng.gaussian(spec.jitter));
+            wander = wander.map(|w| WANDER_KEEP * w + wander_kick * rng.gaussian(1.0));
+            let (u, v) = (u + wander[0], v + wander[1]);
             let position = [
                 centre[0] + u * right[0],
                 centre[1] + u * right[1],

@@ -45,15 +45,23 @@ impl MajorityFilter {
         self.columns.clear();
         self.columns.resize(w, 0);
         let src = input.as_bytes();
+        // Masks are mostly empty: rows without a 1 add nothing to the counts, and
+        // an output row whose window holds none is all 0.
+        let lit: Vec<bool> = src.chunks_exact(w).map(|row| row.contains(&1)).collect();
+        let mut lit_in_window = 0usize;
         for y in 0..r.min(h) {
-            for (c, &b) in self.columns.iter_mut().zip(&src[y * w..(y + 1) * w]) {
-                *c += u16::from(b);
+            if lit[y] {
+                lit_in_window += 1;
+                for (c, &b) in self.columns.iter_mut().zip(&src[y * w..(y + 1) * w]) {
+                    *c += u16::from(b);
+                }
             }
         }
         let out = output.as_bytes_mut();
         for y in 0..h {
             // Slide the vertical window down: add row y+r, drop row y-r-1.
-            if y + r < h {
+            if y + r < h && lit[y + r] {
+                lit_in_window += 1;
                 for (c, &b) in self
                     .columns
                     .iter_mut()
@@ -62,7 +70,8 @@ impl MajorityFilter {
                     *c += u16::from(b);
                 }
             }
-            if y > r {
+            if y > r && lit[y - r - 1] {
+                lit_in_window -= 1;
                 for (c, &b) in self
                     .columns
                     .iter_mut()
@@ -71,8 +80,12 @@ impl MajorityFilter {
                     *c -= u16::from(b);
                 }
             }
-            // A horizontal running sum of the column counts.
             let row = &mut out[y * w..(y + 1) * w];
+            if lit_in_window == 0 {
+                row.fill(0);
+                continue;
+            }
+            // A horizontal running sum of the column counts.
             let mut sum: u16 = self.columns[..(r + 1).min(w)].iter().sum();
             for (x, out) in row.iter_mut().enumerate() {
                 *out = u8::from(sum >= majority);

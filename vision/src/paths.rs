@@ -1,243 +1,226 @@
-//! Which track is the dance: every track long enough is a candidate, and so is
-//! every chain of tracks that follow each other in time and space (a dancer lost
-//! behind a pillar for longer than a track coasts, or stolen for a moment by
-//! clutter, comes back as a new track). Each candidate is classified; a candidate
-//! that forms a dance beats one that does not.
+//! Which path is the dance: every frame's blobs are kept, and the best paths
+//! through them are found over the whole watch by dynamic programming, rather
+//! than trusting a tracker's frame-by-frame choices. A path earns one point per
+//! frame it sees its object, pays for every frame it goes unseen (a pillar, a dip
+//! in contrast), and pays for every step that strays from where its own motion
+//! predicted (so it does not jump onto clutter, nor swap with a drone crossing
+//! it). The best path is taken, its blobs removed, and the search run again, a
+//! few times: the dancer's path is among them however much else moves. Each is
+//! classified; one that forms a dance beats one that does not.
 
 use crate::Pattern;
-use crate::tracking::Track;
+use crate::tracking::Blob;
 use crate::trajectory::{Classification, ClassifierConfig, TrackPoint, classify_loop};
+
+/// How paths are scored.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathConfig {
+    /// The longest run of unseen frames a path may bridge.
+    pub max_gap: usize,
+    /// What each unseen frame costs (a detection earns 1).
+    pub gap_cost: f64,
+    /// How far (pixels) a blob may lie from where the path predicted it...
+    pub tolerance: f64,
+    /// ...plus this much per frame since the path last saw its object.
+    pub tolerance_growth: f64,
+    /// Straying by the whole tolerance costs this much; twice it is refused.
+    pub stray_cost: f64,
+    /// A path's velocity is at most this (pixels per frame).
+    pub max_speed: f64,
+    /// Paths taken out in turn.
+    pub paths: usize,
+    /// A path seen in fewer frames is not kept.
+    pub min_detections: usize,
+    /// The largest blobs of a frame kept (the rest are specks).
+    pub blobs_per_frame: usize,
+}
+
+impl Default for PathConfig {
+    fn default() -> Self {
+        Self {
+            max_gap: 45,
+            gap_cost: 0.15,
+            tolerance: 10.0,
+            tolerance_growth: 3.0,
+            stray_cost: 1.5,
+            max_speed: 12.0,
+            paths: 6,
+            min_detections: 10,
+            blobs_per_frame: 24,
+        }
+    }
+}
+
+/// Every frame's blobs, in order.
+#[derive(Debug, Clone, Default)]
+pub struct Detections {
+    frames: Vec<Vec<[f64; 2]>>,
+}
+
+impl Detections {
+    /// Records one frame's blobs (`None`: a frame not believed, or not yet
+    /// watched; it counts as a frame with nothing seen).
+    pub fn push(&mut self, blobs: Option<&[Blob]>, config: &PathConfig) {
+        let mut kept: Vec<&Blob> = blobs.unwrap_or(&[]).iter().collect();
+        kept.sort_by_key(|b| std::cmp::Reverse(b.area));
+        kept.truncate(config.blobs_per_frame);
+        self.frames.push(kept.iter().map(|b| b.centroid).collect());
+    }
+
+    pub fn frames(&self) -> usize {
+        self.frames.len()
+    }
+}
 
 /// A candidate dancer path.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Path {
     /// The frame (0-based) of `points[0]`.
     pub start: u64,
-    /// One point per frame; gaps between joined tracks are filled with straight,
-    /// not-visible points.
+    /// One point per frame from its first detection to its last; unseen frames
+    /// are straight, not-visible points between the detections around them.
     pub points: Vec<TrackPoint>,
-    /// The tracks it is made of.
-    pub tracks: Vec<u32>,
+    /// Its rank in the search (0: found first).
+    pub rank: usize,
 }
 
-impl Path {
-    fn of(t: &Track) -> Self {
-        Self {
-            start: t.first_frame(),
-            points: t.points.clone(),
-            tracks: vec![t.id],
-        }
-    }
-
-    fn end(&self) -> u64 {
-        self.start + self.points.len() as u64
-    }
-
-    fn last_seen(&self) -> Option<[f64; 2]> {
-        self.points
-            .iter()
-            .rev()
-            .find(|p| p.visible)
-            .map(|p| [p.x, p.y])
-    }
-
-    /// The point of frame `f`, if the path covers it.
-    fn at(&self, f: u64) -> Option<&TrackPoint> {
-        f.checked_sub(self.start)
-            .and_then(|k| self.points.get(k as usize))
-    }
-
-    /// How `next` (starting no earlier than this path) may continue it.
-    fn link(&self, next: &Track, join: &JoinConfig) -> Link {
-        if self.agrees(next, join) {
-            return Link::Fuse;
-        }
-        // Disagreeing where both saw something: perhaps this path's tail strayed
-        // onto clutter while the newcomer took the dancer, which it would have
-        // reached from where this path was some frames before the newcomer began.
-        if next.first_frame() < self.end() {
-            if let Some(keep) = self.strayed_from(next, join) {
-                return Link::TakeOver(keep);
-            }
-        }
-        Link::None
-    }
-
-    /// The frame after which this path strayed, if `next` starts within reach of
-    /// one of the points it saw in the `max_gap` frames before `next` began (the
-    /// latest such point).
-    fn strayed_from(&self, next: &Track, join: &JoinConfig) -> Option<u64> {
-        let begin = next.first_frame();
-        let first = next.points.first()?;
-        let upto = (begin.min(self.end()) - self.start) as usize;
-        self.points[..upto]
-            .iter()
-            .enumerate()
-            .rev()
-            .take(join.max_gap as usize)
-            .filter(|(_, p)| p.visible)
-            .find(|(k, p)| {
-                let frames = (begin - (self.start + *k as u64)) as f64;
-                (first.x - p.x).hypot(first.y - p.y) <= join.reach + join.speed * frames
-            })
-            .map(|(k, _)| self.start + k as u64)
-    }
-
-    /// Where both saw it, they agree (median within `reach`); where they do not
-    /// meet, `next` starts within reach of where this path last saw the dancer.
-    fn agrees(&self, next: &Track, join: &JoinConfig) -> bool {
-        let mut both: Vec<f64> = next
-            .points
-            .iter()
-            .enumerate()
-            .filter(|(_, p)| p.visible)
-            .filter_map(|(k, p)| {
-                let q = self.at(next.first_frame() + k as u64)?;
-                q.visible.then(|| (p.x - q.x).hypot(p.y - q.y))
-            })
-            .collect();
-        if both.len() >= 3 {
-            both.sort_by(f64::total_cmp);
-            return both[both.len() / 2] <= join.reach;
-        }
-        self.reaches(next, join)
-    }
-
-    /// `next` starts within reach of this path's last point seen before it began.
-    fn reaches(&self, next: &Track, join: &JoinConfig) -> bool {
-        let begin = next.first_frame();
-        let before = self.points[..(begin.min(self.end()) - self.start) as usize]
-            .iter()
-            .enumerate()
-            .rev()
-            .find(|(_, p)| p.visible);
-        match (before, next.points.first()) {
-            (Some((k, a)), Some(p)) => {
-                let frames = (begin - (self.start + k as u64)) as f64;
-                (p.x - a.x).hypot(p.y - a.y) <= join.reach + join.speed * frames
-            }
-            _ => false,
-        }
-    }
-
-    /// Lets `next` take over: this path's points after frame `last` go.
-    fn take_over(&mut self, last: u64, next: &Track) {
-        self.points.truncate((last + 1 - self.start) as usize);
-        self.fuse(next);
-    }
-
-    /// Fuses `next` into this path: frame by frame the point seen (the mean of
-    /// both where both saw it), straight unseen points across a gap.
-    fn fuse(&mut self, next: &Track) {
-        let begin = next.first_frame();
-        if begin > self.end() {
-            let from = self.last_seen().unwrap_or_default();
-            let to = next.points.first().map_or(from, |p| [p.x, p.y]);
-            let gap = begin - self.end();
-            for k in 1..=gap {
-                let t = k as f64 / (gap + 1) as f64;
-                self.points.push(TrackPoint {
-                    x: from[0] + (to[0] - from[0]) * t,
-                    y: from[1] + (to[1] - from[1]) * t,
-                    visible: false,
-                });
-            }
-        }
-        for (k, p) in next.points.iter().enumerate() {
-            let i = (begin - self.start) as usize + k;
-            match self.points.get_mut(i) {
-                None => self.points.push(*p),
-                Some(q) => match (q.visible, p.visible) {
-                    (true, true) => {
-                        q.x = 0.5 * (q.x + p.x);
-                        q.y = 0.5 * (q.y + p.y);
-                    }
-                    (false, true) => *q = *p,
-                    _ => {}
-                },
-            }
-        }
-        self.tracks.push(next.id);
-    }
+/// One DP node's best way here.
+#[derive(Debug, Clone, Copy)]
+struct Best {
+    score: f64,
+    /// The previous node (frame, blob), if the path did not start here.
+    from: Option<(usize, usize)>,
+    velocity: [f64; 2],
 }
 
-/// How a track may continue a path.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Link {
-    /// It agrees with the path: merge the two.
-    Fuse,
-    /// It disagrees with the path's tail but starts near where the path was
-    /// at this frame, before it strayed: it takes over from there.
-    TakeOver(u64),
-    None,
-}
-
-/// How tracks may be joined.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JoinConfig {
-    /// Tracks shorter than this (detections) are neither candidates nor links.
-    pub min_detections: usize,
-    /// The longest gap between two joined tracks, frames...
-    pub max_gap: u64,
-
-    /// How far the dancer may get during a gap: this many pixels plus `speed`
-    /// per frame of it.
-    pub reach: f64,
-    pub speed: f64,
-}
-
-impl Default for JoinConfig {
-    fn default() -> Self {
-        Self {
-            min_detections: 10,
-            max_gap: 120,
-            reach: 25.0,
-            speed: 3.0,
+/// The best few disjoint paths (see the module notes), best first.
+pub fn best_paths(det: &Detections, config: &PathConfig) -> Vec<Path> {
+    let frames = &det.frames;
+    let mut used: Vec<Vec<bool>> = frames.iter().map(|f| vec![false; f.len()]).collect();
+    let mut out = Vec::new();
+    for rank in 0..config.paths {
+        let Some(nodes) = one_path(frames, &used, config) else {
+            break;
+        };
+        for &(f, j) in &nodes {
+            used[f][j] = true;
         }
-    }
-}
-
-/// Every track long enough, and every maximal chain of such tracks (each next
-/// one starting after the last ended, within reach of where it was last seen;
-/// the nearest in time first).
-pub fn candidates(tracks: &[Track], join: &JoinConfig) -> Vec<Path> {
-    let mut usable: Vec<&Track> = tracks
-        .iter()
-        .filter(|t| t.detections >= join.min_detections)
-        .collect();
-    usable.sort_by_key(|t| t.first_frame());
-    let mut out: Vec<Path> = usable.iter().map(|t| Path::of(t)).collect();
-    for (i, head) in usable.iter().enumerate() {
-        let mut chain = Path::of(head);
-        loop {
-            let end = chain.end();
-            let next = usable[i + 1..]
-                .iter()
-                .filter(|t| !chain.tracks.contains(&t.id))
-                // Starting within the gap allowed after this path's end (or
-                // before it), and going on past it.
-                .filter(|t| t.first_frame() <= end + join.max_gap)
-                .filter(|t| t.first_frame() + t.points.len() as u64 > end)
-                .map(|t| (chain.link(t, join), *t))
-                .filter(|(link, _)| *link != Link::None)
-                .min_by_key(|(link, t)| (t.first_frame(), *link != Link::Fuse));
-            match next {
-                Some((Link::Fuse, t)) => chain.fuse(t),
-                Some((Link::TakeOver(last), t)) => chain.take_over(last, t),
-                _ => break,
-            }
+        if nodes.len() < config.min_detections {
+            continue;
         }
-        if chain.tracks.len() > 1 && !out.iter().any(|p| p.tracks == chain.tracks) {
-            // A chain ending the same way as a longer one is that one's tail.
-            let tail = out
-                .iter()
-                .any(|p| p.tracks.len() > chain.tracks.len() && p.tracks.ends_with(&chain.tracks));
-            if !tail {
-                out.push(chain);
-            }
-        }
+        out.push(to_path(frames, &nodes, rank));
     }
     out
+}
+
+/// The highest-scoring path through the blobs not yet used, as (frame, blob)
+/// nodes in order.
+fn one_path(
+    frames: &[Vec<[f64; 2]>],
+    used: &[Vec<bool>],
+    config: &PathConfig,
+) -> Option<Vec<(usize, usize)>> {
+    let mut best: Vec<Vec<Best>> = frames
+        .iter()
+        .map(|f| {
+            vec![
+                Best {
+                    score: f64::NEG_INFINITY,
+                    from: None,
+                    velocity: [0.0; 2],
+                };
+                f.len()
+            ]
+        })
+        .collect();
+    let mut top: Option<(f64, usize, usize)> = None;
+    for f in 0..frames.len() {
+        for j in 0..frames[f].len() {
+            if used[f][j] {
+                continue;
+            }
+            let here = frames[f][j];
+            // Starting here earns the detection alone.
+            let mut b = Best {
+                score: 1.0,
+                from: None,
+                velocity: [0.0; 2],
+            };
+            for k in 1..=config.max_gap.min(f) {
+                let g = f - k;
+                let gap = (k - 1) as f64 * config.gap_cost;
+                for (i, (&p, prev)) in frames[g].iter().zip(&best[g]).enumerate() {
+                    if used[g][i] || prev.score - gap + 1.0 <= b.score {
+                        continue;
+                    }
+                    let kk = k as f64;
+                    let predicted = [p[0] + prev.velocity[0] * kk, p[1] + prev.velocity[1] * kk];
+                    let tolerance = config.tolerance + config.tolerance_growth * (kk - 1.0);
+                    let stray = (here[0] - predicted[0]).hypot(here[1] - predicted[1]) / tolerance;
+                    if stray > 2.0 {
+                        continue;
+                    }
+                    let score = prev.score - gap - config.stray_cost * stray * stray + 1.0;
+                    if score > b.score {
+                        let v = [(here[0] - p[0]) / kk, (here[1] - p[1]) / kk];
+                        // Velocity follows the measurements, smoothed.
+                        let mut velocity = [
+                            0.5 * prev.velocity[0] + 0.5 * v[0],
+                            0.5 * prev.velocity[1] + 0.5 * v[1],
+                        ];
+                        let speed = velocity[0].hypot(velocity[1]);
+                        if speed > config.max_speed {
+                            velocity = velocity.map(|c| c * config.max_speed / speed);
+                        }
+                        b = Best {
+                            score,
+                            from: Some((g, i)),
+                            velocity,
+                        };
+                    }
+                }
+            }
+            best[f][j] = b;
+            if top.is_none_or(|(s, ..)| b.score > s) {
+                top = Some((b.score, f, j));
+            }
+        }
+    }
+    let (_, mut f, mut j) = top?;
+    let mut nodes = vec![(f, j)];
+    while let Some((g, i)) = best[f][j].from {
+        nodes.push((g, i));
+        (f, j) = (g, i);
+    }
+    nodes.reverse();
+    Some(nodes)
+}
+
+fn to_path(frames: &[Vec<[f64; 2]>], nodes: &[(usize, usize)], rank: usize) -> Path {
+    let at = |&(f, j): &(usize, usize)| frames[f][j];
+    let mut points = Vec::new();
+    for w in nodes.windows(2) {
+        let (a, b) = (at(&w[0]), at(&w[1]));
+        let gap = w[1].0 - w[0].0;
+        points.push(TrackPoint::seen(a[0], a[1]));
+        for k in 1..gap {
+            let t = k as f64 / gap as f64;
+            points.push(TrackPoint {
+                x: a[0] + (b[0] - a[0]) * t,
+                y: a[1] + (b[1] - a[1]) * t,
+                visible: false,
+            });
+        }
+    }
+    if let Some(last) = nodes.last() {
+        let p = at(last);
+        points.push(TrackPoint::seen(p[0], p[1]));
+    }
+    Path {
+        start: nodes.first().map_or(0, |n| n.0 as u64),
+        points,
+        rank,
+    }
 }
 
 /// The decision: the candidate path it is about, and its classification.
@@ -252,7 +235,7 @@ pub struct Decision {
 /// One candidate as it was judged.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Candidate {
-    pub tracks: Vec<u32>,
+    pub rank: usize,
     pub start: u64,
     pub frames: usize,
     pub seen: usize,
@@ -262,41 +245,38 @@ pub struct Candidate {
     pub reason: Option<&'static str>,
 }
 
-/// Classifies every candidate and picks: one that forms a dance beats one that
-/// does not; among those, one whose centre lies within a third of the picture
-/// of `expected` (when given) beats one farther away, then the one seen in more
-/// frames, then the more confident. With no dance anywhere, the verdict is the most
-/// watched candidate's `none`.
+/// Classifies every path and picks: one that forms a dance beats one that does
+/// not; among those, one whose centre lies within `expected.1` pixels of
+/// `expected.0` (when given) beats one farther away, then the one seen in more
+/// frames, then the more confident. With no dance anywhere, the verdict is the
+/// first path's `none`.
 pub fn decide(
-    tracks: &[Track],
-    join: &JoinConfig,
+    det: &Detections,
+    paths: &PathConfig,
     config: &ClassifierConfig,
     expected: Option<([f64; 2], f64)>,
 ) -> Decision {
-    let judged: Vec<(Path, Classification)> = candidates(tracks, join)
+    let judged: Vec<(Path, Classification)> = best_paths(det, paths)
         .into_iter()
         .map(|p| {
             let c = classify_loop(&p.points, config);
             (p, c)
         })
         .collect();
+    let seen = |p: &Path| p.points.iter().filter(|q| q.visible).count();
     let near = |p: &Path| match expected {
         Some((e, within)) => {
-            let seen: Vec<&TrackPoint> = p.points.iter().filter(|q| q.visible).collect();
-            let n = seen.len().max(1) as f64;
-            let c = [
-                seen.iter().map(|q| q.x).sum::<f64>() / n,
-                seen.iter().map(|q| q.y).sum::<f64>() / n,
-            ];
+            let n = seen(p).max(1) as f64;
+            let visible = p.points.iter().filter(|q| q.visible);
+            let c = visible.fold([0.0; 2], |a, q| [a[0] + q.x / n, a[1] + q.y / n]);
             (c[0] - e[0]).hypot(c[1] - e[1]) <= within
         }
         None => true,
     };
-    let seen = |p: &Path| p.points.iter().filter(|q| q.visible).count();
-    let record: Vec<Candidate> = judged
+    let candidates = judged
         .iter()
         .map(|(p, c)| Candidate {
-            tracks: p.tracks.clone(),
+            rank: p.rank,
             start: p.start,
             frames: p.points.len(),
             seen: seen(p),
@@ -305,45 +285,35 @@ pub fn decide(
             reason: c.reason,
         })
         .collect();
-    // A candidate covering more of what was seen is more of the dance: a piece of
-    // a square can pass for a triangle, the whole square cannot.
-    let best = judged.into_iter().max_by(|(pa, a), (pb, b)| {
-        let key = |p: &Path, c: &Classification| (c.pattern != Pattern::None, near(p));
-        key(pa, a)
-            .cmp(&key(pb, b))
-            .then(seen(pa).cmp(&seen(pb)))
-            .then(a.confidence.total_cmp(&b.confidence))
-    });
-    match best {
-        Some((p, c)) if c.pattern != Pattern::None => Decision {
-            path: Some(p),
-            classification: c,
-            candidates: record,
+    let best = judged
+        .iter()
+        .enumerate()
+        .filter(|(_, (_, c))| c.pattern != Pattern::None)
+        .max_by(|(_, (pa, a)), (_, (pb, b))| {
+            near(pa)
+                .cmp(&near(pb))
+                .then(seen(pa).cmp(&seen(pb)))
+                .then(a.confidence.total_cmp(&b.confidence))
+        })
+        .map(|(i, _)| i)
+        .unwrap_or(0);
+    match judged.into_iter().nth(best) {
+        Some((path, classification)) => Decision {
+            path: Some(path),
+            classification,
+            candidates,
         },
-        _ => {
-            let most = tracks
-                .iter()
-                .filter(|t| t.detections >= join.min_detections)
-                .max_by_key(|t| t.detections)
-                .or_else(|| tracks.iter().max_by_key(|t| t.detections));
-            let path = most.map(Path::of);
-            let classification = classify_loop(
-                path.as_ref().map_or(&[][..], |p| p.points.as_slice()),
-                config,
-            );
-            Decision {
-                path,
-                classification,
-                candidates: record,
-            }
-        }
+        None => Decision {
+            path: None,
+            classification: classify_loop(&[], config),
+            candidates,
+        },
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::tracking::{Blob, MultiTracker, TrackerConfig};
 
     fn blob(p: [f64; 2]) -> Blob {
         let (x, y) = (p[0] as usize, p[1] as usize);
@@ -370,59 +340,75 @@ mod tests {
     }
 
     #[test]
-    fn a_dance_broken_by_a_long_occlusion_is_joined_and_recognised() {
-        let config = TrackerConfig {
-            max_coast: 20,
-            ..TrackerConfig::default()
-        };
-        let mut tracker = MultiTracker::new(config);
+    fn a_dance_behind_a_pillar_with_clutter_beside_it_is_one_path() {
+        let config = PathConfig::default();
+        let mut det = Detections::default();
         let n = 240;
         for i in 0..n {
-            // Hidden for 50 frames halfway along the second side: longer than a
-            // track coasts, so the dancer comes back as a new track.
-            let hidden = (75..125).contains(&i);
-            tracker.update(Some(&if hidden {
-                vec![]
-            } else {
-                vec![blob(square(i, n))]
-            }));
+            let mut frame = Vec::new();
+            // Hidden for 30 frames halfway along the second side.
+            if !(75..105).contains(&i) {
+                frame.push(blob(square(i, n)));
+            }
+            // A drone hovering just beside that side all along, and specks at
+            // the pillar's edge now and then.
+            frame.push(blob([240.0, 150.0]));
+            if i % 7 == 0 {
+                frame.push(blob([225.0 + (i % 3) as f64, 170.0]));
+            }
+            det.push(Some(&frame), &config);
         }
-        assert!(tracker.tracks().len() >= 2, "the occlusion split it");
-        let d = decide(
-            tracker.tracks(),
-            &JoinConfig::default(),
-            &ClassifierConfig::default(),
-            None,
-        );
+        let d = decide(&det, &config, &ClassifierConfig::default(), None);
         assert_eq!(
             d.classification.pattern,
             Pattern::Rectangle,
-            "{:?}",
-            d.classification
+            "{:#?}",
+            d.candidates
         );
         let path = d.path.unwrap();
-        assert_eq!(path.tracks.len(), 2);
         assert_eq!(path.points.len(), n);
-        assert_eq!(path.start, 0);
+        // The dancer's 210 detections; a speck at the pillar's edge, a few pixels
+        // off the path during the gap, may join them.
+        let seen = path.points.iter().filter(|p| p.visible).count();
+        assert!((n - 30..n - 25).contains(&seen), "{seen}");
+        // The hovering drone has its own path, and it is no dance.
+        assert!(
+            d.candidates
+                .iter()
+                .any(|c| c.seen == n && c.pattern == Pattern::None)
+        );
     }
 
     #[test]
-    fn tracks_too_far_apart_are_not_joined() {
-        let mut tracker = MultiTracker::new(TrackerConfig {
-            max_coast: 5,
-            ..TrackerConfig::default()
-        });
-        for i in 0..40 {
-            tracker.update(Some(&[blob([50.0 + f64::from(i), 50.0])]));
+    fn two_drones_crossing_keep_their_own_paths() {
+        let config = PathConfig::default();
+        let mut det = Detections::default();
+        for i in 0..120 {
+            let a = f64::from(i) / 120.0 * std::f64::consts::TAU;
+            let dancer = blob([200.0 + 60.0 * a.cos(), 150.0 + 60.0 * a.sin()]);
+            let passer = blob([40.0 + 3.0 * f64::from(i), 150.0]);
+            det.push(Some(&[passer, dancer]), &config);
         }
-        for _ in 0..10 {
-            tracker.update(None);
+        let paths = best_paths(&det, &config);
+        assert!(paths.len() >= 2);
+        let d = decide(&det, &config, &ClassifierConfig::default(), None);
+        assert_eq!(
+            d.classification.pattern,
+            Pattern::Circle,
+            "{:#?}",
+            d.candidates
+        );
+    }
+
+    #[test]
+    fn nothing_seen_is_none() {
+        let config = PathConfig::default();
+        let mut det = Detections::default();
+        for _ in 0..50 {
+            det.push(None, &config);
         }
-        for i in 0..40 {
-            tracker.update(Some(&[blob([400.0 + f64::from(i), 300.0])]));
-        }
-        let c = candidates(tracker.tracks(), &JoinConfig::default());
-        assert_eq!(c.len(), 2);
-        assert!(c.iter().all(|p| p.tracks.len() == 1));
+        let d = decide(&det, &config, &ClassifierConfig::default(), None);
+        assert_eq!(d.classification.pattern, Pattern::None);
+        assert!(d.path.is_none());
     }
 }

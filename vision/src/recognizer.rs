@@ -6,7 +6,7 @@ use crate::Pattern;
 use crate::mask::Mask;
 use crate::paper::PaperPipeline;
 use crate::region::{fill_holes, largest_region};
-use crate::robust::{PipelineStats, RobustConfig, RobustPipeline};
+use crate::robust::{FrontEnd, PipelineStats, RobustConfig, RobustPipeline, Stabilised};
 use crate::stabilise::Attitude;
 use crate::trajectory::{Features, TrackPoint};
 
@@ -151,6 +151,21 @@ impl Recognizer {
                 crate::background::mog2::to_gray(frame, &mut gray);
                 r.push_luma(&gray, attitude);
             }
+        }
+    }
+
+    /// The robust method's first stage (stabilisation), to run on another thread;
+    /// its frames then come in through [`Recognizer::push_stabilised`]. `None`
+    /// for the paper's method.
+    pub fn front_end(&self) -> Option<FrontEnd> {
+        (self.method == Method::Robust).then(|| FrontEnd::new(RobustConfig::default().stabiliser))
+    }
+
+    /// A frame from the front end [`Recognizer::front_end`] gave.
+    pub fn push_stabilised(&mut self, frame: Stabilised) {
+        let (w, h) = frame.canvas.dimensions();
+        if let Inner::Robust(r) = self.inner(w as usize, h as usize) {
+            r.push_stabilised(frame);
         }
     }
 

@@ -11,7 +11,7 @@ use image::{GrayImage, RgbImage};
 use crate::background::mog2::{Mog2, Mog2Config, Rect, Roles, to_gray};
 use crate::filter::MajorityFilter;
 use crate::mask::Mask;
-use crate::paths::{Decision, JoinConfig, decide};
+use crate::paths::{Decision, Detections, PathConfig, decide};
 use crate::stabilise::{Attitude, Stabiliser, StabiliserConfig, warp::warp_into};
 use crate::tracking::{MultiTracker, Track, TrackerConfig, blobs};
 use crate::trajectory::{Classification, ClassifierConfig, TrackPoint};
@@ -20,7 +20,7 @@ use crate::trajectory::{Classification, ClassifierConfig, TrackPoint};
 pub struct RobustConfig {
     pub background: Mog2Config,
     pub tracker: TrackerConfig,
-    pub join: JoinConfig,
+    pub paths: PathConfig,
     /// Ego-motion compensation; `None` for a camera known to be fixed.
     pub stabiliser: Option<StabiliserConfig>,
     /// The majority filter's radius: 2 (5×5) keeps a distant drone seen edge-on,
@@ -41,7 +41,7 @@ impl Default for RobustConfig {
         Self {
             background: Mog2Config::default(),
             tracker: TrackerConfig::default(),
-            join: JoinConfig::default(),
+            paths: PathConfig::default(),
             stabiliser: Some(StabiliserConfig::default()),
             filter_radius: 2,
             classifier: ClassifierConfig::default(),
@@ -64,18 +64,92 @@ pub struct PipelineStats {
     pub tracks: u64,
 }
 
+/// The robust pipeline's first stage: each frame stabilised into the canvas. It
+/// depends on nothing the later stages learn, so it may run ahead on another
+/// thread (the one decoding, say) and hand over [`Stabilised`] frames.
+#[derive(Debug, Clone)]
+pub struct FrontEnd {
+    /// The frame size, fixed by the first frame.
+    size: Option<(u32, u32)>,
+    stabiliser: Option<Stabiliser>,
+}
+
+/// A frame as the background model sees it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Stabilised {
+    /// The frame warped into the canvas (the frame itself without stabilisation).
+    pub canvas: GrayImage,
+    /// Which canvas pixels the frame covers (`None`: all).
+    pub valid: Option<Vec<u8>>,
+    /// The image alignment succeeded.
+    pub aligned: bool,
+    /// The frame became a keyframe.
+    pub rekeyed: bool,
+}
+
+impl FrontEnd {
+    /// A front end that stabilises with `config` (`None`: a fixed camera).
+    pub fn new(config: Option<StabiliserConfig>) -> Self {
+        Self {
+            size: None,
+            stabiliser: config.map(Stabiliser::new),
+        }
+    }
+
+    /// Stabilises one grey frame, taken at `attitude` if known, into `out`
+    /// (reusing its buffers).
+    pub fn process_into(
+        &mut self,
+        frame: &GrayImage,
+        attitude: Option<Attitude>,
+        out: &mut Stabilised,
+    ) {
+        assert_eq!(
+            *self.size.get_or_insert(frame.dimensions()),
+            frame.dimensions(),
+            "frame size changed"
+        );
+        match &mut self.stabiliser {
+            Some(stabiliser) => {
+                let motion = stabiliser.push(frame, attitude);
+                let valid = out.valid.get_or_insert_with(Vec::new);
+                warp_into(frame, &motion.frame_from_canvas, &mut out.canvas, valid);
+                out.aligned = motion.aligned;
+                out.rekeyed = motion.rekeyed;
+            }
+            None => {
+                out.canvas.clone_from(frame);
+                out.valid = None;
+                out.aligned = true;
+                out.rekeyed = false;
+            }
+        }
+    }
+
+    pub fn process(&mut self, frame: &GrayImage, attitude: Option<Attitude>) -> Stabilised {
+        let mut out = Stabilised {
+            canvas: GrayImage::new(0, 0),
+            valid: None,
+            aligned: false,
+            rekeyed: false,
+        };
+        self.process_into(frame, attitude, &mut out);
+        out
+    }
+}
+
 /// The robust pipeline, fed one frame at a time.
 #[derive(Debug, Clone)]
 pub struct RobustPipeline {
     config: RobustConfig,
     width: usize,
     height: usize,
-    stabiliser: Option<Stabiliser>,
+    front: FrontEnd,
+    /// The last frame handed to the later stages.
+    current: Stabilised,
     background: Mog2,
     filter: MajorityFilter,
     gray: GrayImage,
-    warped: GrayImage,
-    valid: Vec<u8>,
     raw: Mask,
     filtered: Mask,
     fused: Mask,
@@ -84,12 +158,15 @@ pub struct RobustPipeline {
     heat: Vec<u16>,
     absorb: Vec<u8>,
     tracker: MultiTracker,
+    /// Every frame's blobs, for the decision.
+    detections: Detections,
     stats: PipelineStats,
 }
 
-/// Foreground this often (of 256) in the last half second or so, outside a
-/// moving track, is something that stays put: the background takes it in.
-const HOT: u16 = 160;
+/// Foreground this often (of 256, about 37 %) over the last second or so,
+/// outside a moving track, is something that stays put: the background takes it
+/// in. A dancer crossing a pixel lights it for a few frames a lap.
+const HOT: u16 = 96;
 
 impl RobustPipeline {
     pub fn new(width: usize, height: usize) -> Self {
@@ -101,20 +178,31 @@ impl RobustPipeline {
             config,
             width,
             height,
-            stabiliser: config.stabiliser.map(Stabiliser::new),
+            front: FrontEnd::new(config.stabiliser),
+            current: Stabilised {
+                canvas: GrayImage::new(width as u32, height as u32),
+                valid: None,
+                aligned: false,
+                rekeyed: false,
+            },
             background: Mog2::new(width, height, config.background),
             filter: MajorityFilter::with_radius(config.filter_radius),
             gray: GrayImage::new(width as u32, height as u32),
-            warped: GrayImage::new(width as u32, height as u32),
-            valid: Vec::new(),
             raw: Mask::new(width, height),
             filtered: Mask::new(width, height),
             fused: Mask::new(width, height),
             heat: vec![0; width * height],
             absorb: vec![0; width * height],
             tracker: MultiTracker::new(config.tracker),
+            detections: Detections::default(),
             stats: PipelineStats::default(),
         }
+    }
+
+    /// A first stage like this pipeline's own, to run elsewhere (another
+    /// thread) and feed [`RobustPipeline::push_stabilised`].
+    pub fn front_end(&self) -> FrontEnd {
+        FrontEnd::new(self.config.stabiliser)
     }
 
     pub fn push(&mut self, frame: &RgbImage) {
@@ -127,41 +215,48 @@ impl RobustPipeline {
     /// One grey frame (a decoder's luma plane), with the camera's attitude when
     /// it was taken, if known.
     pub fn push_luma(&mut self, frame: &GrayImage, attitude: Option<Attitude>) {
+        let mut current = std::mem::replace(
+            &mut self.current,
+            Stabilised {
+                canvas: GrayImage::new(0, 0),
+                valid: None,
+                aligned: false,
+                rekeyed: false,
+            },
+        );
+        self.front.process_into(frame, attitude, &mut current);
+        self.detect(current);
+    }
+
+    /// One frame stabilised by a [`FrontEnd`] (see [`RobustPipeline::front_end`]).
+    pub fn push_stabilised(&mut self, frame: Stabilised) {
         assert_eq!(
-            frame.dimensions(),
+            frame.canvas.dimensions(),
             (self.width as u32, self.height as u32),
             "frame size changed"
         );
+        self.detect(frame);
+    }
+
+    /// The later stages: background model, filter, blobs, tracks.
+    fn detect(&mut self, frame: Stabilised) {
+        self.current = frame;
         self.stats.frames += 1;
+        self.stats.aligned += u64::from(self.current.aligned);
+        self.stats.keyframes += u64::from(self.current.rekeyed);
         let frozen = self.tracker.freeze_regions(self.width, self.height);
-        let (image, valid) = match &mut self.stabiliser {
-            Some(stabiliser) => {
-                let motion = stabiliser.push(frame, attitude);
-                self.stats.aligned += u64::from(motion.aligned);
-                self.stats.keyframes += u64::from(motion.rekeyed);
-                warp_into(
-                    frame,
-                    &motion.frame_from_canvas,
-                    &mut self.warped,
-                    &mut self.valid,
-                );
-                (&self.warped, Some(self.valid.as_slice()))
-            }
-            None => {
-                // Kept for `canvas()`.
-                self.warped.clone_from(frame);
-                (&self.warped, None)
-            }
-        };
+        let valid = self.current.valid.as_deref();
         let roles = Roles {
             valid,
             frozen: &frozen,
             absorb: Some(&self.absorb),
         };
-        self.background.apply_within(image, &roles, &mut self.raw);
+        self.background
+            .apply_within(&self.current.canvas, &roles, &mut self.raw);
         if self.background.warming_up() {
             // Nothing to track yet; the tracker's frames still count with ours.
             self.tracker.update(None);
+            self.detections.push(None, &self.config.paths);
             return;
         }
         self.filter.apply(&self.raw, &mut self.filtered);
@@ -171,31 +266,22 @@ impl RobustPipeline {
         if self.filtered.count() as f64 > self.config.max_foreground * seen as f64 {
             self.stats.flooded += 1;
             self.tracker.update(None);
+            self.detections.push(None, &self.config.paths);
             return;
         }
         self.fused.or_assign(&self.filtered);
         self.update_heat(&frozen);
         let found = blobs(&self.filtered, &self.config.tracker);
-        let before = self
-            .tracker
-            .tracks()
-            .iter()
-            .map(|t| t.id)
-            .max()
-            .unwrap_or(0);
+        let newest = |t: &MultiTracker| t.tracks().iter().map(|t| t.id).max().unwrap_or(0);
+        let before = newest(&self.tracker);
         self.tracker.update(Some(&found));
-        let after = self
-            .tracker
-            .tracks()
-            .iter()
-            .map(|t| t.id)
-            .max()
-            .unwrap_or(0);
-        self.stats.tracks += u64::from(after.saturating_sub(before));
+        self.detections.push(Some(&found), &self.config.paths);
+        self.stats.tracks += u64::from(newest(&self.tracker).saturating_sub(before));
     }
 
-    /// Ages the heat map by this frame's foreground and marks for absorbing the hot
-    /// pixels no moving track covers.
+    /// Ages the heat map by this frame's foreground; the hot pixels no moving
+    /// track covers are marked for absorbing, and left out of this frame's blobs
+    /// (what keeps lighting up in place is the scene, not a dancer).
     fn update_heat(&mut self, frozen: &[Rect]) {
         for ((h, a), &f) in self
             .heat
@@ -203,7 +289,7 @@ impl RobustPipeline {
             .zip(&mut self.absorb)
             .zip(self.filtered.as_bytes())
         {
-            *h = *h - (*h >> 4) + u16::from(f) * 16;
+            *h = *h - (*h >> 5) + u16::from(f) * 8;
             *a = u8::from(*h >= HOT);
         }
         let w = self.width;
@@ -211,6 +297,9 @@ impl RobustPipeline {
             for y in r.y0..=r.y1 {
                 self.absorb[y * w + r.x0..=y * w + r.x1].fill(0);
             }
+        }
+        for (m, &a) in self.filtered.as_bytes_mut().iter_mut().zip(&self.absorb) {
+            *m &= 1 - a;
         }
     }
 
@@ -226,7 +315,7 @@ impl RobustPipeline {
 
     /// The last frame as the background model saw it (stabilised).
     pub fn canvas(&self) -> &GrayImage {
-        &self.warped
+        &self.current.canvas
     }
 
     /// The last frame's filtered foreground (canvas coordinates).
@@ -243,8 +332,8 @@ impl RobustPipeline {
         self.tracker.tracks()
     }
 
-    /// The decision: the candidate path (a track, or tracks joined across gaps)
-    /// it is about, and its classification (see [`crate::paths::decide`]).
+    /// The decision: the path it is about and its classification (see
+    /// [`crate::paths::decide`]).
     pub fn decide(&self) -> Decision {
         let expected = self.config.expect_at.map(|[fx, fy]| {
             (
@@ -253,8 +342,8 @@ impl RobustPipeline {
             )
         });
         decide(
-            self.tracker.tracks(),
-            &self.config.join,
+            &self.detections,
+            &self.config.paths,
             &self.config.classifier,
             expected,
         )

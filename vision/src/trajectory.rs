@@ -181,7 +181,7 @@ pub fn classify_loop(track: &[TrackPoint], config: &ClassifierConfig) -> Classif
             // A second chance is held to a higher standard: a clean loop (a line
             // flown there and back closes too, but thin and self-crossing).
             let strict = ClassifierConfig {
-                min_solidity: config.min_solidity.max(0.85),
+                min_solidity: config.min_solidity.max(0.7),
                 ..*config
             };
             let inner = classify(&track[range], &strict);

@@ -1,5 +1,6 @@
 //! H.264 decoding with FFmpeg (ffmpeg-next): one PaVE payload is one packet, and
-//! decoded pictures come out as RGB images.
+//! decoded pictures come out as RGB images, or as their luma plane alone (what a
+//! grey-level recogniser needs, with no colour conversion at all).
 
 use std::collections::VecDeque;
 use std::sync::Once;
@@ -7,17 +8,17 @@ use std::sync::Once;
 use ffmpeg::format::Pixel;
 use ffmpeg::software::scaling;
 use ffmpeg_next as ffmpeg;
-use image::RgbImage;
+use image::{GrayImage, RgbImage};
 
-/// One decoded picture, with the stream's numbering.
+/// One decoded picture, with the stream's numbering: RGB unless asked for luma.
 #[derive(Debug, Clone)]
-pub struct VideoFrame {
+pub struct VideoFrame<P = RgbImage> {
     /// The PaVE `frame_number` (or the packet index for other sources).
     pub number: u32,
     /// The PaVE timestamp, milliseconds.
     pub timestamp_ms: u32,
     /// The decoder's output, cropped as the SPS says (640×360 for the 360p stream).
-    pub image: RgbImage,
+    pub image: P,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -52,7 +53,7 @@ struct Pending {
 /// A single-threaded, low-latency H.264 decoder.
 pub struct H264Decoder {
     decoder: ffmpeg::decoder::Video,
-    rgb: RgbConverter,
+    converter: Converter,
     decoded: ffmpeg::frame::Video,
     pending: VecDeque<Pending>,
     next_pts: i64,
@@ -82,7 +83,7 @@ impl H264Decoder {
         let decoder = context.decoder().video()?;
         Ok(Self {
             decoder,
-            rgb: RgbConverter::default(),
+            converter: Converter::default(),
             decoded: ffmpeg::frame::Video::empty(),
             pending: VecDeque::new(),
             next_pts: 0,
@@ -97,6 +98,26 @@ impl H264Decoder {
 
     /// Decodes one access unit (Annex-B), returning the pictures it completes.
     pub fn decode(&mut self, payload: &[u8], number: u32, timestamp_ms: u32) -> Vec<VideoFrame> {
+        self.decode_as(payload, number, timestamp_ms, Converter::rgb)
+    }
+
+    /// [`H264Decoder::decode`], keeping only the luma plane.
+    pub fn decode_luma(
+        &mut self,
+        payload: &[u8],
+        number: u32,
+        timestamp_ms: u32,
+    ) -> Vec<VideoFrame<GrayImage>> {
+        self.decode_as(payload, number, timestamp_ms, Converter::luma)
+    }
+
+    fn decode_as<P>(
+        &mut self,
+        payload: &[u8],
+        number: u32,
+        timestamp_ms: u32,
+        convert: Convert<P>,
+    ) -> Vec<VideoFrame<P>> {
         let mut packet = ffmpeg::Packet::copy(payload);
         let pts = self.next_pts;
         self.next_pts += 1;
@@ -115,16 +136,22 @@ impl H264Decoder {
         while self.pending.len() > 16 {
             self.pending.pop_front();
         }
-        self.receive()
+        self.receive(convert)
     }
 
     /// Drains pictures still inside the decoder (end of stream).
     pub fn flush(&mut self) -> Vec<VideoFrame> {
         let _ = self.decoder.send_eof();
-        self.receive()
+        self.receive(Converter::rgb)
     }
 
-    fn receive(&mut self) -> Vec<VideoFrame> {
+    /// [`H264Decoder::flush`], keeping only the luma plane.
+    pub fn flush_luma(&mut self) -> Vec<VideoFrame<GrayImage>> {
+        let _ = self.decoder.send_eof();
+        self.receive(Converter::luma)
+    }
+
+    fn receive<P>(&mut self, convert: Convert<P>) -> Vec<VideoFrame<P>> {
         let mut out = Vec::new();
         while self.decoder.receive_frame(&mut self.decoded).is_ok() {
             let pts = self.decoded.pts();
@@ -140,7 +167,7 @@ impl H264Decoder {
                     timestamp_ms: 0,
                 },
             };
-            match self.rgb.convert(&self.decoded) {
+            match convert(&mut self.converter, &self.decoded) {
                 Ok(image) => out.push(VideoFrame {
                     number: meta.number,
                     timestamp_ms: meta.timestamp_ms,
@@ -153,30 +180,84 @@ impl H264Decoder {
     }
 }
 
-/// Converts decoded pictures of any pixel format to packed RGB images, keeping its
-/// scaler while the format and size stay the same.
+/// A conversion of a decoded picture.
+type Convert<P> = fn(&mut Converter, &ffmpeg::frame::Video) -> Result<P, ffmpeg::Error>;
+
+/// Converts decoded pictures of any pixel format to packed RGB images, or to their
+/// luma, keeping its scaler while the format and size stay the same.
 #[derive(Default)]
-pub struct RgbConverter {
-    scaler: Option<(scaling::Context, (Pixel, u32, u32))>,
+pub struct Converter {
+    scaler: Option<(scaling::Context, (Pixel, Pixel, u32, u32))>,
     out: Option<ffmpeg::frame::Video>,
 }
 
-impl std::fmt::Debug for RgbConverter {
+impl std::fmt::Debug for Converter {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RgbConverter").finish_non_exhaustive()
+        f.debug_struct("Converter").finish_non_exhaustive()
     }
 }
 
-impl RgbConverter {
-    pub fn convert(&mut self, frame: &ffmpeg::frame::Video) -> Result<RgbImage, ffmpeg::Error> {
-        let key = (frame.format(), frame.width(), frame.height());
+/// Formats whose first plane is 8-bit luma, one byte a pixel.
+const LUMA_FIRST: [Pixel; 7] = [
+    Pixel::YUV420P,
+    Pixel::YUVJ420P,
+    Pixel::YUV422P,
+    Pixel::YUVJ422P,
+    Pixel::YUV444P,
+    Pixel::YUVJ444P,
+    Pixel::NV12,
+];
+
+impl Converter {
+    pub fn rgb(&mut self, frame: &ffmpeg::frame::Video) -> Result<RgbImage, ffmpeg::Error> {
+        let (w, h, data) = self.scaled(frame, Pixel::RGB24, 3)?;
+        RgbImage::from_raw(w, h, data).ok_or(ffmpeg::Error::InvalidData)
+    }
+
+    /// The picture's luma, full range: its Y plane when it has one (video's
+    /// limited 16..235 stretched to 0..255, the grey an RGB conversion would give),
+    /// else a grey conversion.
+    pub fn luma(&mut self, frame: &ffmpeg::frame::Video) -> Result<GrayImage, ffmpeg::Error> {
+        if LUMA_FIRST.contains(&frame.format()) {
+            let (w, h) = (frame.width(), frame.height());
+            let mut data = packed(frame.data(0), frame.stride(0), w as usize, h as usize);
+            // As swscale does: only the J formats are full range, whatever the
+            // stream's range flag says.
+            let full = matches!(
+                frame.format(),
+                Pixel::YUVJ420P | Pixel::YUVJ422P | Pixel::YUVJ444P
+            );
+            if !full {
+                let table: [u8; 256] = std::array::from_fn(|y| {
+                    ((y as f32 - 16.0) * 255.0 / 219.0)
+                        .round()
+                        .clamp(0.0, 255.0) as u8
+                });
+                for v in &mut data {
+                    *v = table[usize::from(*v)];
+                }
+            }
+            return GrayImage::from_raw(w, h, data).ok_or(ffmpeg::Error::InvalidData);
+        }
+        let (w, h, data) = self.scaled(frame, Pixel::GRAY8, 1)?;
+        GrayImage::from_raw(w, h, data).ok_or(ffmpeg::Error::InvalidData)
+    }
+
+    /// The picture converted to `target` (`bytes` a pixel), rows unpadded.
+    fn scaled(
+        &mut self,
+        frame: &ffmpeg::frame::Video,
+        target: Pixel,
+        bytes: usize,
+    ) -> Result<(u32, u32, Vec<u8>), ffmpeg::Error> {
+        let key = (frame.format(), target, frame.width(), frame.height());
         if self.scaler.as_ref().is_none_or(|(_, k)| *k != key) {
-            let (format, width, height) = key;
+            let (format, _, width, height) = key;
             let ctx = scaling::Context::get(
                 format,
                 width,
                 height,
-                Pixel::RGB24,
+                target,
                 width,
                 height,
                 scaling::Flags::BILINEAR,
@@ -187,16 +268,27 @@ impl RgbConverter {
         if let Some((scaler, _)) = &mut self.scaler {
             scaler.run(frame, out)?;
         }
-        // Rows of the converted frame are padded to its stride.
-        let (width, height) = (key.1, key.2);
-        let (stride, data) = (out.stride(0), out.data(0));
-        let row = width as usize * 3;
-        let mut pixels = Vec::with_capacity(row * height as usize);
-        for y in 0..height as usize {
-            pixels.extend_from_slice(&data[y * stride..y * stride + row]);
-        }
-        RgbImage::from_raw(width, height, pixels).ok_or(ffmpeg::Error::InvalidData)
+        let (width, height) = (key.2, key.3);
+        Ok((
+            width,
+            height,
+            packed(
+                out.data(0),
+                out.stride(0),
+                width as usize * bytes,
+                height as usize,
+            ),
+        ))
     }
+}
+
+/// Rows of `row` bytes from a plane padded to `stride`.
+fn packed(data: &[u8], stride: usize, row: usize, height: usize) -> Vec<u8> {
+    let mut pixels = Vec::with_capacity(row * height);
+    for y in 0..height {
+        pixels.extend_from_slice(&data[y * stride..y * stride + row]);
+    }
+    pixels
 }
 
 #[cfg(test)]
@@ -227,6 +319,51 @@ mod tests {
         let lumas: Vec<u8> = frames[0].image.pixels().map(|p| p.0[1]).collect();
         let (min, max) = (lumas.iter().min().unwrap(), lumas.iter().max().unwrap());
         assert!(max - min > 50, "range {min}..{max}");
+    }
+
+    #[test]
+    fn the_luma_of_the_real_capture_is_its_rgb_picture_in_grey() {
+        let decode = |luma: bool| {
+            let mut pave = PaveDecoder::new();
+            pave.push(PAVE);
+            let mut decoder = H264Decoder::new().unwrap();
+            let (mut rgb, mut grey) = (Vec::new(), Vec::new());
+            while let Some(f) = pave.next_frame() {
+                let (n, t) = (f.header.frame_number, f.header.timestamp);
+                if luma {
+                    grey.extend(decoder.decode_luma(&f.payload, n, t));
+                } else {
+                    rgb.extend(decoder.decode(&f.payload, n, t));
+                }
+            }
+            grey.extend(decoder.flush_luma());
+            (rgb, grey)
+        };
+        let (rgb, _) = decode(false);
+        let (_, grey) = decode(true);
+        assert_eq!(grey.len(), 5);
+        assert_eq!(grey[0].number, rgb[0].number);
+        assert_eq!(grey[0].image.dimensions(), (640, 360));
+        // The same grey but for rounding, except where a saturated colour was
+        // clipped in RGB (a few pixels).
+        let mut diffs: Vec<f64> = grey[0]
+            .image
+            .pixels()
+            .zip(rgb[0].image.pixels())
+            .map(|(g, p)| {
+                let l = 0.299 * f64::from(p.0[0])
+                    + 0.587 * f64::from(p.0[1])
+                    + 0.114 * f64::from(p.0[2]);
+                (f64::from(g.0[0]) - l).abs()
+            })
+            .collect();
+        diffs.sort_by(f64::total_cmp);
+        let mean = diffs.iter().sum::<f64>() / diffs.len() as f64;
+        let p99 = diffs[diffs.len() * 99 / 100];
+        assert!(
+            mean < 1.5 && p99 < 5.0,
+            "luma and RGB disagree: mean {mean:.2}, p99 {p99:.2}"
+        );
     }
 
     #[test]

@@ -100,21 +100,24 @@ fn main() {
     let aligned = motions.iter().filter(|m| m.aligned).count();
     println!("    aligned {aligned}/{n}");
 
-    let mut warped: Vec<(GrayImage, Vec<u8>)> = Vec::with_capacity(n);
+    // Buffers made once, as the pipeline reuses its own.
+    let mut warped: Vec<(GrayImage, Vec<u8>)> = frames
+        .iter()
+        .map(|f| (GrayImage::new(f.width(), f.height()), Vec::new()))
+        .collect();
     let t = best_of_3(|| {
-        warped.clear();
-        for (f, m) in frames.iter().zip(&motions) {
-            let mut out = GrayImage::new(1, 1);
-            let mut valid = Vec::new();
-            warp_into(f, &m.frame_from_canvas, &mut out, &mut valid);
-            warped.push((out, valid));
+        for ((f, m), (out, valid)) in frames.iter().zip(&motions).zip(&mut warped) {
+            warp_into(f, &m.frame_from_canvas, out, valid);
         }
     });
     println!("  warp                                    {:7.3}", ms(t));
 
     let mut masks = Vec::with_capacity(n);
+    let mut general = 0;
+    let mut modes = Vec::new();
     let t = best_of_3(|| {
         masks.clear();
+        general = 0;
         let mut model = Mog2::new(w, h, Mog2Config::default());
         for (img, valid) in &warped {
             let mut mask = Mask::new(w, h);
@@ -123,10 +126,16 @@ fn main() {
                 ..Roles::default()
             };
             model.apply_within(img, &roles, &mut mask);
+            general += model.general_updates();
             masks.push(mask);
         }
+        modes = model.modes_in_use();
     });
     println!("  background model                        {:7.3}", ms(t));
+    println!(
+        "    general updates {:.0} px per frame",
+        general as f64 / n as f64
+    );
 
     let mut filtered = Vec::with_capacity(n);
     let mut filter = MajorityFilter::with_radius(2);

@@ -35,16 +35,16 @@ pub fn run(
     }
     let mut overlay = debug_dir.map(|dir| Overlay::new(dir.join("overlay.mp4")));
     let start = Instant::now();
-    let summary = media::decode_file(file, |frame| {
-        recognizer.push(&frame.image);
+    let mut step = |recognizer: &Recognizer| -> anyhow::Result<()> {
         if let Some(o) = &mut overlay {
-            o.add(&recognizer)?;
+            o.add(recognizer)?;
         }
         if let Some(bar) = &progress {
             bar.inc(1);
         }
         Ok(())
-    })?;
+    };
+    let summary = media::recognise_file(file, &mut recognizer, &mut step)?;
     if let Some(o) = overlay {
         o.finish()?;
     }

@@ -9,7 +9,7 @@ use crate::media;
 pub fn decode(file: &Path, out: &Path, as_json: bool) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let mut written = 0u64;
-    let summary = media::decode_file(file, |frame| {
+    let summary = media::decode_file(file, |frame: &ardrone::video::VideoFrame| {
         written += 1;
         let path = out.join(format!("frame-{written:06}.png"));
         frame

@@ -83,11 +83,11 @@ pub struct Mog2 {
     gain: f32,
     /// Frames each pixel has been seen, up to the warm-up.
     age: Vec<u16>,
-    /// Pixels whose age reached the warm-up.
-    mature: usize,
     /// Per-frame scratch: each pixel's [`FROZEN`] and [`UNSEEN`] flags, pixels for
     /// the general update.
     state: Vec<u8>,
+    /// Per-frame scratch: 1 for pixels the fast pass settled.
+    decided: Vec<u8>,
     slow: Vec<u32>,
 }
 
@@ -130,8 +130,8 @@ impl Mog2 {
             frames: 0,
             gain: 1.0,
             age: vec![0; width * height],
-            mature: 0,
             state: Vec::new(),
+            decided: Vec::new(),
             slow: Vec::new(),
         }
     }
@@ -147,6 +147,20 @@ impl Mog2 {
 
     pub fn exposure_gain(&self) -> f32 {
         self.gain
+    }
+
+    /// How many pixels hold 0, 1, 2, ... modes now.
+    pub fn modes_in_use(&self) -> Vec<usize> {
+        let mut h = vec![0; self.config.modes + 1];
+        for &u in &self.used {
+            h[usize::from(u).min(self.config.modes)] += 1;
+        }
+        h
+    }
+
+    /// Pixels the last frame sent through the general (multi-mode) update.
+    pub fn general_updates(&self) -> usize {
+        self.slow.len()
     }
 
     /// Learns `frame` (except inside `frozen`) and writes its foreground into
@@ -185,18 +199,16 @@ impl Mog2 {
         // Per pixel: learn (0), learn quickly (ABSORB), compare without learning
         // (FROZEN), skip (UNSEEN).
         self.state.clear();
+        self.state.resize(n, 0);
         if let Some(v) = valid {
-            self.state
-                .extend(v.iter().map(|&ok| if ok == 0 { UNSEEN } else { 0 }));
-        } else if !frozen.is_empty() || roles.absorb.is_some() {
-            self.state.resize(n, 0);
+            for (s, &ok) in self.state.iter_mut().zip(v) {
+                *s = u8::from(ok == 0) * UNSEEN;
+            }
         }
         if let Some(a) = roles.absorb {
             assert_eq!(a.len(), n, "absorb mask size");
             for (s, &fast) in self.state.iter_mut().zip(a) {
-                if fast != 0 {
-                    *s |= ABSORB;
-                }
+                *s |= u8::from(fast != 0) * ABSORB;
             }
         }
         for r in frozen {
@@ -209,61 +221,71 @@ impl Mog2 {
         self.age_pixels();
         let warm_up = self.config.warm_up.min(u32::from(u16::MAX)) as u16;
         let out = mask.as_bytes_mut();
-        // Fast pass: a pixel with a single mode that fits is background, and only
-        // that mode's mean and variance move (its weight stays 1).
+        out.fill(0);
+        if self.state.is_empty() {
+            self.state.resize(n, 0);
+        }
+        // Fast pass, branch-free so that it vectorises: a pixel with a single mode
+        // that fits is background, and only that mode's mean and variance move
+        // (its weight stays 1). Pixels not seen, and clipped white where the model
+        // expects near-white after the exposure change (no evidence either way),
+        // are decided too. The rest go to the general update.
         let (tg, var_min, var_max) = (
             self.config.var_threshold_gen,
             self.config.var_min,
             self.config.var_max,
         );
-        // The general update's rate for a lone mode: its weight is 1 + prune before
-        // renormalisation, so the result is bit-for-bit the same.
-        let k1 = alpha / (1.0 - alpha * self.config.ct);
+        let near_white = (f32::from(SATURATED) - 12.0) * inv_gain;
+        let prune = -alpha * self.config.ct;
+        // Renormalising after the prior: weights summed to 1, each of the `used`
+        // modes lost α·cT.
+        let (inv1, inv2) = (1.0 / (1.0 + prune), 1.0 / (1.0 + 2.0 * prune));
+        self.decided.resize(n, 0);
+        {
+            // One or two modes, the dominant one fitting and the second (if any)
+            // only decaying without dying: the general update's first case, done
+            // for every pixel at once with selects instead of branches.
+            let (w0, rest) = self.weight.split_at_mut(n);
+            let lanes = Lanes {
+                pixels,
+                used: &self.used,
+                state: &self.state,
+                mean: &mut self.mean[..n],
+                var: &mut self.var[..n],
+                w0,
+                w1: &mut rest[..n],
+                decided: &mut self.decided,
+            };
+            let rule = FastRule {
+                inv_gain,
+                alpha,
+                prune,
+                inv1,
+                inv2,
+                tg,
+                var_min,
+                var_max,
+                near_white,
+            };
+            lanes.run(&rule);
+        }
         let mut slow = std::mem::take(&mut self.slow);
         slow.clear();
-        {
-            let (mean0, var0) = (&mut self.mean[..n], &mut self.var[..n]);
-            let pixels_used = pixels.iter().zip(&self.used);
-            let plain = self.state.is_empty();
-            for (i, ((((&p, &used), m), v), o)) in pixels_used
-                .zip(mean0)
-                .zip(var0)
-                .zip(out.iter_mut())
-                .enumerate()
-            {
-                let state = if plain { 0 } else { self.state[i] };
-                if state & UNSEEN != 0 {
-                    *o = 0;
-                    continue;
+        // Eight decided pixels at a time are skipped in one test.
+        for (c, chunk) in self.decided.chunks(8).enumerate() {
+            if chunk.len() == 8 && chunk.iter().all(|&d| d != 0) {
+                continue;
+            }
+            for (k, &d) in chunk.iter().enumerate() {
+                if d == 0 {
+                    slow.push((c * 8 + k) as u32);
                 }
-                // Clipped white where the model expects near-white after the
-                // exposure change: no evidence either way, so background.
-                if p >= SATURATED && used > 0 && *m * self.gain >= f32::from(SATURATED) - 12.0 {
-                    *o = 0;
-                    continue;
-                }
-                let x = f32::from(p) * inv_gain;
-                if used == 1 && state & (FROZEN | ABSORB) == 0 {
-                    let d = x - *m;
-                    let d2 = d * d;
-                    if d2 < tg * *v {
-                        *m += k1 * d;
-                        *v = (*v + k1 * (d2 - *v)).clamp(var_min, var_max);
-                        *o = 0;
-                        continue;
-                    }
-                }
-                slow.push(i as u32);
             }
         }
         let absorb_rate = alpha.max(self.config.absorb_rate);
         for &i in &slow {
             let i = i as usize;
-            let state = if self.state.is_empty() {
-                0
-            } else {
-                self.state[i]
-            };
+            let state = self.state[i];
             let learn = state & FROZEN == 0;
             let rate = if state & ABSORB != 0 {
                 absorb_rate
@@ -280,20 +302,15 @@ impl Mog2 {
         }
     }
 
-    /// Counts this frame for every pixel seen (until all have warmed up).
+    /// Counts this frame for every pixel seen, up to the warm-up (branch-free: it
+    /// runs over the whole frame every frame).
     fn age_pixels(&mut self) {
-        if self.mature == self.age.len() {
-            return;
-        }
         let limit = self.config.warm_up.min(u32::from(u16::MAX)) as u16;
-        let mut mature = 0;
-        for (i, a) in self.age.iter_mut().enumerate() {
-            if *a < limit && (self.state.is_empty() || self.state[i] & UNSEEN == 0) {
-                *a += 1;
-            }
-            mature += usize::from(*a >= limit);
+        for (a, &s) in self.age.iter_mut().zip(&self.state) {
+            let seen = u16::from(s & UNSEEN == 0);
+            let next = *a + seen;
+            *a = if next > limit { limit } else { next };
         }
-        self.mature = mature;
     }
 
     /// The median ratio of this frame to the dominant background mean, on a grid.
@@ -451,6 +468,119 @@ impl Mog2 {
                 out[i] = 0;
             }
         }
+    }
+}
+
+/// The fast pass's constants for one frame.
+#[derive(Debug, Clone, Copy)]
+struct FastRule {
+    inv_gain: f32,
+    alpha: f32,
+    prune: f32,
+    inv1: f32,
+    inv2: f32,
+    tg: f32,
+    var_min: f32,
+    var_max: f32,
+    near_white: f32,
+}
+
+/// The per-pixel arrays the fast pass reads and writes (mode 0's mean and
+/// variance, modes 0 and 1's weights).
+struct Lanes<'a> {
+    pixels: &'a [u8],
+    used: &'a [u8],
+    state: &'a [u8],
+    mean: &'a mut [f32],
+    var: &'a mut [f32],
+    w0: &'a mut [f32],
+    w1: &'a mut [f32],
+    decided: &'a mut [u8],
+}
+
+/// Pixels per step of the fast pass: fixed-size slices the compiler turns into
+/// packed SIMD.
+const LANES: usize = 16;
+
+impl Lanes<'_> {
+    fn run(self, r: &FastRule) {
+        let n = self.pixels.len();
+        let mut at = 0;
+        while at + LANES <= n {
+            let range = at..at + LANES;
+            fast_step::<LANES>(
+                r,
+                self.pixels[range.clone()].try_into().unwrap_or(&[0; LANES]),
+                self.used[range.clone()].try_into().unwrap_or(&[0; LANES]),
+                self.state[range.clone()].try_into().unwrap_or(&[0; LANES]),
+                (&mut self.mean[range.clone()])
+                    .try_into()
+                    .unwrap_or(&mut [0.0; LANES]),
+                (&mut self.var[range.clone()])
+                    .try_into()
+                    .unwrap_or(&mut [0.0; LANES]),
+                (&mut self.w0[range.clone()])
+                    .try_into()
+                    .unwrap_or(&mut [0.0; LANES]),
+                (&mut self.w1[range.clone()])
+                    .try_into()
+                    .unwrap_or(&mut [0.0; LANES]),
+                (&mut self.decided[range])
+                    .try_into()
+                    .unwrap_or(&mut [0; LANES]),
+            );
+            at += LANES;
+        }
+        for i in at..n {
+            fast_step::<1>(
+                r,
+                &[self.pixels[i]],
+                &[self.used[i]],
+                &[self.state[i]],
+                (&mut self.mean[i..=i]).try_into().unwrap_or(&mut [0.0]),
+                (&mut self.var[i..=i]).try_into().unwrap_or(&mut [0.0]),
+                (&mut self.w0[i..=i]).try_into().unwrap_or(&mut [0.0]),
+                (&mut self.w1[i..=i]).try_into().unwrap_or(&mut [0.0]),
+                (&mut self.decided[i..=i]).try_into().unwrap_or(&mut [0]),
+            );
+        }
+    }
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)] // One array per stored quantity, for SIMD.
+fn fast_step<const L: usize>(
+    r: &FastRule,
+    pixels: &[u8; L],
+    used: &[u8; L],
+    state: &[u8; L],
+    mean: &mut [f32; L],
+    var: &mut [f32; L],
+    w0: &mut [f32; L],
+    w1: &mut [f32; L],
+    decided: &mut [u8; L],
+) {
+    for j in 0..L {
+        let p = pixels[j];
+        let x = f32::from(p) * r.inv_gain;
+        let d = x - mean[j];
+        let d2 = d * d;
+        let second = (1.0 - r.alpha) * w1[j] + r.prune;
+        let lone = used[j] == 1;
+        let pair = used[j] == 2;
+        let fits = (state[j] == 0) & (d2 < r.tg * var[j]) & (lone | (pair & (second > 0.0)));
+        let inv = if pair { r.inv2 } else { r.inv1 };
+        let first = (1.0 - r.alpha) * w0[j] + r.prune + r.alpha;
+        let k = if fits { r.alpha / first } else { 0.0 };
+        let saturated = (p >= SATURATED) & (used[j] > 0) & (mean[j] >= r.near_white);
+        mean[j] += k * d;
+        // With k = 0 this leaves the variance as it was (always within the clamp).
+        let nv = var[j] + k * (d2 - var[j]);
+        let nv = if nv < r.var_min { r.var_min } else { nv };
+        var[j] = if nv > r.var_max { r.var_max } else { nv };
+        w0[j] = if fits { first * inv } else { w0[j] };
+        w1[j] = if fits & pair { second * inv } else { w1[j] };
+        decided[j] = u8::from(fits | saturated | (state[j] & UNSEEN != 0));
     }
 }
 

@@ -41,8 +41,10 @@ impl Model {
 pub struct AlignConfig {
     /// Gauss–Newton steps per level at most.
     pub iterations: usize,
-    /// One reference pixel per `cell`×`cell` block of a level (its strongest edge).
+    /// One reference pixel per `cell`×`cell` block of a level (its strongest edge)...
     pub cell: usize,
+    /// ...and per `finest_cell`×`finest_cell` at the finest level.
+    pub finest_cell: usize,
     /// Weaker gradients than this (grey levels per level pixel) are not used.
     pub min_gradient: f32,
     /// Tukey's constant, in robust standard deviations.
@@ -54,6 +56,7 @@ impl Default for AlignConfig {
         Self {
             iterations: 10,
             cell: 4,
+            finest_cell: 6,
             min_gradient: 3.0,
             tukey: 4.685,
         }
@@ -118,10 +121,20 @@ pub struct Template {
 
 impl Template {
     pub fn new(pyramid: &Pyramid, config: &AlignConfig) -> Self {
+        // The finest level has the most texture and the most pixels: a sparser
+        // grid there keeps the cost down with little loss of precision.
         let levels = pyramid
             .levels
             .iter()
-            .map(|level| select(level, config))
+            .enumerate()
+            .map(|(i, level)| {
+                let cell = if i == 0 {
+                    config.finest_cell
+                } else {
+                    config.cell
+                };
+                select(level, cell, config.min_gradient)
+            })
             .collect();
         Self { levels }
     }
@@ -132,7 +145,7 @@ impl Template {
     }
 }
 
-fn select(level: &Level, config: &AlignConfig) -> TemplateLevel {
+fn select(level: &Level, cell: usize, min_gradient: f32) -> TemplateLevel {
     let (w, h) = (level.width, level.height);
     let norm = Norm::of(level);
     let mut out = TemplateLevel {
@@ -140,8 +153,8 @@ fn select(level: &Level, config: &AlignConfig) -> TemplateLevel {
         scale: level.scale,
         ..TemplateLevel::default()
     };
-    let cell = config.cell.max(1);
-    let min2 = config.min_gradient * config.min_gradient;
+    let cell = cell.max(1);
+    let min2 = min_gradient * min_gradient;
     let border = 2;
     let mut y0 = border;
     while y0 + cell <= h - border {
@@ -299,9 +312,12 @@ fn refine(
             s.index.len(),
             f64::from(sigma),
         );
-        // Normal equations of the inverse-compositional step.
-        let mut a = [[0.0f64; 8]; 8];
-        let mut rhs = [0.0f64; 8];
+        // Normal equations of the inverse-compositional step, accumulated as whole
+        // 8×8 outer products in f32 (unused parameters' entries stay zero), which
+        // the compiler vectorises; a few thousand terms lose nothing that matters
+        // to a Gauss-Newton step.
+        let mut acc = [[0.0f32; 8]; 8];
+        let mut acc_rhs = [0.0f32; 8];
         let mut sd = [0.0f32; 8];
         for ((&k, &e), &w) in s.index.iter().zip(&s.residual).zip(&s.weight) {
             if w == 0.0 {
@@ -309,20 +325,25 @@ fn refine(
             }
             let k = k as usize;
             steepest_descent(model, tl.u[k], tl.v[k], tl.gu[k], tl.gv[k], &mut sd);
-            for r in 0..np {
-                let wr = f64::from(w * sd[r]);
-                rhs[r] += wr * f64::from(e);
-                for c in r..np {
-                    a[r][c] += wr * f64::from(sd[c]);
+            for (row, &sr) in acc.iter_mut().zip(&sd) {
+                let wr = w * sr;
+                for (a, &sc) in row.iter_mut().zip(&sd) {
+                    *a += wr * sc;
                 }
             }
+            for (r, &sr) in acc_rhs.iter_mut().zip(&sd) {
+                *r += w * sr * e;
+            }
         }
+        let mut a = acc.map(|row| row.map(f64::from));
+        let rhs = acc_rhs.map(f64::from);
         let dp = solve(&mut a, &rhs, np)?;
         let step = increment(model, &dp).inverse()?;
         m = m.then_after(&step);
-        // Converged when the step moves the level's corners by under 0.02 px.
-        let moved = corner_motion(&step, tl.norm);
-        if moved < 0.02 {
+        // Converged when the step moves the level's inner points by under
+        // 0.05 px (the corners of a projective fit wobble long after the inside
+        // has settled).
+        if inner_motion(&step, tl.norm) < 0.02 {
             break;
         }
     }
@@ -420,10 +441,11 @@ fn increment(model: Model, p: &[f64; 8]) -> Homography {
     }
 }
 
-/// How far a normalised-coordinate warp moves the level's corners, in level pixels.
-fn corner_motion(step: &Homography, norm: Norm) -> f64 {
-    let (a, b) = (norm.cx / norm.s, norm.cy / norm.s);
-    step.max_displacement(&[[-a, -b], [a, -b], [-a, b], [a, b]]) * norm.s
+/// How far a normalised-coordinate warp moves points at 60 % of the way to the
+/// level's edges, in level pixels.
+fn inner_motion(step: &Homography, norm: Norm) -> f64 {
+    let (a, b) = (0.6 * norm.cx / norm.s, 0.6 * norm.cy / norm.s);
+    step.max_displacement(&[[-a, -b], [a, -b], [-a, b], [a, b], [0.0, 0.0]]) * norm.s
 }
 
 /// Cholesky solve of the upper-triangle-filled `n`×`n` system, lightly damped.

@@ -17,7 +17,7 @@ pub fn warp_into(
     if out.dimensions() != src.dimensions() {
         *out = GrayImage::new(src.width(), src.height());
     }
-    valid.clear();
+    // Every entry is written below (the identity copy fills it whole).
     valid.resize(w * h, 0);
     let m = canvas_to_src.0;
     let identity = m
@@ -55,13 +55,39 @@ pub fn warp_into(
             let n = BLOCK.min(w - u0);
             let end = at((u0 + n) as f64, vf);
             let (dx, dy) = ((end.0 - start.0) / n as i64, (end.1 - start.1) / n as i64);
+            let last = (start.0 + dx * (n as i64 - 1), start.1 + dy * (n as i64 - 1));
+            let inside = |(x, y): (i64, i64)| x >= 0 && y >= 0 && x < max_x && y < max_y;
+            let block = &mut row[u0..u0 + n];
+            if inside(start) && inside(last) && start.1 >> 16 == last.1 >> 16 {
+                // The common case: the whole block reads one pair of source rows.
+                let iy = (start.1 >> 16) as usize;
+                let (r0, r1) = (
+                    &pixels[iy * w..(iy + 1) * w],
+                    &pixels[(iy + 1) * w..(iy + 2) * w],
+                );
+                let (mut x, mut y) = start;
+                for o in block.iter_mut() {
+                    let ix = (x >> 16) as usize;
+                    let (fx, fy) = (((x >> 8) & 0xFF) as u32, ((y >> 8) & 0xFF) as u32);
+                    x += dx;
+                    y += dy;
+                    let top = u32::from(r0[ix]) * (256 - fx) + u32::from(r0[ix + 1]) * fx;
+                    let bottom = u32::from(r1[ix]) * (256 - fx) + u32::from(r1[ix + 1]) * fx;
+                    *o = ((top * (256 - fy) + bottom * fy + 32768) >> 16) as u8;
+                }
+                row_valid[u0..u0 + n].fill(1);
+                start = end;
+                u0 += n;
+                continue;
+            }
             let (mut x, mut y) = start;
             for k in u0..u0 + n {
                 let (sx, sy) = (x, y);
                 x += dx;
                 y += dy;
-                if sx < 0 || sy < 0 || sx >= max_x || sy >= max_y {
+                if !inside((sx, sy)) {
                     row[k] = 0;
+                    row_valid[k] = 0;
                     continue;
                 }
                 let (ix, iy) = ((sx >> 16) as usize, (sy >> 16) as usize);

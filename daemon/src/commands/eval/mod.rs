@@ -341,8 +341,14 @@ fn run_job(index: usize, job: Job, scratch: &Scratch, methods: &[Method]) -> any
     })
 }
 
+/// One recogniser alone reads the file as `mrocs recognize` would; both together
+/// share one colour decoding pass.
 fn recognise_file(path: &Path, recognisers: &mut [Recognizer]) -> anyhow::Result<()> {
-    crate::media::decode_file(path, |frame| {
+    if let [one] = recognisers {
+        crate::media::recognise_file(path, one, |_| Ok(()))?;
+        return Ok(());
+    }
+    crate::media::decode_file(path, |frame: &ardrone::video::VideoFrame| {
         for r in recognisers.iter_mut() {
             r.push(&frame.image);
         }
