@@ -341,7 +341,7 @@ fn refine(
         let step = increment(model, &dp).inverse()?;
         m = m.then_after(&step);
         // Converged when the step moves the level's inner points by under
-        // 0.05 px (the corners of a projective fit wobble long after the inside
+        // 0.02 px (the corners of a projective fit wobble long after the inside
         // has settled).
         if inner_motion(&step, tl.norm) < 0.02 {
             break;
