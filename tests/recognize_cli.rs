@@ -95,14 +95,19 @@ fn bad_input_is_refused_in_one_line() {
 #[test]
 fn eval_writes_its_tables_and_figures() {
     let out_dir = scratch("eval");
+    let saved = scratch("eval-videos");
     let out = mrocs(&[
         "eval",
         "--per-class",
         "1",
         "--size",
         "160x90",
+        "--split",
+        "dev",
         "--out",
         out_dir.to_str().unwrap(),
+        "--save-videos",
+        saved.to_str().unwrap(),
     ]);
     assert!(
         out.status.success(),
@@ -113,25 +118,77 @@ fn eval_writes_its_tables_and_figures() {
     for needle in [
         "simulation-like",
         "real-like",
+        "field",
         "paper sensitivity",
         "| circle |",
+        "expected calibration error",
     ] {
         assert!(text.contains(needle), "{needle} missing from:\n{text}");
     }
-    let trials: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out_dir.join("trials.json")).unwrap())
-            .unwrap();
-    assert_eq!(
-        trials.as_array().unwrap().len(),
-        8,
-        "4 classes × 2 conditions × 1"
-    );
+    let trials = trials_of(&out_dir);
+    assert_eq!(trials.len(), 12, "4 classes × 3 conditions × 1");
     for f in [
         "results.md",
         "extent.png",
         "confusion-paper-real-like.png",
         "confusion-robust-simulation-like.png",
+        "confusion-robust-field.png",
     ] {
         assert!(Path::new(&out_dir.join(f)).exists(), "{f}");
     }
+
+    // The saved field videos replay through `--videos` with the same labels and
+    // the same verdicts: a folder of footage is evaluated exactly like a condition.
+    let replay_dir = scratch("eval-replay");
+    let out = mrocs(&[
+        "eval",
+        "--videos",
+        saved.to_str().unwrap(),
+        "--method",
+        "robust",
+        "--out",
+        replay_dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let key = |t: &serde_json::Value| {
+        let file = t["file"].as_str().unwrap_or_default();
+        let name = Path::new(file).file_name().unwrap().to_string_lossy();
+        (
+            name.into_owned(),
+            t["actual"].clone(),
+            t["robust"]["pattern"].clone(),
+        )
+    };
+    let mut original: Vec<_> = trials
+        .iter()
+        .filter(|t| t["file"].is_string())
+        .map(key)
+        .collect();
+    let mut again: Vec<_> = trials_of(&replay_dir).iter().map(key).collect();
+    assert!(original.len() >= 4, "the field sequences are saved");
+    original.sort_by(|a, b| a.0.cmp(&b.0));
+    again.sort_by(|a, b| a.0.cmp(&b.0));
+    assert_eq!(original, again);
+}
+
+#[test]
+fn eval_refuses_a_manifest_that_points_outside_its_folder() {
+    let dir = scratch("hostile-manifest");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("manifest.json"),
+        r#"{"name":"x","videos":[{"file":"../../etc/passwd","truth":"circle"}]}"#,
+    )
+    .unwrap();
+    one_line_error(&mrocs(&["eval", "--videos", dir.to_str().unwrap()]));
+}
+
+fn trials_of(dir: &Path) -> Vec<serde_json::Value> {
+    let text = std::fs::read_to_string(dir.join("trials.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v.as_array().unwrap().clone()
 }

@@ -113,6 +113,49 @@ pub struct DemoArgs {
     /// Algorithm 1 exactly).
     #[arg(long, default_value = "robust")]
     pub method: String,
+    #[command(flatten)]
+    pub wind: WindArgs,
+}
+
+/// The simulated weather.
+#[derive(Debug, Clone, Copy, Args)]
+pub struct WindArgs {
+    /// Mean wind speed, m/s (0 to 12), gusting by about a third: the drones lean
+    /// into it and sway with the gusts.
+    #[arg(long, value_name = "M_PER_S", default_value_t = 0.0, value_parser = wind_speed)]
+    pub wind: f64,
+    /// Where the wind blows from, degrees clockwise from north (the follower
+    /// faces north).
+    #[arg(long, value_name = "DEGREES", default_value_t = 270.0, value_parser = bearing)]
+    pub wind_from: f64,
+}
+
+impl WindArgs {
+    pub fn weather(&self) -> sim::dynamics::Weather {
+        sim::dynamics::Weather::blowing(self.wind, self.wind_from.to_radians())
+    }
+}
+
+fn wind_speed(text: &str) -> Result<f64, String> {
+    let v: f64 = text
+        .parse()
+        .map_err(|_| format!("{text:?} is not a number"))?;
+    if !(0.0..=12.0).contains(&v) {
+        return Err(format!(
+            "{v} m/s is outside 0 to 12 m/s (an AR.Drone 2.0 cannot hold against more)"
+        ));
+    }
+    Ok(v)
+}
+
+fn bearing(text: &str) -> Result<f64, String> {
+    let v: f64 = text
+        .parse()
+        .map_err(|_| format!("{text:?} is not a number"))?;
+    if !v.is_finite() {
+        return Err(format!("{text:?} is not a bearing"));
+    }
+    Ok(v.rem_euclid(360.0))
 }
 
 /// Where the daemon's control API is.
@@ -265,6 +308,8 @@ pub struct SimArgs {
     /// Stop after this many seconds instead of waiting for Ctrl-C.
     #[arg(long)]
     pub seconds: Option<f64>,
+    #[command(flatten)]
+    pub wind: WindArgs,
 }
 
 #[derive(Debug, Args)]

@@ -86,8 +86,15 @@ impl Body {
         [c * vx + s * vy, -s * vx + c * vy, vz]
     }
 
-    /// Advances the state by `dt` seconds under `set`.
+    /// Advances the state by `dt` seconds under `set`, in still air.
     pub fn step(&mut self, gains: &Gains, set: &SetPoint, dt: f64) {
+        self.step_in(gains, set, [0.0; 2], dt);
+    }
+
+    /// Advances the state by `dt` seconds under `set` in a wind blowing at `wind`
+    /// (m/s, north and east): the airframe's own drag pushes it downwind,
+    /// quadratically in the air speed ([`WIND_DRAG`]).
+    pub fn step_in(&mut self, gains: &Gains, set: &SetPoint, wind: [f64; 2], dt: f64) {
         const G: f64 = 9.81;
         if !set.motors {
             // Free fall, then lying on the ground.
@@ -104,8 +111,20 @@ impl Body {
             let (sy, cy) = self.yaw.sin_cos();
             let (sp, sr) = (self.pitch.sin(), self.roll.sin());
             // Forward thrust from nose-down pitch, sideways from roll, rotated by yaw.
-            let ax = gains.c1 * (gains.c2 * (-sp * cy - sr * sy) - self.velocity[0]);
-            let ay = gains.c1 * (gains.c2 * (-sp * sy + sr * cy) - self.velocity[1]);
+            // The wind's push: quadratic drag of the air relative to the drone,
+            // less what the linear drag already counts in still air (so with
+            // no wind the model is tum_ardrone's exactly).
+            let air = [wind[0] - self.velocity[0], wind[1] - self.velocity[1]];
+            let (air_speed, speed) = (
+                air[0].hypot(air[1]),
+                self.velocity[0].hypot(self.velocity[1]),
+            );
+            let push = [
+                WIND_DRAG * (air[0] * air_speed + self.velocity[0] * speed),
+                WIND_DRAG * (air[1] * air_speed + self.velocity[1] * speed),
+            ];
+            let ax = gains.c1 * (gains.c2 * (-sp * cy - sr * sy) - self.velocity[0]) + push[0];
+            let ay = gains.c1 * (gains.c2 * (-sp * sy + sr * cy) - self.velocity[1]) + push[1];
             self.velocity[0] += ax * dt;
             self.velocity[1] += ay * dt;
         }
@@ -123,6 +142,84 @@ impl Body {
                 self.yaw_rate = 0.0;
             }
         }
+    }
+}
+
+/// The wind's push on a flying airframe, m/s² per (m/s)²: ½ ρ C_d A / m for
+/// an AR.Drone 2.0 (about 0.42 kg, 0.03 m² of frontal area with C_d ≈ 1). A
+/// 4 m/s wind then needs about 3.5° of tilt to hold against. (tum_ardrone's
+/// linear drag c1 lumps the rotors' drag at the drone's own speed; it would
+/// make the same wind need 13°, which is not what an AR.Drone does.)
+pub const WIND_DRAG: f64 = 0.04;
+
+/// The air the drones fly in: a mean wind with gusts, the same for every drone.
+#[derive(Debug, Clone)]
+pub struct Weather {
+    /// Mean wind, m/s, north and east components.
+    pub mean: [f64; 2],
+    /// Gusts: the wind's speed swings by this share of it (standard deviation)...
+    pub gustiness: f64,
+    /// ...over about this many seconds.
+    pub gust_time: f64,
+    gust: [f64; 2],
+}
+
+impl Weather {
+    pub fn calm() -> Self {
+        Self::blowing(0.0, 0.0)
+    }
+
+    /// A wind of `speed` m/s blowing from `from` (radians clockwise from north,
+    /// as forecasts give it), with gusts of 35 % over about 2 s.
+    pub fn blowing(speed: f64, from: f64) -> Self {
+        let toward = from + std::f64::consts::PI;
+        Self {
+            mean: [speed * toward.cos(), speed * toward.sin()],
+            gustiness: 0.35,
+            gust_time: 2.0,
+            gust: [0.0; 2],
+        }
+    }
+
+    /// The wind now, after `dt` seconds more of gusts.
+    pub fn step(&mut self, dt: f64, rng: &mut Rng) -> [f64; 2] {
+        let speed = self.mean[0].hypot(self.mean[1]);
+        if speed == 0.0 {
+            return [0.0; 2];
+        }
+        // An Ornstein–Uhlenbeck gust, independently along and across the wind.
+        let keep = (-dt / self.gust_time).exp();
+        let kick = self.gustiness * speed * (1.0 - keep * keep).sqrt();
+        self.gust = self.gust.map(|g| keep * g + kick * rng.gaussian(1.0));
+        [self.mean[0] + self.gust[0], self.mean[1] + self.gust[1]]
+    }
+}
+
+/// A small random attitude disturbance (turbulence, rotor noise): an
+/// Ornstein–Uhlenbeck process per axis, so a hovering drone sways by about
+/// `sigma` radians, not with a tripod's stillness.
+#[derive(Debug, Clone)]
+pub struct Turbulence {
+    pub sigma: f64,
+    pub time: f64,
+    state: [f64; 2],
+}
+
+impl Turbulence {
+    pub fn new(sigma: f64) -> Self {
+        Self {
+            sigma,
+            time: 0.4,
+            state: [0.0; 2],
+        }
+    }
+
+    /// (pitch, roll) disturbance after `dt` seconds more.
+    pub fn step(&mut self, dt: f64, rng: &mut Rng) -> [f64; 2] {
+        let keep = (-dt / self.time).exp();
+        let kick = self.sigma * (1.0 - keep * keep).sqrt();
+        self.state = self.state.map(|s| keep * s + kick * rng.gaussian(1.0));
+        self.state
     }
 }
 

@@ -19,7 +19,7 @@ use ardrone::proto::navdata::{
     PhysMeasures, Pwm, RawMeasures, References, Time, Wifi, Zimmu3000,
 };
 
-use crate::dynamics::{Body, Drift, Gains, SetPoint};
+use crate::dynamics::{Body, Drift, Gains, SetPoint, Turbulence};
 use crate::rng::Rng;
 
 /// Tunables of the simulated firmware.
@@ -49,6 +49,9 @@ pub struct FirmwareConfig {
     /// Velocity disturbance in hover (drift and noise, m/s).
     pub drift_small: f64,
     pub drift: f64,
+    /// The airframe's attitude disturbance when flying (radians, standard
+    /// deviation): a real AR.Drone 2.0 hovering indoors sways by about a degree.
+    pub attitude_noise: f64,
 }
 
 impl Default for FirmwareConfig {
@@ -70,6 +73,7 @@ impl Default for FirmwareConfig {
             gains: Gains::default(),
             drift_small: 0.05,
             drift: 0.03,
+            attitude_noise: 1f64.to_radians(),
         }
     }
 }
@@ -143,11 +147,17 @@ pub struct Firmware {
     stats: FirmwareStats,
     rng: Rng,
     drift: Drift,
+    turbulence: Turbulence,
+    /// The hover hold's integral of the ground velocity (body frame): what
+    /// holds the drone against a steady wind, as the real one's bottom camera
+    /// does.
+    held: [f64; 2],
 }
 
 impl Firmware {
     pub fn new(cfg: FirmwareConfig, now: Instant, seed: u64) -> Self {
         let drift = Drift::new(cfg.drift_small, cfg.drift, 5.0);
+        let turbulence = Turbulence::new(cfg.attitude_noise);
         let battery = cfg.battery_start;
         Self {
             cfg,
@@ -173,6 +183,8 @@ impl Firmware {
             stats: FirmwareStats::default(),
             rng: Rng::new(seed),
             drift,
+            turbulence,
+            held: [0.0; 2],
         }
     }
 
@@ -492,8 +504,14 @@ impl Firmware {
 
     // ---- time -----------------------------------------------------------------
 
-    /// Advances the firmware and the airframe by `dt`.
+    /// Advances the firmware and the airframe by `dt`, in still air.
     pub fn update(&mut self, now: Instant, dt: f64, body: &mut Body) {
+        self.update_in(now, dt, body, [0.0; 2]);
+    }
+
+    /// Advances the firmware and the airframe by `dt`, in a wind of `wind`
+    /// (m/s, north and east).
+    pub fn update_in(&mut self, now: Instant, dt: f64, body: &mut Body, wind: [f64; 2]) {
         self.update_link(now, body);
         let airborne = self.phase.airborne();
         let drain = if airborne {
@@ -509,8 +527,13 @@ impl Firmware {
             self.magneto_calib_until = None;
         }
         let t = now.duration_since(self.boot).as_secs_f64();
-        let set = self.set_point(body, t);
-        body.step(&self.cfg.gains, &set, dt);
+        let mut set = self.set_point(body, t, dt);
+        if set.motors {
+            let [p, r] = self.turbulence.step(dt, &mut self.rng);
+            set.pitch += p;
+            set.roll += r;
+        }
+        body.step_in(&self.cfg.gains, &set, wind, dt);
         match self.phase {
             Phase::TakingOff if body.altitude() >= self.cfg.takeoff_altitude => {
                 self.phase = Phase::Hovering;
@@ -548,16 +571,25 @@ impl Firmware {
     }
 
     /// The inner loops: what the airframe should do in this phase.
-    fn set_point(&mut self, body: &Body, t: f64) -> SetPoint {
+    fn set_point(&mut self, body: &Body, t: f64, dt: f64) -> SetPoint {
         const HOVER_GAIN: f64 = 0.25;
+        // The hold's integral gain (radians per metre drifted): enough to take
+        // a steady wind out within a few seconds.
+        const HOLD_GAIN: f64 = 0.12;
         const ALT_GAIN: f64 = 1.5;
         let tilt = self.euler_angle_max();
         let [v_fwd, v_right, _] = body.body_velocity();
-        // Hold position: tilt against the velocity, plus a little drift.
+        // Hold position: tilt against the velocity and against how far it has
+        // drifted, plus a little drift of its own.
         let hold = |fw: &mut Self| {
             let [dx, dy] = fw.drift.sample(t, &mut fw.rng);
-            let pitch = (HOVER_GAIN * (v_fwd - dx)).clamp(-tilt, tilt);
-            let roll = (-HOVER_GAIN * (v_right - dy)).clamp(-tilt, tilt);
+            let limit = tilt / HOLD_GAIN;
+            fw.held = [
+                (fw.held[0] + v_fwd * dt).clamp(-limit, limit),
+                (fw.held[1] + v_right * dt).clamp(-limit, limit),
+            ];
+            let pitch = (HOVER_GAIN * (v_fwd - dx) + HOLD_GAIN * fw.held[0]).clamp(-tilt, tilt);
+            let roll = (-HOVER_GAIN * (v_right - dy) - HOLD_GAIN * fw.held[1]).clamp(-tilt, tilt);
             (pitch, roll)
         };
         let climb_limit = |vz: f64, fw: &Self| {
@@ -598,6 +630,8 @@ impl Firmware {
                 }
             }
             Phase::Flying => {
+                // Commanded flight: the hold starts afresh next time.
+                self.held = [0.0; 2];
                 let p = self.pcmd;
                 let gaz = f64::from(p.gaz).clamp(-1.0, 1.0);
                 let vz = if gaz.abs() > 1e-3 {

@@ -19,7 +19,7 @@ use tokio::sync::mpsc;
 use tokio::task::JoinHandle;
 
 use crate::camera::{Camera, Pose};
-use crate::dynamics::Body;
+use crate::dynamics::{Body, Weather};
 use crate::encoder::{EncoderConfig, VideoEncoder};
 use crate::faults::{Faults, FaultyLink};
 use crate::firmware::{Firmware, FirmwareConfig, Phase};
@@ -45,6 +45,8 @@ pub struct SimConfig {
     pub truth_log: Option<PathBuf>,
     /// Render and stream video (off for tests that only fly).
     pub video: bool,
+    /// The wind the drones fly in (calm by default).
+    pub weather: Weather,
 }
 
 impl SimConfig {
@@ -82,6 +84,7 @@ impl SimConfig {
             firmware: FirmwareConfig::default(),
             truth_log: None,
             video: true,
+            weather: Weather::calm(),
         }
     }
 }
@@ -130,6 +133,10 @@ impl SimDrone {
 pub struct World {
     pub scene: Arc<Scene>,
     pub drones: Vec<SimDrone>,
+    pub weather: Weather,
+    /// The wind now (m/s, north and east).
+    pub wind: [f64; 2],
+    weather_rng: Rng,
     started: Instant,
 }
 
@@ -212,6 +219,9 @@ impl Simulator {
         let world = Arc::new(Mutex::new(World {
             scene,
             drones,
+            weather: config.weather.clone(),
+            wind: [0.0; 2],
+            weather_rng: seeds.fork(0xA1),
             started: now,
         }));
         let stop = Arc::new(AtomicBool::new(false));
@@ -321,13 +331,16 @@ async fn physics(
         {
             let mut w = lock(&world);
             let t = w.time(now);
+            let w = &mut *w;
+            w.wind = w.weather.step(dt, &mut w.weather_rng);
+            let wind = w.wind;
             for (i, d) in w.drones.iter_mut().enumerate() {
                 while let Some(datagram) = d.at_link.pop_due(now) {
                     if !d.cut(now) {
                         d.firmware.handle_at(now, &datagram, &d.body);
                     }
                 }
-                d.firmware.update(now, dt, &mut d.body);
+                d.firmware.update_in(now, dt, &mut d.body, wind);
                 while let Some(mut packet) = d.firmware.poll_navdata(now, &d.body) {
                     if d.rng.chance(d.faults.corrupt_checksum) {
                         let last = packet.len() - 1;

@@ -52,7 +52,9 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
         "mrocs demo: simulating a forager on {} and a follower on {follower_ip}, 5 m apart",
         args.addr
     );
-    let sim = Simulator::start(SimConfig::fleet(2, args.addr, environment, SEED))
+    let mut sim_config = SimConfig::fleet(2, args.addr, environment, SEED);
+    sim_config.weather = args.wind.weather();
+    let sim = Simulator::start(sim_config)
         .await
         .context("starting the simulator")?;
     let mut slots = fleet::connect_all(&config.drones).await;

@@ -42,6 +42,7 @@ pub async fn run(args: SimArgs) -> anyhow::Result<()> {
     }
     config.truth_log = args.truth.clone();
     config.video = !args.no_video;
+    config.weather = args.wind.weather();
     let mut faults = Vec::new();
     for spec in &args.faults {
         let (index, f) = parse_faults(spec).with_context(|| format!("--fault {spec}"))?;
@@ -55,8 +56,16 @@ pub async fn run(args: SimArgs) -> anyhow::Result<()> {
         simulator.set_faults(index, f);
         println!("  {} has faults: {f:?}", config.drones[index].name);
     }
+    let wind = if args.wind.wind > 0.0 {
+        format!(
+            ", wind {} m/s from {:.0}°",
+            args.wind.wind, args.wind.wind_from
+        )
+    } else {
+        String::new()
+    };
     println!(
-        "simulating {} AR.Drone 2.0 ({env:?}, seed {}):",
+        "simulating {} AR.Drone 2.0 ({env:?}, seed {}{wind}):",
         args.drones, args.seed
     );
     for d in &config.drones {

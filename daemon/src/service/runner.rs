@@ -18,6 +18,7 @@ use mission::vocabulary::Vocabulary;
 use serde::Serialize;
 use serde_json::json;
 use tokio::sync::watch;
+use vision::stabilise::Attitude;
 use vision::{Method, Recognizer};
 
 use crate::config::{Config, DanceConfig, MissionConfig, RoundConfig, VisionConfig};
@@ -275,6 +276,22 @@ fn fresh(drone: &Drone, last: &mut u32) -> Option<Navdata> {
     Some(nav.clone())
 }
 
+/// The follower camera's attitude from its newest navdata: the stabiliser's prior
+/// for how the picture moved since the last frame.
+fn camera_attitude(drone: &Drone) -> Option<Attitude> {
+    let telemetry = drone.telemetry();
+    let newest = telemetry.borrow();
+    let demo = newest.navdata.as_ref()?.options.demo?;
+    // Navdata angles are milli-degrees; theta is negative nose down, as the
+    // stabiliser's pitch (nose-up positive) expects.
+    let radians = |milli: f32| (f64::from(milli) / 1000.0).to_radians();
+    Some(Attitude {
+        pitch: radians(demo.theta),
+        roll: radians(demo.phi),
+        yaw: radians(demo.psi),
+    })
+}
+
 /// A round needs the link up; a drone left in emergency by the last mission is
 /// reset first (it is on the ground with its motors cut) and must confirm it.
 async fn ready_to_fly(member: &Member) -> Result<(), String> {
@@ -498,7 +515,9 @@ impl Run {
             tokio::select! {
                 frame = self.video.next_frame(), if video_open => {
                     match frame {
-                        Some(frame) if crew.follower.watching() => crew.recognizer.push(&frame.frame.image),
+                        Some(frame) if crew.follower.watching() => crew
+                            .recognizer
+                            .push_with_attitude(&frame.frame.image, camera_attitude(&self.follower.drone)),
                         Some(_) => {}
                         None => video_open = false,
                     }

@@ -8,6 +8,7 @@ use ardrone::proto::navdata::{DroneState, MajorState, Navdata};
 use ardrone::proto::session::{Event, Port, Session, SessionConfig};
 
 use super::*;
+use crate::dynamics::Weather;
 
 const STEP: Duration = Duration::from_millis(5);
 
@@ -19,6 +20,8 @@ struct Rig {
     events: Vec<Event>,
     /// Drop everything the client sends while set.
     mute_client: bool,
+    weather: Weather,
+    weather_rng: Rng,
 }
 
 impl Rig {
@@ -35,6 +38,8 @@ impl Rig {
             body: Body::default(),
             events: Vec::new(),
             mute_client: false,
+            weather: Weather::calm(),
+            weather_rng: Rng::new(seed ^ 0xA1),
         }
     }
 
@@ -58,8 +63,9 @@ impl Rig {
                 Port::At => self.firmware.handle_at(now, &t.payload, &self.body),
             }
         }
+        let wind = self.weather.step(STEP.as_secs_f64(), &mut self.weather_rng);
         self.firmware
-            .update(now, STEP.as_secs_f64(), &mut self.body);
+            .update_in(now, STEP.as_secs_f64(), &mut self.body, wind);
         while let Some(packet) = self.firmware.poll_navdata(now, &self.body) {
             let _ = self.session.handle_navdata(now, &packet);
         }
@@ -162,6 +168,69 @@ fn takeoff_climbs_to_about_a_metre_and_hovers() {
     assert!(rig.nav().state.contains(DroneState::FLY));
 }
 
+/// Pitch and roll while hovering for `seconds`: (standard deviation, mean, the
+/// drift from where the hover began), degrees and metres.
+fn hover_sway(rig: &mut Rig, seconds: u64) -> (f64, [f64; 2], f64) {
+    let start = rig.body.position;
+    let (mut sum, mut sum2, mut n) = ([0.0f64; 2], [0.0f64; 2], 0.0);
+    for _ in 0..seconds * 200 {
+        rig.step();
+        for (k, a) in [rig.body.pitch, rig.body.roll].into_iter().enumerate() {
+            sum[k] += a.to_degrees();
+            sum2[k] += a.to_degrees().powi(2);
+        }
+        n += 1.0;
+    }
+    let mean = [sum[0] / n, sum[1] / n];
+    let sd =
+        ((sum2[0] / n - mean[0].powi(2)) + (sum2[1] / n - mean[1].powi(2))).sqrt() / 2f64.sqrt();
+    let drift = (rig.body.position[0] - start[0]).hypot(rig.body.position[1] - start[1]);
+    (sd, mean, drift)
+}
+
+#[test]
+fn a_hovering_drone_sways_by_about_a_degree() {
+    let mut rig = Rig::connected();
+    rig.airborne();
+    rig.run(Duration::from_secs(2));
+    let (sd, mean, drift) = hover_sway(&mut rig, 30);
+    assert!((0.5..1.5).contains(&sd), "sway {sd:.2}°");
+    assert!(mean[0].abs() < 0.5 && mean[1].abs() < 0.5, "{mean:?}");
+    assert!(drift < 1.0, "drifted {drift:.2} m");
+    let mut still = Rig::with(
+        FirmwareConfig {
+            attitude_noise: 0.0,
+            ..FirmwareConfig::default()
+        },
+        SessionConfig::default(),
+        1,
+    );
+    still.run_until(Duration::from_secs(3), |r| {
+        r.events.contains(&Event::Connected)
+    });
+    still.airborne();
+    still.run(Duration::from_secs(2));
+    assert!(
+        hover_sway(&mut still, 10).0 < 0.3,
+        "without it, nearly still"
+    );
+}
+
+#[test]
+fn hover_holds_against_a_gusty_wind() {
+    let mut rig = Rig::connected();
+    // 4 m/s from the west: it blows the drone east.
+    rig.weather = Weather::blowing(4.0, -std::f64::consts::FRAC_PI_2);
+    rig.airborne();
+    rig.run(Duration::from_secs(10));
+    let (sd, mean, drift) = hover_sway(&mut rig, 30);
+    // Facing north, it rolls left (into the wind) by the few degrees the wind
+    // needs, swings with the gusts, and stays put.
+    assert!((-6.0..-2.0).contains(&mean[1]), "roll {:.2}°", mean[1]);
+    assert!((1.0..3.5).contains(&sd), "gusts swing it by {sd:.2}°");
+    assert!(drift < 1.0, "drifted {drift:.2} m");
+}
+
 #[test]
 fn pcmd_moves_and_hover_brakes() {
     let mut rig = Rig::connected();
@@ -174,7 +243,8 @@ fn pcmd_moves_and_hover_brakes() {
         "moved forward: {:?}",
         rig.body.position
     );
-    assert!(rig.body.position[1].abs() < 0.3);
+    // Sideways only as far as a degree of turbulence takes it in 2 s.
+    assert!(rig.body.position[1].abs() < 0.6, "{:?}", rig.body.position);
     let demo = rig.nav().options.demo.unwrap();
     assert!(
         demo.vx > 500.0,

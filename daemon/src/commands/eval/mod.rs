@@ -298,10 +298,11 @@ fn run_job(index: usize, job: Job, scratch: &Scratch, methods: &[Method]) -> any
                 )?;
                 entry.truth = Some(truth_name);
             }
-            entry.file = Some(name);
             recognise_file(&path, &mut recognisers)?;
             if scratch.temporary {
                 let _ = std::fs::remove_file(&path);
+            } else {
+                entry.file = Some(name);
             }
         }
         Source::File(path) => {
@@ -364,11 +365,12 @@ fn write_manifests(dir: &Path, trials: &[Trial], args: &EvalArgs) -> anyhow::Res
     if saved.is_empty() {
         return Ok(());
     }
+    let sets: std::collections::BTreeSet<&str> = saved.iter().map(|t| t.set.as_str()).collect();
+    let sets = sets.into_iter().collect::<Vec<_>>().join("+");
     let manifest = Manifest {
-        name: format!("{}-{}", saved[0].set, args.split.name()),
+        name: format!("{sets}-{}", args.split.name()),
         generator: format!(
-            "mrocs eval --condition {} --split {} --seed {} (sim::dance, the simulator's renderer)",
-            saved[0].set,
+            "mrocs eval (conditions {sets}) --split {} --seed {} (sim::dance, the simulator's renderer)",
             args.split.name(),
             args.seed
         ),
