@@ -247,6 +247,33 @@ async fn ready_status_token_reload_and_a_clean_stop() {
     }
     let err = one_line_error(&daemon.cli(&["mission", "start", "nope"], Some("s3cret")));
     assert!(err.contains("404") && err.contains("\"nope\""), "{err}");
+    // A web page in the operator's browser cannot act, token or not: not with
+    // a cross-site "simple" POST, not through DNS rebinding.
+    let api = format!("{first}:7411");
+    for (what, request) in [
+        (
+            "cross-site text/plain POST",
+            format!(
+                "POST /v1/emergency HTTP/1.1\r\nHost: {api}\r\nOrigin: http://evil.example\r\n\
+                 Content-Type: text/plain\r\nAuthorization: Bearer s3cret\r\nContent-Length: 2\r\n\
+                 Connection: close\r\n\r\n{{}}"
+            ),
+        ),
+        (
+            "rebound host name",
+            "POST /v1/emergency HTTP/1.1\r\nHost: evil.example:7411\r\n\
+             Content-Type: application/json\r\nAuthorization: Bearer s3cret\r\n\
+             Content-Length: 2\r\nConnection: close\r\n\r\n{}"
+                .to_owned(),
+        ),
+    ] {
+        let answer = raw_http(&api, &request);
+        assert!(answer.starts_with("HTTP/1.1 403"), "{what}: {answer}");
+    }
+    let status = tokio::task::block_in_place(|| daemon.status());
+    for d in status["drones"].as_array().unwrap() {
+        assert_eq!(d["emergency"], false, "{d}");
+    }
     // Landing a fleet on the ground is harmless, and says whom it told.
     let landed = json(&daemon.cli(&["land", "--json"], Some("s3cret")));
     assert_eq!(landed["drones"], serde_json::json!(["alpha", "bravo"]));
@@ -282,6 +309,19 @@ async fn ready_status_token_reload_and_a_clean_stop() {
         err.contains("reload refused") && err.contains("control.bnd"),
         "{err}"
     );
+}
+
+/// Sends `request` as it is and returns the whole answer.
+fn raw_http(addr: &str, request: &str) -> String {
+    use std::io::{Read, Write};
+    let mut stream = std::net::TcpStream::connect(addr).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(10)))
+        .unwrap();
+    stream.write_all(request.as_bytes()).unwrap();
+    let mut answer = String::new();
+    let _ = stream.read_to_string(&mut answer);
+    answer
 }
 
 /// The one run folder of `mission` under `reports`.

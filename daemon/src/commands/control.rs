@@ -51,11 +51,13 @@ impl Client {
                 r.call()
             }
             _ => {
-                let mut r = self.agent.post(&url);
+                // JSON, as the API requires of every POST (see
+                // `service::api::browser_refusal`).
+                let mut r = self.agent.post(&url).content_type("application/json");
                 if let Some(a) = &auth {
                     r = r.header("Authorization", a);
                 }
-                r.send_empty()
+                r.send("{}")
             }
         };
         let response = response.map_err(|e| {

@@ -26,12 +26,78 @@ use super::Request;
 pub struct ApiState {
     requests: mpsc::Sender<Request>,
     token: watch::Receiver<Option<String>>,
+    /// The address the API is bound to: the only `Host` (and origin) accepted.
+    bound: std::net::SocketAddr,
 }
 
 impl ApiState {
-    pub fn new(requests: mpsc::Sender<Request>, token: watch::Receiver<Option<String>>) -> Self {
-        Self { requests, token }
+    pub fn new(
+        requests: mpsc::Sender<Request>,
+        token: watch::Receiver<Option<String>>,
+        bound: std::net::SocketAddr,
+    ) -> Self {
+        Self {
+            requests,
+            token,
+            bound,
+        }
     }
+}
+
+/// Why a request that may come from a web page is refused, if it is. Any page
+/// open in the operator's browser can send requests to a loopback port; the
+/// browser lets it read no answer, but the request itself would still land (and
+/// an emergency stop needs no answer). So, token or not:
+///
+/// - a request naming another host (`Host`) is refused: that is DNS rebinding,
+///   a page whose own name now points at 127.0.0.1;
+/// - a request from a page (`Origin`, or `Sec-Fetch-Site` other than
+///   same-origin or none) is refused unless the page is this API's own origin;
+/// - a `POST` must say `Content-Type: application/json`: a page can only send
+///   that cross-origin after a CORS preflight, which this API never grants, so a
+///   form or a `text/plain` fetch cannot act.
+///
+/// The CLI (and curl) send a matching `Host`, no `Origin`, and JSON.
+pub fn browser_refusal(
+    method: &axum::http::Method,
+    headers: &HeaderMap,
+    bound: std::net::SocketAddr,
+) -> Option<&'static str> {
+    let text = |name: &str| headers.get(name).and_then(|v| v.to_str().ok());
+    let port = bound.port();
+    let host_ok = |host: &str| {
+        host == bound.to_string()
+            || host == format!("localhost:{port}")
+            || (bound.ip().is_loopback() && host == format!("127.0.0.1:{port}"))
+    };
+    match text(header::HOST.as_str()) {
+        Some(host) if host_ok(host) => {}
+        _ => return Some("the Host header must name this API's own address"),
+    }
+    if let Some(origin) = headers.get(header::ORIGIN) {
+        let own = origin
+            .to_str()
+            .ok()
+            .and_then(|o| o.strip_prefix("http://"))
+            .is_some_and(host_ok);
+        if !own {
+            return Some("requests from web pages are refused");
+        }
+    }
+    if text("sec-fetch-site").is_some_and(|site| !matches!(site, "same-origin" | "none")) {
+        return Some("requests from web pages are refused");
+    }
+    if method == axum::http::Method::POST {
+        let json = text(header::CONTENT_TYPE.as_str()).is_some_and(|t| {
+            t.split(';')
+                .next()
+                .is_some_and(|m| m.trim().eq_ignore_ascii_case("application/json"))
+        });
+        if !json {
+            return Some("a POST must be sent with Content-Type: application/json");
+        }
+    }
+    None
 }
 
 pub async fn serve(
@@ -65,6 +131,9 @@ fn same(a: &[u8], b: &[u8]) -> bool {
 }
 
 async fn authorize(State(state): State<ApiState>, request: HttpRequest, next: Next) -> Response {
+    if let Some(why) = browser_refusal(request.method(), request.headers(), state.bound) {
+        return error(StatusCode::FORBIDDEN, why);
+    }
     let expected = state.token.borrow().clone();
     if let Some(expected) = expected {
         let given = bearer(request.headers());
@@ -154,5 +223,95 @@ mod tests {
         assert_eq!(bearer(&h), None);
         h.insert(header::AUTHORIZATION, "Bearer abc".parse().unwrap());
         assert_eq!(bearer(&h), Some("abc"));
+    }
+
+    fn headers(pairs: &[(&'static str, &'static str)]) -> HeaderMap {
+        let mut h = HeaderMap::new();
+        for (k, v) in pairs {
+            h.insert(*k, v.parse().unwrap());
+        }
+        h
+    }
+
+    #[test]
+    fn the_cli_passes_and_web_pages_do_not() {
+        use axum::http::Method;
+        let bound: std::net::SocketAddr = "127.0.0.1:7301".parse().unwrap();
+        let refused = |m: &Method, pairs: &[(&'static str, &'static str)]| {
+            browser_refusal(m, &headers(pairs), bound)
+        };
+        let json = ("content-type", "application/json");
+        // What the CLI and curl send.
+        assert_eq!(refused(&Method::GET, &[("host", "127.0.0.1:7301")]), None);
+        assert_eq!(
+            refused(&Method::POST, &[("host", "localhost:7301"), json]),
+            None
+        );
+        assert_eq!(
+            refused(
+                &Method::POST,
+                &[
+                    ("host", "127.0.0.1:7301"),
+                    ("content-type", "Application/JSON; charset=utf-8")
+                ]
+            ),
+            None
+        );
+        // A page's "simple" cross-site POST: text/plain, no preflight.
+        assert!(
+            refused(
+                &Method::POST,
+                &[
+                    ("host", "127.0.0.1:7301"),
+                    ("origin", "https://evil.example"),
+                    ("content-type", "text/plain")
+                ]
+            )
+            .is_some()
+        );
+        // No Origin but not JSON either (a form, an old browser).
+        assert!(
+            refused(
+                &Method::POST,
+                &[("host", "127.0.0.1:7301"), ("content-type", "text/plain")]
+            )
+            .is_some()
+        );
+        // JSON from another origin (it would need a preflight; refused anyway).
+        assert!(
+            refused(
+                &Method::POST,
+                &[
+                    ("host", "127.0.0.1:7301"),
+                    ("origin", "http://evil.example"),
+                    json
+                ]
+            )
+            .is_some()
+        );
+        // Fetch metadata says a page sent it.
+        assert!(
+            refused(
+                &Method::GET,
+                &[("host", "127.0.0.1:7301"), ("sec-fetch-site", "cross-site")]
+            )
+            .is_some()
+        );
+        // DNS rebinding: the page's own name, now resolving to 127.0.0.1.
+        assert!(refused(&Method::GET, &[("host", "evil.example:7301")]).is_some());
+        assert!(refused(&Method::GET, &[("host", "127.0.0.1:7302")]).is_some());
+        assert!(refused(&Method::GET, &[]).is_some());
+        // The API's own origin (a page it would serve itself) is fine.
+        assert_eq!(
+            refused(
+                &Method::POST,
+                &[
+                    ("host", "127.0.0.1:7301"),
+                    ("origin", "http://127.0.0.1:7301"),
+                    json
+                ]
+            ),
+            None
+        );
     }
 }

@@ -129,12 +129,13 @@ pub async fn serve(config_path: &Path) -> anyhow::Result<()> {
         .await
         .with_context(|| format!("control API: cannot listen on {bind}"))?;
     tracing::info!("control API on http://{bind}");
+    let bound = listener.local_addr()?;
     let (requests_tx, mut requests) = mpsc::channel(32);
     let (token_tx, token_rx) = watch::channel(token);
     let api_stop = CancellationToken::new();
     let api = tokio::spawn(api::serve(
         listener,
-        api::ApiState::new(requests_tx, token_rx),
+        api::ApiState::new(requests_tx, token_rx, bound),
         api_stop.clone(),
     ));
 
