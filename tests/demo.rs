@@ -48,7 +48,7 @@ fn the_demo_recognises_all_three_patterns() {
 }
 
 #[test]
-fn the_demo_refuses_a_fleet_past_loopback_an_unknown_world_and_method() {
+fn the_demo_refuses_a_fleet_past_loopback_an_unknown_world_method_and_wind() {
     // The follower would take the next address, which is past loopback (only
     // loopback addresses appear in tests; the guard itself is unit-tested).
     let out = common::mrocs(&["demo", "--addr", "127.255.255.255"]);
@@ -60,6 +60,19 @@ fn the_demo_refuses_a_fleet_past_loopback_an_unknown_world_and_method() {
     let out = common::mrocs(&["demo", "--method", "guess"]);
     let err = common::one_line_error(&out);
     assert!(err.contains("guess"), "{err}");
+    // A gale the drones could not hold against, and wind that is no number.
+    for (wind, says) in [
+        ("20", "outside 0 to 12"),
+        ("NaN", "outside 0 to 12"),
+        ("fast", "not a number"),
+    ] {
+        let out = common::mrocs(&["demo", "--wind", wind]);
+        let err = common::one_line_error(&out);
+        assert!(err.contains(says), "{wind}: {err}");
+    }
+    let out = common::mrocs(&["sim", "--wind", "3", "--wind-from", "inf", "--seconds", "1"]);
+    let err = common::one_line_error(&out);
+    assert!(err.contains("bearing"), "{err}");
 }
 
 #[test]

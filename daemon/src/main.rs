@@ -6,7 +6,22 @@ use clap::Parser;
 use mrocs::cli::{Cli, Command};
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if !e.use_stderr() => {
+            // --help and --version: what was asked for, on stdout.
+            let _ = e.print();
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            // One line, like every other error; the usage is one --help away.
+            let text = e.render().to_string();
+            let first = text.lines().next().unwrap_or("bad arguments");
+            let first = first.strip_prefix("error: ").unwrap_or(first);
+            eprintln!("mrocs: {first} (see --help)");
+            return ExitCode::from(2);
+        }
+    };
     // A service logs what it does; a one-shot command only what went wrong.
     let default_level = match cli.command {
         Command::Daemon { .. } => "info",
