@@ -1,34 +1,89 @@
 #!/usr/bin/env bash
-# The per-frame foreground pipeline at 640x360 on one thread: mrocs (MOG2-style
-# model + exact 7x7 majority + OR) against OpenCV (MOG2 + medianBlur 7 + OR), side
-# by side in one run, three interleaved rounds. OpenCV comes from PyPI
-# (opencv-python-headless), installed into a scratch virtualenv under bench/.scratch/.
+# Both recognisers against OpenCV on footage like the real thing, side by side in
+# one run:
 #
-#   bench/vision-vs-opencv.sh
+# - the footage: field sequences rendered by the simulator (`mrocs eval --condition
+#   field --split dev --save-videos`: a swaying follower, 4 to 11 m, noise, flicker,
+#   H.264 at 0.5 to 1.5 Mbit/s and MPEG-4) and sequences from the independent
+#   renderer (bench/python/field_render.py), 640x360, made once into
+#   bench/.scratch/footage/; or the video files given as arguments;
+# - whole process: `mrocs recognize FILE` (default method: decoding, stabilisation
+#   and all) against bench/python/opencv_recognise.py (the paper's pipeline in
+#   OpenCV: decode, MOG2, medianBlur 7, OR, fill, Extent), each free to use both
+#   cores, three interleaved rounds, best round per file, summed over the files;
+# - per frame: bench/src/bin/vision_footage.rs against bench/python/opencv_footage.py
+#   on the same files decoded into memory, one thread each, best of 3.
+#
+# OpenCV comes from PyPI (opencv-python-headless), installed into a scratch
+# virtualenv under bench/.scratch/.
+#
+#   bench/vision-vs-opencv.sh [FILE...]
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(dirname "$here")
-venv="$here/.scratch/opencv-venv"
+scratch="$here/.scratch"
+venv="$scratch/opencv-venv"
 if [ ! -x "$venv/bin/python" ]; then
   echo "installing opencv-python-headless and numpy into $venv" >&2
   python3 -m venv "$venv"
   "$venv/bin/pip" install --quiet opencv-python-headless numpy
 fi
-cargo build --quiet --release -p mrocs-bench --bin vision_pipeline --manifest-path "$root/Cargo.toml"
-results=()
+cargo build --quiet --release -p mrocs -p mrocs-bench --manifest-path "$root/Cargo.toml"
+mrocs="$root/target/release/mrocs"
+
+files=("$@")
+if ((${#files[@]} == 0)); then
+  footage="$scratch/footage"
+  if [ ! -f "$footage/field/manifest.json" ]; then
+    echo "rendering the footage into $footage (once)" >&2
+    "$mrocs" eval --condition field --split dev --per-class 2 --method robust \
+      --save-videos "$footage/field" >/dev/null
+  fi
+  if [ ! -f "$footage/independent/manifest.json" ]; then
+    "$venv/bin/python" "$here/python/field_render.py" "$footage/independent" \
+      --per-class 1 --seed 5 >/dev/null
+  fi
+  files=("$footage"/field/*.mp4 "$footage"/independent/*.mp4)
+fi
+
+seconds() { # command...: its wall time in seconds, its output discarded
+  python3 -c 'import subprocess, sys, time
+start = time.perf_counter()
+subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL, check=True)
+print(f"{time.perf_counter() - start:.4f}")' "$@"
+}
+
+echo "whole process on ${#files[@]} files (three interleaved rounds, best per file):"
+results=$(mktemp)
+trap 'rm -f "$results"' EXIT
 for _ in 1 2 3; do
-  while IFS= read -r line; do results+=("$line"); done < <("$root/target/release/vision_pipeline")
-  results+=("$("$venv/bin/python" "$here/python/opencv_pipeline.py")")
+  for f in "${files[@]}"; do
+    echo "mrocs $f $(seconds "$mrocs" recognize "$f")" >>"$results"
+    echo "opencv $f $(seconds "$venv/bin/python" "$here/python/opencv_recognise.py" "$f")" >>"$results"
+  done
 done
-printf '%s\n' "${results[@]}" | python3 -c '
+python3 - "$results" "${#files[@]}" <<'EOF'
+import collections, sys
+best = collections.defaultdict(dict)
+for line in open(sys.argv[1]):
+    impl, path, t = line.split()
+    best[impl][path] = min(best[impl].get(path, float("inf")), float(t))
+total = {impl: sum(v.values()) for impl, v in best.items()}
+print(f"  mrocs recognize (robust)   {total['mrocs']:7.2f} s")
+print(f"  OpenCV script (paper)      {total['opencv']:7.2f} s")
+print(f"  ratio                      {total['opencv'] / total['mrocs']:7.2f}x")
+EOF
+
+echo "per frame, one thread, decoded into memory, best of 3:"
+{
+  "$root/target/release/vision_footage" "${files[@]}"
+  "$venv/bin/python" "$here/python/opencv_footage.py" "${files[@]}"
+} | python3 -c '
 import json, sys
-best = {}
-for line in sys.stdin:
-    r = json.loads(line)
-    key = (r["impl"], r["pipeline"])
-    best[key] = max(best.get(key, 0.0), r["fps"])
-cv = [v for (i, p), v in best.items() if i.startswith("opencv")][0]
-print("per-frame pipeline, 640x360, one thread, best of 3 interleaved runs:")
-for (impl, pipeline), fps in sorted(best.items()):
-    print(f"  {impl:18s} {pipeline:22s} {fps:8.1f} fps  ({fps / cv:.2f}x OpenCV)")
+rows = [json.loads(line) for line in sys.stdin]
+cv = {r["pipeline"]: r["fps"] for r in rows if r["impl"].startswith("opencv")}
+base = cv["mog2-colour+medianBlur7+or"]
+print(f"  ({rows[0][\"frames\"]} frames in {rows[0][\"files\"]} files)")
+for r in rows:
+    print(f"  {r[\"impl\"]:14s} {r[\"pipeline\"]:28s} {r[\"fps\"]:8.1f} fps  ({r[\"fps\"] / base:.2f}x OpenCV colour, {r[\"fps\"] / cv[\"mog2-grey+medianBlur7+or\"]:.2f}x grey)")
 '

@@ -377,9 +377,16 @@ def fly(kind, size, fps, rng, reach):
         period = 2 * math.pi * r / vmax
         n = int(period * fps)
         pos = np.array([rx, 0.0])
-        for i in range(n + int(0.5 * fps)):
-            a = min(1.0, i / n) * 2 * math.pi
+        for i in range(n):
+            a = i / n * 2 * math.pi
             chase((rx * math.cos(a), ry * math.sin(a)), 1)
+        # The setpoint runs at the speed limit, so the drone lags it: it flies on
+        # to the start (a dancer completes its loop), then holds there briefly.
+        for _ in range(3 * fps):
+            if np.linalg.norm(pos - (rx, 0.0)) < 0.02 * r:
+                break
+            chase((rx, 0.0), 1)
+        chase((rx, 0.0), int(rng.uniform(0.3, 0.8) * fps))
     elif kind == "hover":
         chase((0.0, 0.0), int(rng.uniform(5, 8) * fps))
     elif kind == "line":

@@ -159,7 +159,15 @@ fn decode_container<P: Picture>(
         .best(ffmpeg::media::Type::Video)
         .with_context(|| format!("{} has no video stream", path.display()))?;
     let index = stream.index();
-    let context = ffmpeg::codec::context::Context::from_parameters(stream.parameters())?;
+    let mut context = ffmpeg::codec::context::Context::from_parameters(stream.parameters())?;
+    // A file has no latency to keep (unlike the live stream): a second decoding
+    // thread lets the operating system spread decoding, stabilising and the rest
+    // of the recogniser over both cores rather than queueing them on one.
+    context.set_threading(ffmpeg::threading::Config {
+        kind: ffmpeg::threading::Type::Frame,
+        count: 2,
+        safe: true,
+    });
     let mut decoder = context.decoder().video()?;
     let mut summary = DecodeSummary {
         container: input.format().name().to_owned(),

@@ -120,6 +120,19 @@ impl Homography {
             .fold(0.0, f64::max)
     }
 
+    /// The in-plane rotation (radians, clockwise in the image) and the scale
+    /// this homography applies around point `c`: its local similarity part.
+    pub fn rotation_and_scale_at(&self, c: [f64; 2]) -> (f64, f64) {
+        let o = self.apply(c);
+        let x = self.apply([c[0] + 1.0, c[1]]);
+        let y = self.apply([c[0], c[1] + 1.0]);
+        let (a, b) = (x[0] - o[0], x[1] - o[1]);
+        let (d, e) = (y[0] - o[0], y[1] - o[1]);
+        let angle = (b - d).atan2(a + e);
+        let scale = (a * e - b * d).abs().sqrt();
+        (angle, scale)
+    }
+
     pub fn is_finite(&self) -> bool {
         self.0.iter().all(|v| v.is_finite())
     }
@@ -161,6 +174,14 @@ pub fn rotation_homography(f: f64, c: [f64; 2], pitch: f64, yaw: f64, roll: f64)
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn a_similarity_reports_its_rotation_and_scale() {
+        let h = Homography::similarity(1.1, 0.2, [100.0, 50.0], [3.0, -4.0]);
+        let (angle, scale) = h.rotation_and_scale_at([20.0, 30.0]);
+        assert!((angle - 0.2).abs() < 1e-9, "{angle}");
+        assert!((scale - 1.1).abs() < 1e-9, "{scale}");
+    }
 
     fn close(a: [f64; 2], b: [f64; 2], tol: f64) -> bool {
         (a[0] - b[0]).abs() < tol && (a[1] - b[1]).abs() < tol

@@ -33,6 +33,12 @@ pub struct PathConfig {
     pub min_detections: usize,
     /// The largest blobs of a frame kept (the rest are specks).
     pub blobs_per_frame: usize,
+    /// Spliced candidates tried at most (see [`swaps`]).
+    pub max_swaps: usize,
+    /// Staying within this many pixels of a point is standing still...
+    pub still_radius: f64,
+    /// ...and standing still for more frames than this earns nothing.
+    pub max_still: u32,
 }
 
 impl Default for PathConfig {
@@ -47,6 +53,9 @@ impl Default for PathConfig {
             paths: 6,
             min_detections: 10,
             blobs_per_frame: 24,
+            max_swaps: 64,
+            still_radius: 4.0,
+            max_still: 45,
         }
     }
 }
@@ -82,6 +91,78 @@ pub struct Path {
     pub points: Vec<TrackPoint>,
     /// Its rank in the search (0: found first).
     pub rank: usize,
+    /// For a path spliced from two (see [`swaps`]): the other path's rank and the
+    /// frame where this one takes over from it.
+    pub swap: Option<(usize, u64)>,
+}
+
+impl Path {
+    fn end(&self) -> u64 {
+        self.start + self.points.len() as u64
+    }
+
+    fn at(&self, frame: u64) -> Option<&TrackPoint> {
+        let i = frame.checked_sub(self.start)?;
+        self.points.get(i as usize)
+    }
+}
+
+/// Where two paths met closely enough to have swapped objects: the frame of
+/// closest approach in every run of frames they spent within `radius` pixels.
+fn meetings(a: &Path, b: &Path, radius: f64) -> Vec<u64> {
+    let mut out = Vec::new();
+    let mut closest: Option<(f64, u64)> = None;
+    for f in a.start.max(b.start)..a.end().min(b.end()) {
+        let (Some(p), Some(q)) = (a.at(f), b.at(f)) else {
+            continue;
+        };
+        let d = (p.x - q.x).hypot(p.y - q.y);
+        if d <= radius {
+            if closest.is_none_or(|(best, _)| d < best) {
+                closest = Some((d, f));
+            }
+        } else if let Some((_, at)) = closest.take() {
+            out.push(at);
+        }
+    }
+    out.extend(closest.map(|(_, at)| at));
+    out
+}
+
+/// Where two objects cross (a second drone through the dance), the search may
+/// follow one up to the crossing and the other after it: every pair of paths
+/// that met is also tried the other way, each one's beginning with the
+/// other's end.
+fn swaps(paths: &[Path], radius: f64, limit: usize) -> Vec<Path> {
+    let mut out = Vec::new();
+    for a in paths {
+        for b in paths {
+            if a.rank == b.rank || a.swap.is_some() || b.swap.is_some() {
+                continue;
+            }
+            for at in meetings(a, b, radius) {
+                if out.len() == limit {
+                    return out;
+                }
+                let head = &a.points[..(at - a.start) as usize];
+                let tail = &b.points[(at - b.start) as usize..];
+                // Each side brings a good part of the whole: a few frames of
+                // another path only cut this one short (one lobe of a
+                // figure-eight closes on itself).
+                let total = head.len() + tail.len();
+                if head.len().min(tail.len()) * 5 < total {
+                    continue;
+                }
+                out.push(Path {
+                    start: a.start,
+                    points: head.iter().chain(tail).copied().collect(),
+                    rank: a.rank,
+                    swap: Some((b.rank, at)),
+                });
+            }
+        }
+    }
+    out
 }
 
 /// One DP node's best way here.
@@ -91,6 +172,10 @@ struct Best {
     /// The previous node (frame, blob), if the path did not start here.
     from: Option<(usize, usize)>,
     velocity: [f64; 2],
+    /// Where the path was when it last moved away by `still_radius`, and the
+    /// frames since.
+    anchor: [f64; 2],
+    still: u32,
 }
 
 /// The best few disjoint paths (see the module notes), best first.
@@ -128,6 +213,8 @@ fn one_path(
                     score: f64::NEG_INFINITY,
                     from: None,
                     velocity: [0.0; 2],
+                    anchor: [0.0; 2],
+                    still: 0,
                 };
                 f.len()
             ]
@@ -145,6 +232,8 @@ fn one_path(
                 score: 1.0,
                 from: None,
                 velocity: [0.0; 2],
+                anchor: here,
+                still: 0,
             };
             for k in 1..=config.max_gap.min(f) {
                 let g = f - k;
@@ -160,9 +249,21 @@ fn one_path(
                     if stray > 2.0 {
                         continue;
                     }
-                    let score = prev.score - gap - config.stray_cost * stray * stray + 1.0;
+                    let v = [(here[0] - p[0]) / kk, (here[1] - p[1]) / kk];
+                    let (anchor, still) = if (here[0] - prev.anchor[0])
+                        .hypot(here[1] - prev.anchor[1])
+                        < config.still_radius
+                    {
+                        (prev.anchor, prev.still + k as u32)
+                    } else {
+                        (here, 0)
+                    };
+                    // A dancer pauses at its corners, but keeps moving: a blob
+                    // that stays put for longer is residue (a flickering edge),
+                    // or a drone hovering, and earns nothing more.
+                    let earned = if still > config.max_still { 0.0 } else { 1.0 };
+                    let score = prev.score - gap - config.stray_cost * stray * stray + earned;
                     if score > b.score {
-                        let v = [(here[0] - p[0]) / kk, (here[1] - p[1]) / kk];
                         // Velocity follows the measurements, smoothed.
                         let mut velocity = [
                             0.5 * prev.velocity[0] + 0.5 * v[0],
@@ -176,6 +277,8 @@ fn one_path(
                             score,
                             from: Some((g, i)),
                             velocity,
+                            anchor,
+                            still,
                         };
                     }
                 }
@@ -220,6 +323,7 @@ fn to_path(frames: &[Vec<[f64; 2]>], nodes: &[(usize, usize)], rank: usize) -> P
         start: nodes.first().map_or(0, |n| n.0 as u64),
         points,
         rank,
+        swap: None,
     }
 }
 
@@ -236,6 +340,8 @@ pub struct Decision {
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Candidate {
     pub rank: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub swap: Option<(usize, u64)>,
     pub start: u64,
     pub frames: usize,
     pub seen: usize,
@@ -256,10 +362,19 @@ pub fn decide(
     config: &ClassifierConfig,
     expected: Option<([f64; 2], f64)>,
 ) -> Decision {
-    let judged: Vec<(Path, Classification)> = best_paths(det, paths)
+    let mut found = best_paths(det, paths);
+    let spliced = swaps(&found, 2.0 * paths.tolerance, paths.max_swaps);
+    found.extend(spliced);
+    let judged: Vec<(Path, Classification)> = found
         .into_iter()
         .map(|p| {
-            let c = classify_loop(&p.points, config);
+            // A splice is an extra guess, so it must be a clean loop to count
+            // (two paths joined can make a figure-eight look closed).
+            let strict = ClassifierConfig {
+                min_solidity: config.min_solidity.max(0.7),
+                ..*config
+            };
+            let c = classify_loop(&p.points, if p.swap.is_some() { &strict } else { config });
             (p, c)
         })
         .collect();
@@ -277,6 +392,7 @@ pub fn decide(
         .iter()
         .map(|(p, c)| Candidate {
             rank: p.rank,
+            swap: p.swap,
             start: p.start,
             frames: p.points.len(),
             seen: seen(p),
@@ -367,15 +483,53 @@ mod tests {
         );
         let path = d.path.unwrap();
         assert_eq!(path.points.len(), n);
-        // The dancer's 210 detections; a speck at the pillar's edge, a few pixels
-        // off the path during the gap, may join them.
-        let seen = path.points.iter().filter(|p| p.visible).count();
-        assert!((n - 30..n - 25).contains(&seen), "{seen}");
-        // The hovering drone has its own path, and it is no dance.
+        // The dancer's 210 detections; specks at the pillar's edge and the
+        // hovering drone beside it may join them during the gap, but the path is
+        // on the square wherever the dancer is seen.
+        let seen: Vec<&TrackPoint> = path.points.iter().filter(|p| p.visible).collect();
+        assert!((n - 30..=n).contains(&seen.len()), "{}", seen.len());
+        let off = (0..n)
+            .filter(|i| !(75..105).contains(i))
+            .filter(|&i| {
+                let (p, q) = (path.points[i], square(i, n));
+                p.visible && (p.x - q[0]).hypot(p.y - q[1]) > 25.0
+            })
+            .count();
+        assert_eq!(off, 0);
+        // The hovering drone is no dance.
         assert!(
             d.candidates
                 .iter()
-                .any(|c| c.seen == n && c.pattern == Pattern::None)
+                .filter(|c| c.rank != path.rank)
+                .all(|c| c.pattern == Pattern::None)
+        );
+    }
+
+    #[test]
+    fn a_blob_that_stays_put_does_not_lure_the_dance_away() {
+        // Halfway along its second side the dancer passes a flickering edge that
+        // is detected, still, from then on and for longer than the dance lasts.
+        let config = PathConfig::default();
+        let mut det = Detections::default();
+        let n = 240;
+        let residue = [square(100, n)[0] + 12.0, square(100, n)[1]];
+        for i in 0..400 {
+            let mut frame = Vec::new();
+            if i < n {
+                frame.push(blob(square(i, n)));
+            }
+            if i >= 100 {
+                let wobble = if i % 2 == 0 { 0.6 } else { -0.6 };
+                frame.push(blob([residue[0] + wobble, residue[1]]));
+            }
+            det.push(Some(&frame), &config);
+        }
+        let d = decide(&det, &config, &ClassifierConfig::default(), None);
+        assert_eq!(
+            d.classification.pattern,
+            Pattern::Rectangle,
+            "{:#?}",
+            d.candidates
         );
     }
 
@@ -398,6 +552,60 @@ mod tests {
             "{:#?}",
             d.candidates
         );
+    }
+
+    fn path_of(rank: usize, start: u64, points: impl Iterator<Item = [f64; 2]>) -> Path {
+        Path {
+            start,
+            points: points.map(|p| TrackPoint::seen(p[0], p[1])).collect(),
+            rank,
+            swap: None,
+        }
+    }
+
+    #[test]
+    fn paths_that_swapped_objects_at_a_crossing_are_spliced_back() {
+        // The search followed the dancer's square to frame 150, then a passer
+        // that crossed it there; the other path is the passer until 150 and the
+        // rest of the square after.
+        let n = 240;
+        let passer = |i: usize| {
+            [
+                square(150, n)[0] + 2.0 * (i as f64 - 150.0),
+                square(150, n)[1],
+            ]
+        };
+        let a = path_of(
+            0,
+            0,
+            (0..n).map(|i| if i < 150 { square(i, n) } else { passer(i) }),
+        );
+        let b = path_of(
+            1,
+            100,
+            (100..n).map(|i| if i < 150 { passer(i) } else { square(i, n) }),
+        );
+        assert_eq!(meetings(&a, &b, 20.0).len(), 1);
+        let spliced = swaps(&[a.clone(), b], 20.0, 8);
+        let whole = spliced
+            .iter()
+            .find(|p| p.rank == 0)
+            .expect("the first path's beginning with the second's end");
+        assert_eq!(whole.swap.map(|s| s.1), Some(150));
+        assert_eq!(whole.points.len(), n);
+        let c = classify_loop(&whole.points, &ClassifierConfig::default());
+        assert_eq!(c.pattern, Pattern::Rectangle);
+        assert_eq!(
+            classify_loop(&a.points, &ClassifierConfig::default()).pattern,
+            Pattern::None
+        );
+    }
+
+    #[test]
+    fn paths_that_never_meet_are_not_spliced() {
+        let a = path_of(0, 0, (0..100).map(|i| [i as f64, 10.0]));
+        let b = path_of(1, 0, (0..100).map(|i| [i as f64, 100.0]));
+        assert!(swaps(&[a, b], 20.0, 8).is_empty());
     }
 
     #[test]

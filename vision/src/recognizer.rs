@@ -45,8 +45,13 @@ impl Method {
 pub struct Outcome {
     pub pattern: Pattern,
     pub method: Method,
-    /// 0.5 at a decision boundary, 1 deep inside a class.
+    /// The robust method: the calibrated probability that the verdict is right.
+    /// The paper's: 0.5 at an Extent boundary, 1 in the middle of a range.
     pub confidence: f64,
+    /// The robust method: how far the decisive feature was from its threshold,
+    /// 0..1 (what the confidence is calibrated from).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub margin: Option<f64>,
     /// The Extent of the largest filled region of the fused mask (the paper's
     /// feature, reported by both methods).
     pub extent: Option<f64>,
@@ -72,6 +77,7 @@ impl Outcome {
             pattern: Pattern::None,
             method,
             confidence: 1.0,
+            margin: None,
             extent: None,
             trajectory: None,
             reason: Some("no frames"),
@@ -259,6 +265,7 @@ impl Recognizer {
                 Outcome {
                     pattern: c.pattern,
                     confidence: c.confidence,
+                    margin: Some(c.margin),
                     extent,
                     trajectory: Some(c.features),
                     reason: c.reason,

@@ -64,14 +64,21 @@ pub struct Features {
     /// was seen: a dancer moves continuously, a track pieced together from
     /// jumps between scattered blobs does not.
     pub continuity: f64,
+    /// The path's spread across its main axis over its spread along it (1 for a
+    /// circle, 0 for a line).
+    pub thickness: f64,
 }
 
 /// A decision and why.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Classification {
     pub pattern: Pattern,
-    /// 0..1: how far inside its class's thresholds the decisive feature was.
+    /// The probability that the decision is right, from [`Classification::margin`]
+    /// (see [`calibrated`]).
     pub confidence: f64,
+    /// 0..1: how far inside its class's thresholds the decisive feature was (a
+    /// shape), or how far past its threshold the rejecting one (`none`).
+    pub margin: f64,
     pub features: Features,
     /// For `none`: which test rejected it.
     pub reason: Option<&'static str>,
@@ -103,6 +110,11 @@ pub struct ClassifierConfig {
     /// The largest [`Features::triangle_residual`] of a triangle (looser: its
     /// inscribed triangle cuts its rounded corners deeper).
     pub triangle_edge_residual: f64,
+    /// A straight-sided quadrilateral at least this triangular is a triangle
+    /// with a corner cut off, not a rectangle.
+    pub blunted_triangle: f64,
+    /// The least [`Features::thickness`] of a dance.
+    pub min_thickness: f64,
 }
 
 impl Default for ClassifierConfig {
@@ -122,6 +134,8 @@ impl Default for ClassifierConfig {
             circle_residual: 0.15,
             edge_residual: 0.12,
             triangle_edge_residual: 0.17,
+            blunted_triangle: 0.65,
+            min_thickness: 0.2,
         }
     }
 }
@@ -207,26 +221,39 @@ pub fn classify(track: &[TrackPoint], config: &ClassifierConfig) -> Classificati
         occluded: 1.0 - visible.len() as f64 / track.len().max(1) as f64,
         ..Features::default()
     };
-    let none = |f: Features, reason| Classification {
+    // How far past its threshold the rejecting feature was, 0 (just) to 1 (far).
+    let beyond = |v: f64, limit: f64, far: f64| ((v - limit) / (far - limit)).clamp(0.0, 1.0);
+    let none = |f: Features, reason, margin: f64| Classification {
         pattern: Pattern::None,
-        confidence: 1.0,
+        confidence: calibrated(Pattern::None, margin),
+        margin,
         features: f,
         reason: Some(reason),
     };
     if visible.len() < config.min_points {
-        return none(f, "too few points");
+        let margin = beyond(-(visible.len() as f64), -(config.min_points as f64), 0.0);
+        return none(f, "too few points", margin);
     }
     if f.occluded > config.max_occluded {
-        return none(f, "mostly unseen");
+        return none(
+            f,
+            "mostly unseen",
+            beyond(f.occluded, config.max_occluded, 1.0),
+        );
     }
     f.continuity = continuity(track);
     if f.continuity < config.min_continuity {
-        return none(f, "not a continuous path");
+        let margin = beyond(-f.continuity, -config.min_continuity, 0.0);
+        return none(f, "not a continuous path", margin);
     }
     let (lo, hi) = bounds(&visible);
     f.size = (hi[0] - lo[0]).hypot(hi[1] - lo[1]);
     if f.size < config.min_size {
-        return none(f, "too small: hovering");
+        return none(
+            f,
+            "too small: hovering",
+            beyond(-f.size, -config.min_size, 0.0),
+        );
     }
     let path_length: f64 = visible.windows(2).map(|w| dist(w[0], w[1])).sum();
     let gap = dist(visible[visible.len() - 1], visible[0]);
@@ -241,23 +268,36 @@ pub fn classify(track: &[TrackPoint], config: &ClassifierConfig) -> Classificati
         config.max_closure_gap
     };
     if f.closure_gap > max_gap {
-        return none(f, "not closed");
+        return none(
+            f,
+            "not closed",
+            beyond(f.closure_gap, max_gap, 3.0 * max_gap),
+        );
     }
     let smooth = smoothed(&resample(&visible, RESAMPLED), 0.012 * RESAMPLED as f64);
     f.winding = winding(&smooth).to_degrees();
     if f.winding.abs() < config.min_winding || f.winding.abs() > config.max_winding {
-        return none(f, "not a simple loop");
+        let off = (config.min_winding - f.winding.abs()).max(f.winding.abs() - config.max_winding);
+        return none(f, "not a simple loop", beyond(off, 0.0, 180.0));
     }
     let hull = convex_hull(&smooth);
     let hull_area = polygon_area(&hull).abs();
     if hull_area <= 0.0 {
-        return none(f, "degenerate");
+        return none(f, "degenerate", 1.0);
+    }
+    f.thickness = thickness(&smooth);
+    if f.thickness < config.min_thickness {
+        // A sliver: out along a line and back along another (two drones
+        // crossing, joined where they met), not a shape seen even at 60°.
+        let margin = beyond(-f.thickness, -config.min_thickness, 0.0);
+        return none(f, "too thin", margin);
     }
     f.solidity = polygon_area(&smooth).abs() / hull_area;
     let (hlo, hhi) = bounds(&hull);
     f.extent = hull_area / ((hhi[0] - hlo[0]) * (hhi[1] - hlo[1])).max(1e-9);
     if f.solidity < config.min_solidity {
-        return none(f, "crosses itself");
+        let margin = beyond(-f.solidity, -config.min_solidity, 0.0);
+        return none(f, "crosses itself", margin);
     }
     let sparse = thin(&hull, 96);
     let (tri_area, tri) = max_inscribed_triangle(&sparse);
@@ -277,29 +317,88 @@ pub fn classify(track: &[TrackPoint], config: &ClassifierConfig) -> Classificati
     let triangle_like = (f.triangularity >= config.triangle
         || (f.triangularity >= 0.6 && f.triangularity / f.quadrilaterality.max(1e-9) >= 0.75))
         && f.triangle_residual <= config.triangle_edge_residual;
-    let (pattern, confidence) = if triangle_like {
+    let (pattern, margin) = if triangle_like {
         (Pattern::Triangle, scaled(f.triangularity, 0.6, 1.0))
     } else if f.quadrilaterality >= config.quadrilateral && f.quad_residual <= config.edge_residual
     {
-        (
-            Pattern::Rectangle,
-            scaled(f.quadrilaterality, config.quadrilateral, 1.0),
-        )
+        // Straight sides. A rectangle seen up to 60° off-axis keeps its
+        // triangularity under about 0.6 (a trapezoid's is its long side's share
+        // of the two parallel ones); a triangle with a corner cut off (by a
+        // pillar, or rounding) is a quadrilateral with a far higher one.
+        if f.triangularity >= config.blunted_triangle {
+            (Pattern::Triangle, scaled(f.triangularity, 0.6, 1.0))
+        } else {
+            (
+                Pattern::Rectangle,
+                scaled(f.quadrilaterality, config.quadrilateral, 1.0),
+            )
+        }
     } else if f.ellipse_residual <= config.circle_residual {
         (
             Pattern::Circle,
             1.0 - scaled(f.ellipse_residual, 0.0, config.circle_residual),
         )
     } else {
-        return none(f, "no shape fits");
+        // A simple closed loop that is no shape: rejected only by how badly a
+        // conic fits it, the least certain of the rejections.
+        let margin = beyond(
+            f.ellipse_residual,
+            config.circle_residual,
+            3.0 * config.circle_residual,
+        );
+        return none(f, "no shape fits", margin);
     };
     Classification {
         pattern,
-        confidence: 0.5 + 0.5 * confidence,
+        confidence: calibrated(pattern, margin),
+        margin,
         features: f,
         reason: None,
     }
 }
+
+/// See [`Features::thickness`]: the square root of the ratio of the points'
+/// covariance eigenvalues.
+fn thickness(points: &[[f64; 2]]) -> f64 {
+    let n = points.len().max(1) as f64;
+    let c = points
+        .iter()
+        .fold([0.0; 2], |a, p| [a[0] + p[0] / n, a[1] + p[1] / n]);
+    let (mut xx, mut xy, mut yy) = (0.0, 0.0, 0.0);
+    for p in points {
+        let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
+        xx += dx * dx;
+        xy += dx * dy;
+        yy += dy * dy;
+    }
+    let mean = (xx + yy) / 2.0;
+    let spread = (((xx - yy) / 2.0).powi(2) + xy * xy).sqrt();
+    let (major, minor) = (mean + spread, (mean - spread).max(0.0));
+    if major <= 0.0 {
+        return 0.0;
+    }
+    (minor / major).sqrt()
+}
+
+/// The probability that a decision with this [`Classification::margin`] is
+/// right: a logistic curve per kind of decision (a shape, or `none`), fitted to
+/// the development seeds' verdicts (`mrocs eval --split dev`, the field and
+/// real-like conditions; docs/vision.md, "Confidence"). The test seeds report
+/// how well it holds.
+pub fn calibrated(pattern: Pattern, margin: f64) -> f64 {
+    let (bias, slope) = if pattern == Pattern::None {
+        NONE_CALIBRATION
+    } else {
+        SHAPE_CALIBRATION
+    };
+    1.0 / (1.0 + (-(bias + slope * margin.clamp(0.0, 1.0))).exp())
+}
+
+// `python3 bench/python/fit_calibration.py` on the dev trials of 2026-12-15 (field
+// seeds 1 and 2, the independent renderer's seed 11, real-like seeds 1 and 99,
+// simulation-like seed 1): 209 shape verdicts, none wrong; 79 `none`, 7 wrong.
+const SHAPE_CALIBRATION: (f64, f64) = (3.33, 2.09);
+const NONE_CALIBRATION: (f64, f64) = (0.63, 2.61);
 
 /// See [`Features::continuity`]: steps between consecutive seen points count as
 /// continuous when they are at most three times the typical step per frame

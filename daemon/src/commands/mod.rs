@@ -3,7 +3,7 @@
 pub mod control;
 mod demo;
 mod drone;
-mod eval;
+pub mod eval;
 mod navdata;
 mod recognize;
 mod sim;

@@ -49,6 +49,12 @@ pub struct StabiliserConfig {
     /// The focal length the attitude prior assumes, as a share of the frame width
     /// (the AR.Drone 2.0 front camera: about 0.8 near the centre).
     pub focal: f64,
+    /// A hovering camera's view of the canvas can turn by at most this much in
+    /// the image plane (radians)...
+    pub max_roll: f64,
+    /// ...and grow or shrink by at most this factor: an estimate beyond is a
+    /// misalignment (a featureless sky or floor lets one drift), not a motion.
+    pub max_zoom: f64,
 }
 
 impl Default for StabiliserConfig {
@@ -61,6 +67,8 @@ impl Default for StabiliserConfig {
             max_jump: 0.08,
             rekey_after_failures: 15,
             focal: 0.8,
+            max_roll: 8f64.to_radians(),
+            max_zoom: 1.12,
         }
     }
 }
@@ -153,6 +161,17 @@ impl Stabiliser {
         self.attitude = attitude;
         let predicted = turn.then_after(&self.frame_from_key);
         let corners = corners(w, h);
+        let centre = [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0];
+        let canvas_from_key = key.canvas_from_key;
+        let key_from_canvas = canvas_from_key.inverse().unwrap_or_default();
+        let plausible = |frame_from_key: &Homography| {
+            let (roll, zoom) = frame_from_key
+                .then_after(&key_from_canvas)
+                .rotation_and_scale_at(centre);
+            roll.abs() <= self.config.max_roll
+                && zoom <= self.config.max_zoom
+                && zoom >= 1.0 / self.config.max_zoom
+        };
         let estimate = align::align(&key.template, &self.pyramid, predicted, &self.config.align)
             .filter(|a| {
                 a.inliers >= self.config.min_inliers
@@ -160,6 +179,7 @@ impl Stabiliser {
                         .then_after(&predicted.inverse().unwrap_or_default())
                         .max_displacement(&corners)
                         <= self.config.max_jump * w as f64
+                    && plausible(&a.homography)
             });
         let (frame_from_key, aligned, inliers) = match estimate {
             Some(a) => {
@@ -171,12 +191,9 @@ impl Stabiliser {
                 (predicted, false, 0.0)
             }
         };
-        let canvas_from_key = key.canvas_from_key;
         self.frame_from_key = frame_from_key;
         let key_from_frame = frame_from_key.inverse().unwrap_or_default();
-        let frame_from_canvas =
-            frame_from_key.then_after(&canvas_from_key.inverse().unwrap_or_default());
-        let centre = [(w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0];
+        let frame_from_canvas = frame_from_key.then_after(&key_from_canvas);
         let drifted =
             key_from_frame.max_displacement(&[centre]) > self.config.rekey_shift * w as f64;
         let lost = self.failures >= self.config.rekey_after_failures;
@@ -270,6 +287,28 @@ mod tests {
         }
         assert!(rekeys >= 2, "{rekeys} keyframes");
         assert!(worst < 0.6, "worst error {worst:.2} px");
+    }
+
+    #[test]
+    fn a_view_turned_further_than_a_hovering_camera_can_is_refused() {
+        // Rolled by 4° a step: 4° and 8° are motions, 12° is past what a hovering
+        // drone's camera does and must be a misalignment (as a featureless sky
+        // lets one drift), so the last plausible place is kept.
+        let mut s = Stabiliser::new(StabiliserConfig::default());
+        let deg = f64::to_radians;
+        s.push(&view(0.0, 0.0, 0.0), None);
+        let mut aligned = Vec::new();
+        for roll in [2.0, 4.0, 6.0, 7.5, 10.0, 12.0] {
+            let m = s.push(&view(0.0, 0.0, deg(roll)), None);
+            let (angle, _) = m.frame_from_canvas.rotation_and_scale_at([319.5, 179.5]);
+            assert!(
+                angle.abs() <= deg(8.0) + 1e-9,
+                "{roll}°: {}",
+                angle.to_degrees()
+            );
+            aligned.push(m.aligned);
+        }
+        assert_eq!(aligned, [true, true, true, true, false, false]);
     }
 
     #[test]

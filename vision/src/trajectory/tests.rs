@@ -143,6 +143,46 @@ fn rounded_corners() {
 }
 
 #[test]
+fn none_a_sliver_out_along_one_line_and_back_along_another() {
+    // What a path following one drone across the picture and another back
+    // looks like: a closed, simple, straight-sided but hair-thin loop.
+    let sliver = along(&[[60.0, 130.0], [420.0, 110.0], [425.0, 160.0]], 300);
+    check_none(&track(&sliver), "sliver");
+    let c = classify(&track(&sliver), &ClassifierConfig::default());
+    assert_eq!(c.reason, Some("too thin"));
+    // A 2:1 rectangle seen 60° off-axis is thin too, but not that thin.
+    let wide: Vec<[f64; 2]> = along(&outline(Shape::Rectangle, 0.0), 300)
+        .into_iter()
+        .map(|p| [p[0], CENTRE[1] + (p[1] - CENTRE[1]) * 0.25])
+        .collect();
+    check(Shape::Rectangle, &track(&wide), "a 2:1 rectangle at 60°");
+}
+
+#[test]
+fn a_triangle_with_a_corner_cut_off_is_still_a_triangle() {
+    // A pillar or a late turn takes a quarter off one corner: four straight
+    // sides, but nothing a rectangle seen from any angle would make.
+    for rotation in [0.0, 0.7, 2.1] {
+        for cut in [0.15, 0.25] {
+            let t = outline(Shape::Triangle, rotation);
+            let toward = |from: [f64; 2], to: [f64; 2]| {
+                [
+                    from[0] + cut * (to[0] - from[0]),
+                    from[1] + cut * (to[1] - from[1]),
+                ]
+            };
+            let blunted = [t[0], t[1], toward(t[2], t[1]), toward(t[2], t[0])];
+            let pts = along(&blunted, 300);
+            check(
+                Shape::Triangle,
+                &track(&pts),
+                &format!("cut {cut} rot {rotation}"),
+            );
+        }
+    }
+}
+
+#[test]
 fn jitter_and_drift() {
     let mut rng = Rand(11);
     for shape in Shape::ALL {

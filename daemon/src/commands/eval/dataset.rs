@@ -58,7 +58,7 @@ pub enum Attribute {
 }
 
 /// One labelled video, rendered or on disk.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Entry {
     /// Relative to the manifest's folder (rendered entries: where it was saved).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -86,11 +86,15 @@ pub type Truth = Vec<Option<[f64; 2]>>;
 
 pub fn load_truth(path: &Path) -> anyhow::Result<Truth> {
     let text = crate::input::read_text(path, TRUTH_LIMIT)?;
-    serde_json::from_str(&text).with_context(|| format!("{}: not a truth track", path.display()))
+    parse_truth(&text).with_context(|| format!("{}: not a truth track", path.display()))
+}
+
+pub fn parse_truth(text: &str) -> anyhow::Result<Truth> {
+    Ok(serde_json::from_str(text)?)
 }
 
 /// A folder of labelled videos.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
     pub name: String,
     /// Who made the videos and how, in a sentence.
@@ -103,7 +107,14 @@ impl Manifest {
     pub fn load(dir: &Path) -> anyhow::Result<Self> {
         let path = dir.join("manifest.json");
         let text = crate::input::read_text(&path, MANIFEST_LIMIT)?;
-        let manifest: Manifest = serde_json::from_str(&text)
+        Self::parse(&text, &path)
+    }
+
+    /// A manifest's text (`path` names it in errors, and its folder is where the
+    /// videos must be).
+    pub fn parse(text: &str, path: &Path) -> anyhow::Result<Self> {
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let manifest: Manifest = serde_json::from_str(text)
             .with_context(|| format!("{}: not a video manifest", path.display()))?;
         if manifest.videos.is_empty() {
             bail!("{}: lists no videos", path.display());

@@ -4,7 +4,7 @@
 //! for any folder of labelled videos (`--videos DIR`, e.g. made by another
 //! renderer). Development and test seeds are kept apart (`--split`).
 
-mod dataset;
+pub mod dataset;
 mod figures;
 mod report;
 
@@ -27,11 +27,16 @@ pub struct Verdict {
     pub pattern: Pattern,
     pub confidence: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
+    pub margin: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub extent: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reason: Option<&'static str>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub features: Option<vision::trajectory::Features>,
+    /// The paths weighed (robust method), for finding out why.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub candidates: Vec<vision::paths::Candidate>,
 }
 
 impl From<Outcome> for Verdict {
@@ -39,9 +44,11 @@ impl From<Outcome> for Verdict {
         Self {
             pattern: o.pattern,
             confidence: o.confidence,
+            margin: o.margin,
             extent: o.extent,
             reason: o.reason,
             features: o.trajectory,
+            candidates: o.candidates,
         }
     }
 }

@@ -417,9 +417,11 @@ mod tests {
         let verdict = |pattern| Verdict {
             pattern,
             confidence,
+            margin: None,
             extent: None,
             reason: None,
             features: None,
+            candidates: Vec::new(),
         };
         Trial {
             set: "s".into(),
