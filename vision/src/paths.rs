@@ -146,11 +146,14 @@ fn swaps(paths: &[Path], radius: f64, limit: usize) -> Vec<Path> {
                 }
                 let head = &a.points[..(at - a.start) as usize];
                 let tail = &b.points[(at - b.start) as usize..];
-                // Each side brings a good part of the whole: a few frames of
-                // another path only cut this one short (one lobe of a
-                // figure-eight closes on itself).
-                let total = head.len() + tail.len();
-                if head.len().min(tail.len()) * 5 < total {
+                // A swap trades one object's frames for another's; one that loses
+                // much of what this path saw only cuts it short (and one lobe of
+                // a figure-eight closes on itself).
+                let seen = |p: &[TrackPoint]| p.iter().filter(|q| q.visible).count();
+                if head.is_empty()
+                    || tail.is_empty()
+                    || 4 * (seen(head) + seen(tail)) < 3 * seen(&a.points)
+                {
                     continue;
                 }
                 out.push(Path {
@@ -599,6 +602,16 @@ mod tests {
             classify_loop(&a.points, &ClassifierConfig::default()).pattern,
             Pattern::None
         );
+    }
+
+    #[test]
+    fn a_splice_that_would_cut_a_path_short_is_not_tried() {
+        // A short path met this one halfway: taking its end instead would drop
+        // half of what this path saw (and half a figure-eight is a loop).
+        let a = path_of(0, 0, (0..200).map(|i| [i as f64, 50.0]));
+        let b = path_of(1, 95, (95..110).map(|i| [i as f64, 52.0]));
+        assert!(!meetings(&a, &b, 20.0).is_empty());
+        assert!(swaps(&[a, b], 20.0, 8).iter().all(|p| p.rank != 0));
     }
 
     #[test]
