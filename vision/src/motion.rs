@@ -109,6 +109,20 @@ impl Homography {
         s.then_after(self).then_after(&s_inv)
     }
 
+    /// How far apart this and `other` put the corners and the centre of a
+    /// `width`×`height` picture, at most (pixels): how different two estimates
+    /// of a camera's motion look.
+    pub fn distance(&self, other: &Self, width: f64, height: f64) -> f64 {
+        let (x, y) = (width - 1.0, height - 1.0);
+        [[0.0, 0.0], [x, 0.0], [0.0, y], [x, y], [x / 2.0, y / 2.0]]
+            .iter()
+            .map(|&p| {
+                let (q, r) = (self.apply(p), other.apply(p));
+                (q[0] - r[0]).hypot(q[1] - r[1])
+            })
+            .fold(0.0, f64::max)
+    }
+
     /// The largest distance any of the given points moves.
     pub fn max_displacement(&self, points: &[[f64; 2]]) -> f64 {
         points

@@ -443,6 +443,14 @@ mod tests {
         }
     }
 
+    /// The decision on `det`, which must be `pattern`.
+    fn decided(det: &Detections, pattern: Pattern) -> Decision {
+        let config = (PathConfig::default(), ClassifierConfig::default());
+        let d = decide(det, &config.0, &config.1, None);
+        assert_eq!(d.classification.pattern, pattern, "{:#?}", d.candidates);
+        d
+    }
+
     fn square(i: usize, n: usize) -> [f64; 2] {
         // A 120 px square lap, one corner to the next, `n` frames in all.
         let s = 4.0 * i as f64 / n as f64;
@@ -477,13 +485,7 @@ mod tests {
             }
             det.push(Some(&frame), &config);
         }
-        let d = decide(&det, &config, &ClassifierConfig::default(), None);
-        assert_eq!(
-            d.classification.pattern,
-            Pattern::Rectangle,
-            "{:#?}",
-            d.candidates
-        );
+        let d = decided(&det, Pattern::Rectangle);
         let path = d.path.unwrap();
         assert_eq!(path.points.len(), n);
         // The dancer's 210 detections; specks at the pillar's edge and the
@@ -527,13 +529,7 @@ mod tests {
             }
             det.push(Some(&frame), &config);
         }
-        let d = decide(&det, &config, &ClassifierConfig::default(), None);
-        assert_eq!(
-            d.classification.pattern,
-            Pattern::Rectangle,
-            "{:#?}",
-            d.candidates
-        );
+        decided(&det, Pattern::Rectangle);
     }
 
     #[test]

@@ -4,10 +4,8 @@
 //!
 //!   cargo run --release -p mrocs-bench --bin vision_stages -- FILE.mp4
 
-use std::time::Instant;
-
-use ffmpeg_next as ffmpeg;
 use image::GrayImage;
+use mrocs_bench::best_of_3;
 use vision::Mask;
 use vision::background::mog2::{Mog2, Mog2Config, Roles};
 use vision::filter::MajorityFilter;
@@ -17,52 +15,9 @@ use vision::stabilise::warp::warp_into;
 use vision::stabilise::{Stabiliser, StabiliserConfig};
 use vision::tracking::{TrackerConfig, blobs};
 
-fn luma_frames(path: &str) -> Vec<GrayImage> {
-    ardrone::video::h264::init_ffmpeg().expect("ffmpeg");
-    let mut input = ffmpeg::format::input(&path).expect("a video file");
-    let stream = input
-        .streams()
-        .best(ffmpeg::media::Type::Video)
-        .expect("video");
-    let index = stream.index();
-    let context =
-        ffmpeg::codec::context::Context::from_parameters(stream.parameters()).expect("codec");
-    let mut decoder = context.decoder().video().expect("decoder");
-    let mut out = Vec::new();
-    let mut frame = ffmpeg::frame::Video::empty();
-    let mut take = |decoder: &mut ffmpeg::decoder::Video, out: &mut Vec<GrayImage>| {
-        while decoder.receive_frame(&mut frame).is_ok() {
-            let (w, h) = (frame.width(), frame.height());
-            let stride = frame.stride(0);
-            let data = frame.data(0);
-            out.push(GrayImage::from_fn(w, h, |x, y| {
-                image::Luma([data[y as usize * stride + x as usize]])
-            }));
-        }
-    };
-    for (s, packet) in input.packets() {
-        if s.index() == index && decoder.send_packet(&packet).is_ok() {
-            take(&mut decoder, &mut out);
-        }
-    }
-    let _ = decoder.send_eof();
-    take(&mut decoder, &mut out);
-    out
-}
-
-fn best_of_3(mut run: impl FnMut()) -> f64 {
-    (0..3)
-        .map(|_| {
-            let start = Instant::now();
-            run();
-            start.elapsed().as_secs_f64()
-        })
-        .fold(f64::INFINITY, f64::min)
-}
-
 fn main() {
     let path = std::env::args().nth(1).expect("usage: vision_stages FILE");
-    let frames = luma_frames(&path);
+    let frames = mrocs_bench::decode_video(&path, false).luma;
     let n = frames.len();
     let (w, h) = (frames[0].width() as usize, frames[0].height() as usize);
     let ms = |s: f64| 1000.0 * s / n as f64;

@@ -517,19 +517,7 @@ mod tests {
     }
 
     fn error(a: &Homography, b: &Homography) -> f64 {
-        [
-            [20.0, 20.0],
-            [300.0, 20.0],
-            [20.0, 160.0],
-            [300.0, 160.0],
-            [160.0, 90.0],
-        ]
-        .iter()
-        .map(|&p| {
-            let (q, r) = (a.apply(p), b.apply(p));
-            (q[0] - r[0]).hypot(q[1] - r[1])
-        })
-        .fold(0.0, f64::max)
+        a.distance(b, 320.0, 180.0)
     }
 
     #[test]

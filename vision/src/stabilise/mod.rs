@@ -243,19 +243,7 @@ mod tests {
     }
 
     fn error(a: &Homography, b: &Homography) -> f64 {
-        [
-            [40.0, 40.0],
-            [600.0, 40.0],
-            [40.0, 320.0],
-            [600.0, 320.0],
-            [320.0, 180.0],
-        ]
-        .iter()
-        .map(|&p| {
-            let (q, r) = (a.apply(p), b.apply(p));
-            (q[0] - r[0]).hypot(q[1] - r[1])
-        })
-        .fold(0.0, f64::max)
+        a.distance(b, 640.0, 360.0)
     }
 
     #[test]

@@ -314,31 +314,24 @@ mod tests {
 
     #[test]
     fn dev_and_test_seeds_never_meet() {
-        let mut dev = std::collections::HashSet::new();
-        for seed in 0..2000u64 {
-            for condition in [
-                Condition::SimulationLike,
-                Condition::RealLike,
-                Condition::Field,
-            ] {
-                for actual in Pattern::ALL {
-                    for i in 0..40 {
-                        dev.insert(seed_of(Split::Dev, seed, condition, actual, i));
+        // Every sequence seed of `split` with base seeds `bases`.
+        let seeds = |split, bases: std::ops::Range<u64>| {
+            let mut all = std::collections::HashSet::new();
+            for seed in bases {
+                for condition in [
+                    Condition::SimulationLike,
+                    Condition::RealLike,
+                    Condition::Field,
+                ] {
+                    for actual in Pattern::ALL {
+                        all.extend((0..40).map(|i| seed_of(split, seed, condition, actual, i)));
                     }
                 }
             }
-        }
-        for condition in [
-            Condition::SimulationLike,
-            Condition::RealLike,
-            Condition::Field,
-        ] {
-            for actual in Pattern::ALL {
-                for i in 0..40 {
-                    assert!(!dev.contains(&seed_of(Split::Test, 1, condition, actual, i)));
-                }
-            }
-        }
+            all
+        };
+        let dev = seeds(Split::Dev, 0..2000);
+        assert!(seeds(Split::Test, 1..2).is_disjoint(&dev));
     }
 
     #[test]
