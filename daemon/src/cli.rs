@@ -120,7 +120,7 @@ pub struct DemoArgs {
 /// The simulated weather.
 #[derive(Debug, Clone, Copy, Args)]
 pub struct WindArgs {
-    /// Mean wind speed, m/s (0 to 12), gusting by about a third: the drones lean
+    /// Mean wind speed, m/s (0 to 12), gusting by a fifth: the drones lean
     /// into it and sway with the gusts.
     #[arg(long, value_name = "M_PER_S", default_value_t = 0.0, value_parser = wind_speed)]
     pub wind: f64,

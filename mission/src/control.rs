@@ -58,7 +58,7 @@ pub struct Gains {
 impl Default for Gains {
     fn default() -> Self {
         Self {
-            horizontal: Pid::new(0.5, 0.02, 0.45, 0.1),
+            horizontal: Pid::new(0.8, 0.3, 0.6, 0.5),
             vertical: Pid::new(1.2, 0.0, 0.2, 0.0),
             yaw: Pid::new(1.0, 0.0, 0.0, 0.0),
             feed_forward: 0.28,

@@ -57,8 +57,10 @@ impl Default for FollowerConfig {
             min_watch: 0.0,
             min_confidence: 0.55,
             confirmations: 2,
-            settle_distance: 0.15,
-            settle_time: 1.5,
+            // The recogniser takes out the sway; the follower need only be
+            // roughly on its spot (in gusts it never holds 15 cm).
+            settle_distance: 0.35,
+            settle_time: 1.0,
             magnetometer: false,
         }
     }

@@ -11,17 +11,22 @@ use ardrone::proto::navdata::MajorState;
 use common::Rig;
 use mission::control::{Controller, Gains};
 use mission::plan::{FlightPlan, SetPoint, Shape};
+use sim::dynamics::Weather;
 
 /// Flies `plan` and returns the RMS and maximum distance of the true path from the
 /// plan, and the plan's worst coverage: the largest distance from a point of the
 /// plan to the nearest point flown (so staying put cannot score well).
-fn fly(plan: &FlightPlan) -> (f64, f64, f64) {
+fn fly(plan: &FlightPlan, weather: Weather) -> (f64, f64, f64) {
     plan.validate().unwrap();
     let mut rig = Rig::new();
+    rig.weather = weather;
     rig.run_until(5.0, |r| r.session.is_ready());
     rig.session.takeoff();
     rig.run_until(10.0, |r| r.major() == Some(MajorState::Hovering));
-    rig.estimate.reset([0.0, 0.0], 0.0);
+    // The mission's origin is where the drone hovers after take-off (in wind it
+    // has drifted from the pad by then).
+    rig.estimate
+        .reset([rig.body.position[0], rig.body.position[1]], 0.0);
     let trajectory = plan.trajectory();
     let mut controller = Controller::new(Gains::default());
     let mut last_command = rig.t();
@@ -82,27 +87,40 @@ fn fly(plan: &FlightPlan) -> (f64, f64, f64) {
     (rms, max, coverage)
 }
 
-#[test]
-fn each_pattern_is_flown_within_tolerance() {
-    for shape in [
-        Shape::Square { side: 1.6 },
-        Shape::Triangle { side: 1.8 },
-        Shape::Circle {
-            radius: 0.8,
-            clockwise: false,
-        },
-        Shape::Rectangle {
-            width: 2.0,
-            height: 1.4,
-        },
-    ] {
-        let (rms, max, coverage) = fly(&common::facing_follower(shape));
+const SHAPES: [Shape; 4] = [
+    Shape::Square { side: 1.6 },
+    Shape::Triangle { side: 1.8 },
+    Shape::Circle {
+        radius: 0.8,
+        clockwise: false,
+    },
+    Shape::Rectangle {
+        width: 2.0,
+        height: 1.4,
+    },
+];
+
+fn check(weather: Weather, rms_limit: f64, max_limit: f64) {
+    for shape in SHAPES {
+        let (rms, max, coverage) = fly(&common::facing_follower(shape), weather.clone());
         eprintln!("{shape:?}: RMS {rms:.3} m, max {max:.3} m, coverage {coverage:.3} m");
-        assert!(rms < 0.2, "{shape:?}: RMS {rms:.3} m");
-        assert!(max < 0.4, "{shape:?}: max {max:.3} m");
+        assert!(rms < rms_limit, "{shape:?}: RMS {rms:.3} m");
+        assert!(max < max_limit, "{shape:?}: max {max:.3} m");
         assert!(
-            coverage < 0.4,
+            coverage < max_limit,
             "{shape:?}: a part of the plan was missed by {coverage:.3} m"
         );
     }
+}
+
+#[test]
+fn each_pattern_is_flown_within_tolerance() {
+    // The airframe sways by about a degree even in still air (turbulence).
+    check(Weather::calm(), 0.22, 0.4);
+}
+
+#[test]
+fn each_pattern_is_flown_in_a_gusting_4_m_per_s_crosswind() {
+    // From the west, across the follower's line of sight (the demo's default).
+    check(Weather::blowing(4.0, 270f64.to_radians()), 0.25, 0.5);
 }

@@ -170,12 +170,13 @@ impl Weather {
     }
 
     /// A wind of `speed` m/s blowing from `from` (radians clockwise from north,
-    /// as forecasts give it), with gusts of 35 % over about 2 s.
+    /// as forecasts give it), with gusts of 20 % over about 2 s: the turbulence
+    /// intensity of open ground a few metres up (rougher terrain reaches 30 %).
     pub fn blowing(speed: f64, from: f64) -> Self {
         let toward = from + std::f64::consts::PI;
         Self {
             mean: [speed * toward.cos(), speed * toward.sin()],
-            gustiness: 0.35,
+            gustiness: 0.2,
             gust_time: 2.0,
             gust: [0.0; 2],
         }

@@ -10,8 +10,9 @@ use ardrone::proto::session::{Port, Session, SessionConfig};
 use mission::estimate::DeadReckoning;
 use mission::forager::Command;
 use mission::plan::{FlightPlan, Plane, Shape};
-use sim::dynamics::Body;
+use sim::dynamics::{Body, Weather};
 use sim::firmware::{Firmware, FirmwareConfig};
+use sim::rng::Rng;
 
 const STEP: Duration = Duration::from_millis(5);
 
@@ -25,6 +26,9 @@ pub struct Rig {
     last_seq: u32,
     /// Drop everything in both directions while set (a cut link).
     pub cut: bool,
+    /// The wind the drone flies in (calm unless a test sets it).
+    pub weather: Weather,
+    gusts: Rng,
 }
 
 impl Rig {
@@ -39,6 +43,8 @@ impl Rig {
             estimate: DeadReckoning::new(),
             last_seq: 0,
             cut: false,
+            weather: Weather::calm(),
+            gusts: Rng::new(17),
         }
     }
 
@@ -59,8 +65,9 @@ impl Rig {
                 Port::At => self.firmware.handle_at(now, &tx.payload, &self.body),
             }
         }
+        let wind = self.weather.step(STEP.as_secs_f64(), &mut self.gusts);
         self.firmware
-            .update(now, STEP.as_secs_f64(), &mut self.body);
+            .update_in(now, STEP.as_secs_f64(), &mut self.body, wind);
         while let Some(packet) = self.firmware.poll_navdata(now, &self.body) {
             if !self.cut {
                 let _ = self.session.handle_navdata(now, &packet);
