@@ -73,6 +73,13 @@ fn the_demo_refuses_a_fleet_past_loopback_an_unknown_world_method_and_wind() {
     let out = common::mrocs(&["sim", "--wind", "3", "--wind-from", "inf", "--seconds", "1"]);
     let err = common::one_line_error(&out);
     assert!(err.contains("bearing"), "{err}");
+    // Durations that would panic deep inside (Duration::from_secs_f64) are
+    // refused up front.
+    for seconds in ["1e300", "NaN", "-1", "0", "inf"] {
+        let out = common::mrocs(&["sim", &format!("--seconds={seconds}")]);
+        let err = common::one_line_error(&out);
+        assert!(err.contains("a duration is above 0"), "{seconds}: {err}");
+    }
 }
 
 #[test]

@@ -148,6 +148,23 @@ fn wind_speed(text: &str) -> Result<f64, String> {
     Ok(v)
 }
 
+/// The longest duration any command takes: a week.
+const MAX_SECONDS: f64 = 7.0 * 86_400.0;
+
+/// A duration in seconds on the command line: a number above zero, at most a
+/// week (NaN, infinities and negatives are refused here, not deep inside).
+fn seconds(text: &str) -> Result<f64, String> {
+    let v: f64 = text
+        .parse()
+        .map_err(|_| format!("{text:?} is not a number of seconds"))?;
+    if !(v > 0.0 && v <= MAX_SECONDS) {
+        return Err(format!(
+            "{text} s: a duration is above 0 and at most a week ({MAX_SECONDS} s)"
+        ));
+    }
+    Ok(v)
+}
+
 fn bearing(text: &str) -> Result<f64, String> {
     let v: f64 = text
         .parse()
@@ -306,7 +323,7 @@ pub struct SimArgs {
     #[arg(long)]
     pub no_video: bool,
     /// Stop after this many seconds instead of waiting for Ctrl-C.
-    #[arg(long)]
+    #[arg(long, value_parser = seconds)]
     pub seconds: Option<f64>,
     #[command(flatten)]
     pub wind: WindArgs,
@@ -327,7 +344,7 @@ pub struct DroneArgs {
     #[arg(long, default_value_t = ardrone::ports::CONTROL)]
     pub control_port: u16,
     /// Seconds to wait for the drone to answer.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 5.0, value_parser = seconds)]
     pub timeout: f64,
     #[command(subcommand)]
     pub command: DroneCommand,
@@ -382,7 +399,7 @@ pub enum RecordCommand {
     /// each; video: an MP4, written as FILE.h264 while recording).
     Record {
         file: PathBuf,
-        #[arg(long, default_value_t = 10.0)]
+        #[arg(long, default_value_t = 10.0, value_parser = seconds)]
         seconds: f64,
     },
 }
