@@ -59,7 +59,7 @@ impl Default for FollowerConfig {
             confirmations: 2,
             // The recogniser takes out the sway; the follower need only be
             // roughly on its spot (in gusts it never holds 15 cm).
-            settle_distance: 0.35,
+            settle_distance: 0.25,
             settle_time: 1.0,
             magnetometer: false,
         }

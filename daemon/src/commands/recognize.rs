@@ -59,6 +59,14 @@ pub fn run(
         let tracks = dir.join("tracks.json");
         std::fs::write(&tracks, serde_json::to_string(recognizer.tracks())?)
             .with_context(|| format!("writing {}", tracks.display()))?;
+        // The path the decision is about, frame by frame (canvas pixels).
+        let (start, points) = recognizer.track();
+        let path = dir.join("path.json");
+        std::fs::write(
+            &path,
+            json!({ "start": start, "points": points }).to_string(),
+        )
+        .with_context(|| format!("writing {}", path.display()))?;
     }
     if as_json {
         let mut value = serde_json::to_value(&outcome)?;
