@@ -75,15 +75,17 @@ print(f"  ratio                      {total['opencv'] / total['mrocs']:7.2f}x")
 EOF
 
 echo "per frame, one thread, decoded into memory, best of 3:"
-{
-  "$root/target/release/vision_footage" "${files[@]}"
-  "$venv/bin/python" "$here/python/opencv_footage.py" "${files[@]}"
-} | python3 -c '
+per_frame=$(mktemp)
+trap 'rm -f "$results" "$per_frame"' EXIT
+"$root/target/release/vision_footage" "${files[@]}" >"$per_frame"
+"$venv/bin/python" "$here/python/opencv_footage.py" "${files[@]}" >>"$per_frame"
+python3 - "$per_frame" <<'EOF'
 import json, sys
-rows = [json.loads(line) for line in sys.stdin]
+rows = [json.loads(line) for line in open(sys.argv[1])]
 cv = {r["pipeline"]: r["fps"] for r in rows if r["impl"].startswith("opencv")}
-base = cv["mog2-colour+medianBlur7+or"]
-print(f"  ({rows[0][\"frames\"]} frames in {rows[0][\"files\"]} files)")
+colour, grey = cv["mog2-colour+medianBlur7+or"], cv["mog2-grey+medianBlur7+or"]
+print("  (%d frames in %d files)" % (rows[0]["frames"], rows[0]["files"]))
 for r in rows:
-    print(f"  {r[\"impl\"]:14s} {r[\"pipeline\"]:28s} {r[\"fps\"]:8.1f} fps  ({r[\"fps\"] / base:.2f}x OpenCV colour, {r[\"fps\"] / cv[\"mog2-grey+medianBlur7+or\"]:.2f}x grey)")
-'
+    print("  %-14s %-28s %8.1f fps  (%.2fx OpenCV colour, %.2fx grey)"
+          % (r["impl"], r["pipeline"], r["fps"], r["fps"] / colour, r["fps"] / grey))
+EOF

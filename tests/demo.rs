@@ -17,7 +17,17 @@ static FLYING: Mutex<()> = Mutex::new(());
 fn the_demo_recognises_all_three_patterns() {
     let _turn = FLYING.lock().unwrap_or_else(|p| p.into_inner());
     let out_dir = common::scratch("demo", "reports");
-    let out = common::mrocs(&["demo", "--json", "--out", out_dir.to_str().unwrap()]);
+    // This process's own loopback block: a `mrocs sim` the user left running on
+    // 127.0.0.2 (the demo's default) is not disturbed, nor disturbs us.
+    let addr = common::fleet_base(60).to_string();
+    let out = common::mrocs(&[
+        "demo",
+        "--json",
+        "--addr",
+        &addr,
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
     let summary = common::json(&out);
     let rounds = summary["rounds"].as_array().unwrap();
     let sent: Vec<_> = rounds.iter().map(|r| r["sent"].clone()).collect();
@@ -90,15 +100,9 @@ fn ctrl_c_lands_the_drones_and_keeps_the_report() {
 
     let out_dir = common::scratch("demo-int", "reports");
     let mut child = Command::new(env!("CARGO_BIN_EXE_mrocs"))
-        .args([
-            "demo",
-            "--pattern",
-            "circle",
-            "--json",
-            "--addr",
-            "127.0.0.12",
-            "--out",
-        ])
+        .args(["demo", "--pattern", "circle", "--json", "--addr"])
+        .arg(common::fleet_base(64).to_string())
+        .arg("--out")
         .arg(&out_dir)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
