@@ -13,6 +13,11 @@ fn main() -> ExitCode {
             let _ = e.print();
             return ExitCode::SUCCESS;
         }
+        Err(e) if e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            // No command at all: the help is the answer (on stderr, status 2).
+            let _ = e.print();
+            return ExitCode::from(2);
+        }
         Err(e) => {
             // One line, like every other error; the usage is one --help away.
             let text = e.render().to_string();
