@@ -70,9 +70,14 @@ pub fn browser_refusal(
             || host == format!("localhost:{port}")
             || (bound.ip().is_loopback() && host == format!("127.0.0.1:{port}"))
     };
-    match text(header::HOST.as_str()) {
-        Some(host) if host_ok(host) => {}
-        _ => return Some("the Host header must name this API's own address"),
+    // Rebinding only reaches loopback through a browser on this machine; an API
+    // bound beyond loopback is reached under whatever name the network gives
+    // it, and cannot run without a token there.
+    if bound.ip().is_loopback() {
+        match text(header::HOST.as_str()) {
+            Some(host) if host_ok(host) => {}
+            _ => return Some("the Host header must name this API's own address"),
+        }
     }
     if let Some(origin) = headers.get(header::ORIGIN) {
         let own = origin
@@ -301,6 +306,17 @@ mod tests {
         assert!(refused(&Method::GET, &[("host", "evil.example:7301")]).is_some());
         assert!(refused(&Method::GET, &[("host", "127.0.0.1:7302")]).is_some());
         assert!(refused(&Method::GET, &[]).is_some());
+        // Bound beyond loopback (token required there), any name may reach it;
+        // pages still may not.
+        let wide: std::net::SocketAddr = "0.0.0.0:7411".parse().unwrap();
+        let json_post = headers(&[("host", "ground.local:7411"), json]);
+        assert_eq!(browser_refusal(&Method::POST, &json_post, wide), None);
+        let from_page = headers(&[
+            ("host", "ground.local:7411"),
+            ("origin", "http://evil.example"),
+            json,
+        ]);
+        assert!(browser_refusal(&Method::POST, &from_page, wide).is_some());
         // The API's own origin (a page it would serve itself) is fine.
         assert_eq!(
             refused(
