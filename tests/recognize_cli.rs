@@ -109,12 +109,7 @@ fn eval_writes_its_tables_and_figures() {
         "--save-videos",
         saved.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = String::from_utf8(out.stdout).unwrap();
+    let text = common::stdout(&out);
     for needle in [
         "simulation-like",
         "real-like",
@@ -149,11 +144,7 @@ fn eval_writes_its_tables_and_figures() {
         "--out",
         replay_dir.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::stdout(&out);
     let key = |t: &serde_json::Value| {
         let file = t["file"].as_str().unwrap_or_default();
         let name = Path::new(file).file_name().unwrap().to_string_lossy();

@@ -136,10 +136,14 @@ impl WindArgs {
     }
 }
 
+/// A number on the command line (checked further by the caller).
+fn number(text: &str, what: &str) -> Result<f64, String> {
+    text.parse()
+        .map_err(|_| format!("{text:?} is not a {what}"))
+}
+
 fn wind_speed(text: &str) -> Result<f64, String> {
-    let v: f64 = text
-        .parse()
-        .map_err(|_| format!("{text:?} is not a number"))?;
+    let v = number(text, "number")?;
     if !(0.0..=12.0).contains(&v) {
         return Err(format!(
             "{v} m/s is outside 0 to 12 m/s (an AR.Drone 2.0 cannot hold against more)"
@@ -154,9 +158,7 @@ const MAX_SECONDS: f64 = 7.0 * 86_400.0;
 /// A duration in seconds on the command line: a number above zero, at most a
 /// week (NaN, infinities and negatives are refused here, not deep inside).
 fn seconds(text: &str) -> Result<f64, String> {
-    let v: f64 = text
-        .parse()
-        .map_err(|_| format!("{text:?} is not a number of seconds"))?;
+    let v = number(text, "number of seconds")?;
     if !(v > 0.0 && v <= MAX_SECONDS) {
         return Err(format!(
             "{text} s: a duration is above 0 and at most a week ({MAX_SECONDS} s)"
@@ -166,9 +168,7 @@ fn seconds(text: &str) -> Result<f64, String> {
 }
 
 fn bearing(text: &str) -> Result<f64, String> {
-    let v: f64 = text
-        .parse()
-        .map_err(|_| format!("{text:?} is not a number"))?;
+    let v = number(text, "number")?;
     if !v.is_finite() {
         return Err(format!("{text:?} is not a bearing"));
     }

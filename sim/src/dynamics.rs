@@ -188,11 +188,15 @@ impl Weather {
         if speed == 0.0 {
             return [0.0; 2];
         }
-        // An Ornstein–Uhlenbeck gust, independently along and across the wind.
-        let keep = (-dt / self.gust_time).exp();
-        let kick = self.gustiness * speed * (1.0 - keep * keep).sqrt();
-        self.gust = self.gust.map(|g| keep * g + kick * rng.gaussian(1.0));
-        [self.mean[0] + self.gust[0], self.mean[1] + self.gust[1]]
+        // Gusts independently along and across the wind.
+        let gust = ornstein_uhlenbeck(
+            &mut self.gust,
+            self.gustiness * speed,
+            self.gust_time,
+            dt,
+            rng,
+        );
+        [self.mean[0] + gust[0], self.mean[1] + gust[1]]
     }
 }
 
@@ -217,11 +221,23 @@ impl Turbulence {
 
     /// (pitch, roll) disturbance after `dt` seconds more.
     pub fn step(&mut self, dt: f64, rng: &mut Rng) -> [f64; 2] {
-        let keep = (-dt / self.time).exp();
-        let kick = self.sigma * (1.0 - keep * keep).sqrt();
-        self.state = self.state.map(|s| keep * s + kick * rng.gaussian(1.0));
-        self.state
+        ornstein_uhlenbeck(&mut self.state, self.sigma, self.time, dt, rng)
     }
+}
+
+/// Advances a two-axis Ornstein–Uhlenbeck process (standard deviation `sigma`,
+/// correlation time `time`) by `dt`, exactly for any step, and returns it.
+fn ornstein_uhlenbeck(
+    state: &mut [f64; 2],
+    sigma: f64,
+    time: f64,
+    dt: f64,
+    rng: &mut Rng,
+) -> [f64; 2] {
+    let keep = (-dt / time).exp();
+    let kick = sigma * (1.0 - keep * keep).sqrt();
+    *state = state.map(|s| keep * s + kick * rng.gaussian(1.0));
+    *state
 }
 
 /// An angle in (−π, π].

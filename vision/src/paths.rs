@@ -101,10 +101,19 @@ impl Path {
         self.start + self.points.len() as u64
     }
 
+    /// Frames in which it saw its object.
+    fn seen(&self) -> usize {
+        seen(&self.points)
+    }
+
     fn at(&self, frame: u64) -> Option<&TrackPoint> {
         let i = frame.checked_sub(self.start)?;
         self.points.get(i as usize)
     }
+}
+
+fn seen(points: &[TrackPoint]) -> usize {
+    points.iter().filter(|p| p.visible).count()
 }
 
 /// Where two paths met closely enough to have swapped objects: the frame of
@@ -140,6 +149,7 @@ fn swaps(paths: &[Path], radius: f64, limit: usize) -> Vec<Path> {
             if a.rank == b.rank || a.swap.is_some() || b.swap.is_some() {
                 continue;
             }
+            let a_seen = a.seen();
             for at in meetings(a, b, radius) {
                 if out.len() == limit {
                     return out;
@@ -149,10 +159,7 @@ fn swaps(paths: &[Path], radius: f64, limit: usize) -> Vec<Path> {
                 // A swap trades one object's frames for another's; one that loses
                 // much of what this path saw only cuts it short (and one lobe of
                 // a figure-eight closes on itself).
-                let seen = |p: &[TrackPoint]| p.iter().filter(|q| q.visible).count();
-                if head.is_empty()
-                    || tail.is_empty()
-                    || 4 * (seen(head) + seen(tail)) < 3 * seen(&a.points)
+                if head.is_empty() || tail.is_empty() || 4 * (seen(head) + seen(tail)) < 3 * a_seen
                 {
                     continue;
                 }
@@ -368,23 +375,19 @@ pub fn decide(
     let mut found = best_paths(det, paths);
     let spliced = swaps(&found, 2.0 * paths.tolerance, paths.max_swaps);
     found.extend(spliced);
+    // A splice is an extra guess, held to the higher standard (two paths
+    // joined can make a figure-eight look closed).
+    let strict = config.strict();
     let judged: Vec<(Path, Classification)> = found
         .into_iter()
         .map(|p| {
-            // A splice is an extra guess, so it must be a clean loop to count
-            // (two paths joined can make a figure-eight look closed).
-            let strict = ClassifierConfig {
-                min_solidity: config.min_solidity.max(0.7),
-                ..*config
-            };
             let c = classify_loop(&p.points, if p.swap.is_some() { &strict } else { config });
             (p, c)
         })
         .collect();
-    let seen = |p: &Path| p.points.iter().filter(|q| q.visible).count();
     let near = |p: &Path| match expected {
         Some((e, within)) => {
-            let n = seen(p).max(1) as f64;
+            let n = p.seen().max(1) as f64;
             let visible = p.points.iter().filter(|q| q.visible);
             let c = visible.fold([0.0; 2], |a, q| [a[0] + q.x / n, a[1] + q.y / n]);
             (c[0] - e[0]).hypot(c[1] - e[1]) <= within
@@ -398,7 +401,7 @@ pub fn decide(
             swap: p.swap,
             start: p.start,
             frames: p.points.len(),
-            seen: seen(p),
+            seen: p.seen(),
             pattern: c.pattern,
             confidence: c.confidence,
             reason: c.reason,
@@ -411,7 +414,7 @@ pub fn decide(
         .max_by(|(_, (pa, a)), (_, (pb, b))| {
             near(pa)
                 .cmp(&near(pb))
-                .then(seen(pa).cmp(&seen(pb)))
+                .then(pa.seen().cmp(&pb.seen()))
                 .then(a.confidence.total_cmp(&b.confidence))
         })
         .map(|(i, _)| i)

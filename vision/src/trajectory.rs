@@ -117,6 +117,18 @@ pub struct ClassifierConfig {
     pub min_thickness: f64,
 }
 
+impl ClassifierConfig {
+    /// The standard for a second guess (a loop cut out of a longer path, or two
+    /// paths spliced): a clean loop only, since a line flown there and back, or
+    /// two paths joined, can close too, but thin and self-crossing.
+    pub fn strict(&self) -> Self {
+        Self {
+            min_solidity: self.min_solidity.max(0.7),
+            ..*self
+        }
+    }
+}
+
 impl Default for ClassifierConfig {
     fn default() -> Self {
         Self {
@@ -192,13 +204,8 @@ pub fn classify_loop(track: &[TrackPoint], config: &ClassifierConfig) -> Classif
     }
     match longest_loop(track, 0.4) {
         Some(range) if range.clone().count() < track.len() => {
-            // A second chance is held to a higher standard: a clean loop (a line
-            // flown there and back closes too, but thin and self-crossing).
-            let strict = ClassifierConfig {
-                min_solidity: config.min_solidity.max(0.7),
-                ..*config
-            };
-            let inner = classify(&track[range], &strict);
+            // A second chance is held to a higher standard.
+            let inner = classify(&track[range], &config.strict());
             if inner.pattern != Pattern::None {
                 inner
             } else {

@@ -241,10 +241,13 @@ mod tests {
     #[test]
     fn the_cli_passes_and_web_pages_do_not() {
         use axum::http::Method;
-        let bound: std::net::SocketAddr = "127.0.0.1:7301".parse().unwrap();
-        let refused = |m: &Method, pairs: &[(&'static str, &'static str)]| {
+        let loopback: std::net::SocketAddr = "127.0.0.1:7301".parse().unwrap();
+        let wide: std::net::SocketAddr = "0.0.0.0:7411".parse().unwrap();
+        let refused_at = |bound, m: &Method, pairs: &[(&'static str, &'static str)]| {
             browser_refusal(m, &headers(pairs), bound)
         };
+        let refused =
+            |m: &Method, pairs: &[(&'static str, &'static str)]| refused_at(loopback, m, pairs);
         let json = ("content-type", "application/json");
         // What the CLI and curl send.
         assert_eq!(refused(&Method::GET, &[("host", "127.0.0.1:7301")]), None);
@@ -308,15 +311,10 @@ mod tests {
         assert!(refused(&Method::GET, &[]).is_some());
         // Bound beyond loopback (token required there), any name may reach it;
         // pages still may not.
-        let wide: std::net::SocketAddr = "0.0.0.0:7411".parse().unwrap();
-        let json_post = headers(&[("host", "ground.local:7411"), json]);
-        assert_eq!(browser_refusal(&Method::POST, &json_post, wide), None);
-        let from_page = headers(&[
-            ("host", "ground.local:7411"),
-            ("origin", "http://evil.example"),
-            json,
-        ]);
-        assert!(browser_refusal(&Method::POST, &from_page, wide).is_some());
+        let host = ("host", "ground.local:7411");
+        assert_eq!(refused_at(wide, &Method::POST, &[host, json]), None);
+        let page = ("origin", "http://evil.example");
+        assert!(refused_at(wide, &Method::POST, &[host, page, json]).is_some());
         // The API's own origin (a page it would serve itself) is fine.
         assert_eq!(
             refused(
