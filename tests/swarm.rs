@@ -28,7 +28,7 @@ async fn a_passing_drone_does_not_fool_the_follower() {
     // off its axis, well inside the 92° view), nearer than the forager and so
     // bigger in the picture, facing the follower like the forager.
     config.drones[2].start = Body::at([3.0, 1.7, 0.0], std::f64::consts::PI);
-    let sim = Simulator::start(config).await.unwrap();
+    let sim = std::sync::Arc::new(Simulator::start(config).await.unwrap());
     let ip = |i: u32| IpAddr::V4(Ipv4Addr::from(u32::from(first) + i));
     let connect = |i| Drone::connect(DroneAddr::new(ip(i)), ConnectOptions::default());
 
@@ -59,15 +59,22 @@ rounds = [{{ pattern = "triangle", message = "victim found" }}]
 
     // The passer-by takes off and sways left and right at its take-off height
     // (below the follower's eyes, so against the floor) for as long as the round
-    // lasts.
+    // lasts, each swing back toward its spot (commanded flight has no position
+    // hold: open-loop swings would let the airframe's sway and a busy machine's
+    // timing walk it away).
     let passer = connect(2).await.unwrap();
     passer.takeoff().await.unwrap();
     let sway = {
-        let passer = passer.clone();
+        let (passer, sim) = (passer.clone(), sim.clone());
         tokio::spawn(async move {
             tokio::time::sleep(Duration::from_secs(3)).await;
-            for k in 0.. {
-                let roll = if k % 2 == 0 { 0.4 } else { -0.4 };
+            loop {
+                // It faces south (toward the follower): rolling right flies west.
+                let roll = if sim.body(2).position[1] > 1.7 {
+                    0.4
+                } else {
+                    -0.4
+                };
                 passer.move_by(roll, 0.0, 0.0, 0.0).await.unwrap();
                 tokio::time::sleep(Duration::from_millis(1000)).await;
             }
