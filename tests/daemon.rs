@@ -164,6 +164,16 @@ impl Daemon {
     }
 }
 
+impl Drop for Daemon {
+    /// A test that failed half-way leaves no daemon behind.
+    fn drop(&mut self) {
+        if matches!(self.child.try_wait(), Ok(None)) {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
 /// A simulated pair on addresses of this test's own, and a daemon config for it.
 struct Setup {
     first: Ipv4Addr,
@@ -441,6 +451,38 @@ async fn sigterm_mid_mission_lands_the_drones_and_keeps_the_report() {
 }
 
 #[tokio::test(flavor = "multi_thread")]
+async fn a_lost_link_and_the_safety_landing_it_causes_are_logged_as_they_happen() {
+    let Setup {
+        first,
+        sim,
+        reports,
+        file,
+    } = setup("daemon-link", 210).await;
+    let daemon = Daemon::start("daemon-link", &file, format!("{first}:7411"));
+    daemon.expect("READY=1", Duration::from_secs(20));
+    mid_mission(&daemon).await;
+    sim.cut_link(0, Duration::from_secs(6));
+    let status = until_status(&daemon, Duration::from_secs(60), |s| {
+        s["mission"]["state"] != "running"
+    })
+    .await;
+    assert_eq!(status["mission"]["state"], "failed", "{status:#}");
+    let run = run_dir(&reports, "paper");
+    let events = std::fs::read_to_string(run.join("events.jsonl")).unwrap();
+    for needle in [
+        r#""event":"link","drone":"alpha","link":"lost""#,
+        r#""event":"abort","drone":"alpha","why":"safety: linklost""#,
+    ] {
+        assert!(events.contains(needle), "{needle} not in {events}");
+    }
+    daemon.signal("TERM");
+    let (code, err) = tokio::task::block_in_place(|| daemon.wait(Duration::from_secs(60)));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("link lost"), "{err}");
+    assert!(err.contains("safety: linklost"), "{err}");
+}
+
+#[tokio::test(flavor = "multi_thread")]
 async fn the_emergency_stop_cuts_both_drones_mid_mission_and_a_new_mission_can_fly() {
     let Setup {
         first,
@@ -514,12 +556,19 @@ async fn a_killed_daemon_leaves_a_playable_stream_and_the_next_one_recovers_the_
     let daemon = Daemon::start("daemon-kill", &file, api.clone());
     daemon.expect("READY=1", Duration::from_secs(20));
     mid_mission(&daemon).await;
+    // A second daemon on the same folder (and port) leaves the live run alone.
+    let second = Daemon::start("daemon-kill-second", &file, api.clone());
+    let (code, err) = tokio::task::block_in_place(|| second.wait(Duration::from_secs(20)));
+    assert_ne!(code, Some(0), "{err}");
+    assert!(err.contains("in use by another mrocs daemon"), "{err}");
+    let run = run_dir(&reports, "paper");
+    assert_eq!(read_json(&run.join("summary.json"))["state"], "running");
+    assert!(!run.join("round-1-triangle/follower.mp4").exists());
     tokio::time::sleep(Duration::from_secs(3)).await;
     daemon.signal("KILL");
     let (code, _) = tokio::task::block_in_place(|| daemon.wait(Duration::from_secs(10)));
     assert_eq!(code, None, "killed by a signal");
 
-    let run = run_dir(&reports, "paper");
     let round = run.join("round-1-triangle");
     let raw = round.join("follower.mp4.h264");
     assert!(

@@ -109,3 +109,25 @@ fn bad_input_exits_non_zero_with_one_line() {
     assert_refused(&scratch("tiny.bin", &[1, 2, 3, 4]), "truncated");
     assert_refused(Path::new("/nonexistent/navdata.bin"), "cannot read");
 }
+
+#[test]
+fn an_endless_input_is_refused_at_a_datagram_s_size() {
+    assert_refused(Path::new("/dev/zero"), "larger than 65535 bytes");
+}
+
+#[test]
+fn a_reader_that_went_away_is_no_error() {
+    // `mrocs navdata decode FILE | true`: stdout closed before the line is out.
+    let path = fixture("navdata-2012.bin");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_mrocs"))
+        .args(["navdata", "decode", path.to_str().unwrap(), "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{:?}: {err}", out.status);
+    assert!(!err.contains("panicked"), "{err}");
+}

@@ -438,11 +438,11 @@ impl Driver {
         if self.dump_waiter.as_ref().is_some_and(|w| w.id == id) {
             // A dump completes when its bytes arrive, not on the ACK alone; a
             // failure ends it now.
-            if let Err(failure) = result {
-                if let Some(w) = self.dump_waiter.take() {
-                    let key = "CTRL 4 (config dump)".to_owned();
-                    let _ = w.reply.send(Err(DroneError::Config { key, failure }));
-                }
+            if let Err(failure) = result
+                && let Some(w) = self.dump_waiter.take()
+            {
+                let key = "CTRL 4 (config dump)".to_owned();
+                let _ = w.reply.send(Err(DroneError::Config { key, failure }));
             }
             return;
         }
@@ -452,12 +452,11 @@ impl Driver {
             }
             Some(Waiter::Step(last)) => {
                 // A failed step fails the whole activation.
-                if let Err(failure) = result {
-                    if let Some(Waiter::MulticonfigLast(reply)) =
+                if let Err(failure) = result
+                    && let Some(Waiter::MulticonfigLast(reply)) =
                         self.waiters.remove(&RequestId(last))
-                    {
-                        let _ = reply.send(Err(failure));
-                    }
+                {
+                    let _ = reply.send(Err(failure));
                 }
             }
             None => {}

@@ -259,11 +259,10 @@ pub struct RoundConfig {
 /// A configuration error, located.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("{}: {cause}", path.display())]
-    Read {
-        path: PathBuf,
-        cause: std::io::Error,
-    },
+    #[error(transparent)]
+    Read(#[from] crate::input::InputError),
+    #[error("{}: the token file is empty", path.display())]
+    EmptyToken { path: PathBuf },
     #[error("{}:{line}:{column}: {}{message}", file.display(), key_prefix(key))]
     Invalid {
         file: PathBuf,
@@ -324,14 +323,16 @@ fn problem(path: Vec<Key>, message: impl Into<String>) -> Problem {
     }
 }
 
+/// A config file is a page of TOML; anything far larger is not one.
+const CONFIG_LIMIT: u64 = 1 << 20;
+/// A bearer token is a line.
+const TOKEN_LIMIT: u64 = 4096;
+
 impl Config {
     /// Reads, parses and validates `file`. Relative paths inside it are resolved
     /// against its folder.
     pub fn load(file: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(file).map_err(|cause| ConfigError::Read {
-            path: file.to_owned(),
-            cause,
-        })?;
+        let text = crate::input::read_text(file, CONFIG_LIMIT)?;
         let mut config = Self::parse(&text, file)?;
         // Absolute, so that the daemon's working directory does not matter.
         let base = file
@@ -342,10 +343,10 @@ impl Config {
         if config.reports.dir.is_relative() {
             config.reports.dir = base.join(&config.reports.dir);
         }
-        if let Some(token_file) = &mut config.control.token_file {
-            if token_file.is_relative() {
-                *token_file = base.join(&*token_file);
-            }
+        if let Some(token_file) = &mut config.control.token_file
+            && token_file.is_relative()
+        {
+            *token_file = base.join(&*token_file);
         }
         Ok(config)
     }
@@ -578,12 +579,14 @@ impl Config {
     pub fn token(&self) -> Result<Option<String>, ConfigError> {
         match (&self.control.token, &self.control.token_file) {
             (Some(t), _) => Ok(Some(t.clone())),
-            (None, Some(path)) => std::fs::read_to_string(path)
-                .map(|t| Some(t.trim().to_owned()))
-                .map_err(|cause| ConfigError::Read {
-                    path: path.clone(),
-                    cause,
-                }),
+            (None, Some(path)) => {
+                let token = crate::input::read_text(path, TOKEN_LIMIT)?;
+                match token.trim() {
+                    // An empty token would let nobody in, and say nothing why.
+                    "" => Err(ConfigError::EmptyToken { path: path.clone() }),
+                    token => Ok(Some(token.to_owned())),
+                }
+            }
             (None, None) => Ok(None),
         }
     }
@@ -879,5 +882,35 @@ rounds = [
             .unwrap_err()
             .to_string();
         assert!(missing.contains("nope.toml"), "{missing}");
+    }
+
+    #[test]
+    fn an_empty_or_endless_token_file_is_refused_by_name() {
+        let dir = std::env::temp_dir().join(format!("mrocs-token-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("d.toml");
+        for (token, needle) in [("token", "is empty"), ("/dev/zero", "larger than")] {
+            std::fs::write(&file, format!("[control]\ntoken_file = \"{token}\"\n")).unwrap();
+            std::fs::write(dir.join("token"), " \n").unwrap();
+            let e = Config::load(&file)
+                .unwrap()
+                .token()
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(needle), "{e}");
+            assert!(
+                e.contains(if token == "token" { "token" } else { token }),
+                "{e}"
+            );
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn an_endless_config_is_refused() {
+        let e = Config::load(Path::new("/dev/zero"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("/dev/zero") && e.contains("larger than"), "{e}");
     }
 }

@@ -12,14 +12,14 @@ use tracing_subscriber::util::SubscriberInitExt;
 pub fn init(default_level: &str) {
     let filter =
         || EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(default_level));
-    if stderr_is_the_journal() {
-        if let Ok(journal) = tracing_journald::layer() {
-            tracing_subscriber::registry()
-                .with(filter())
-                .with(journal)
-                .init();
-            return;
-        }
+    if stderr_is_the_journal()
+        && let Ok(journal) = tracing_journald::layer()
+    {
+        tracing_subscriber::registry()
+            .with(filter())
+            .with(journal)
+            .init();
+        return;
     }
     tracing_subscriber::fmt()
         .with_env_filter(filter())

@@ -97,6 +97,8 @@ pub struct Follower {
     phase: FollowerPhase,
     phase_since: f64,
     streak: (Pattern, u32),
+    /// The newest verdict counted, and its confidence.
+    last: Option<(Pattern, f64)>,
     report: Option<Report>,
     abort: Option<Abort>,
 }
@@ -110,6 +112,7 @@ impl Follower {
             phase: FollowerPhase::Start,
             phase_since: 0.0,
             streak: (Pattern::None, 0),
+            last: None,
             report: None,
             abort: None,
         }
@@ -253,6 +256,7 @@ impl Follower {
             FollowerPhase::Watching => {
                 self.hold(now, navdata.is_some(), &mut out);
                 if let Some(o) = outcome.filter(|_| in_phase >= self.config.min_watch) {
+                    self.last = Some((o.pattern, o.confidence));
                     let counts =
                         o.pattern != Pattern::None && o.confidence >= self.config.min_confidence;
                     self.streak = match (counts, self.streak) {
@@ -267,7 +271,14 @@ impl Follower {
                 }
                 if in_phase > self.config.watch_timeout {
                     self.abort = Some(Abort::Timeout("watching"));
-                    self.conclude(now, Pattern::None, 1.0, &mut out);
+                    // As sure of `none` as the last verdict was (of a shape it
+                    // was not sure enough of, the rest); of nothing seen, not at all.
+                    let confidence = match self.last {
+                        Some((Pattern::None, c)) => c,
+                        Some((_, c)) => 1.0 - c,
+                        None => 0.0,
+                    };
+                    self.conclude(now, Pattern::None, confidence, &mut out);
                 }
             }
             FollowerPhase::Landing => {
@@ -485,7 +496,9 @@ mod tests {
             );
             t += 0.5;
         }
-        assert_eq!(f.report().unwrap().pattern, Pattern::None);
+        let report = f.report().unwrap();
+        assert_eq!(report.pattern, Pattern::None);
+        assert!((report.confidence - 0.7).abs() < 1e-9, "{report:?}");
         assert_eq!(f.aborted(), Some(Abort::Timeout("watching")));
     }
 }

@@ -62,6 +62,8 @@ pub struct ForagerConfig {
     pub positioning_timeout: f64,
     /// Slack on top of the plan's own duration.
     pub dance_slack: f64,
+    /// After the plan's time, the longest it holds the last point to get there.
+    pub closing_time: f64,
     pub landing_timeout: f64,
     /// Within this distance of a set-point for `settle_time`, the drone is there.
     pub settle_distance: f64,
@@ -81,6 +83,7 @@ impl ForagerConfig {
             takeoff_timeout: 10.0,
             positioning_timeout: 25.0,
             dance_slack: 20.0,
+            closing_time: 5.0,
             landing_timeout: 20.0,
             settle_distance: 0.15,
             settle_time: 1.0,
@@ -242,8 +245,12 @@ impl Forager {
             Phase::Dancing { round } => {
                 self.danced += dt;
                 let target = self.trajectory.at(self.danced);
-                self.steer(now, &target, navdata.is_some(), &mut out);
-                if self.danced >= self.trajectory.duration() {
+                let there = self.steer(now, &target, navdata.is_some(), &mut out);
+                // The plan's clock runs ahead of a drone that lags its set-point
+                // (wind, a late control loop): it holds the figure's last point
+                // until it is there, or a figure left open is no message.
+                let over = self.danced - self.trajectory.duration();
+                if over >= 0.0 && (there || over > self.config.closing_time) {
                     if round < self.config.rounds && !self.finish_then_land {
                         self.danced = 0.0;
                         self.enter(Phase::Dancing { round: round + 1 }, now);

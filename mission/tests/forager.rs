@@ -171,3 +171,42 @@ fn the_operator_lands_it_mid_dance_and_it_knows_where_it_is() {
         forager.position()
     );
 }
+
+#[test]
+fn a_drone_lagging_its_plan_closes_the_figure_before_it_lands() {
+    // Fast for its size, in a crosswind: the drone falls behind the plan's
+    // clock, and a circle cut off where the clock ran out is no message.
+    let mut rig = Rig::new();
+    rig.weather = sim::dynamics::Weather::blowing(4.0, std::f64::consts::FRAC_PI_2);
+    let plan = FlightPlan {
+        speed: 1.2,
+        ..common::facing_follower(Shape::Circle {
+            radius: 0.8,
+            clockwise: false,
+        })
+    };
+    let mut forager = Forager::new(ForagerConfig::new(plan)).unwrap();
+    let end = forager
+        .trajectory()
+        .at(forager.trajectory().duration())
+        .position;
+    let mut lag = 0.0_f64;
+    let mut landing_from = None;
+    run(&mut rig, &mut forager, 90.0, |r, f| {
+        let p = r.body.position;
+        let off = |q: [f64; 3]| (0..3).map(|i| (p[i] - q[i]).powi(2)).sum::<f64>().sqrt();
+        if matches!(f.phase(), Phase::Dancing { .. }) {
+            lag = lag.max(off(end));
+        }
+        if *f.phase() == Phase::Landing && landing_from.is_none() {
+            landing_from = Some(off(end));
+        }
+    });
+    assert_eq!(forager.aborted(), None);
+    let landing_from = landing_from.unwrap();
+    assert!(
+        landing_from < 0.3,
+        "it began to land {landing_from:.2} m from the figure's end"
+    );
+    assert!(lag > 1.0, "the test's drone never left the end: {lag:.2} m");
+}

@@ -244,10 +244,10 @@ impl Scene {
     fn background(&self, o: [f64; 3], d: [f64; 3]) -> ([f32; 3], f64) {
         let (mut colour, mut depth) = self.environment_hit(o, d);
         for pillar in &self.pillars {
-            if let Some((t, c)) = pillar.hit(o, d) {
-                if t < depth {
-                    (colour, depth) = (c, t);
-                }
+            if let Some((t, c)) = pillar.hit(o, d)
+                && t < depth
+            {
+                (colour, depth) = (c, t);
             }
         }
         (colour, depth)
@@ -510,11 +510,11 @@ pub fn render(
                 if x < *x0 || x > *x1 || y < *y0 || y > *y1 {
                     continue;
                 }
-                if let Some((t, c)) = p.hit(pose.origin, d) {
-                    if t < nearest {
-                        nearest = t;
-                        color = c;
-                    }
+                if let Some((t, c)) = p.hit(pose.origin, d)
+                    && t < nearest
+                {
+                    nearest = t;
+                    color = c;
                 }
             }
             // Sensor noise: a triangular distribution per channel (σ = `noise`) from

@@ -355,26 +355,26 @@ async fn physics(
                     }
                 }
             }
-            if let Some(log) = &mut truth {
-                if t >= next_truth {
-                    next_truth = t + 0.05;
-                    for (i, d) in w.drones.iter().enumerate() {
-                        let b = &d.body;
-                        let _ = writeln!(
-                            log,
-                            "{t:.3},{i},{},{:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:?}",
-                            d.name,
-                            b.position[0],
-                            b.position[1],
-                            b.position[2],
-                            b.roll,
-                            b.pitch,
-                            b.yaw,
-                            d.firmware.phase()
-                        );
-                    }
-                    let _ = log.flush();
+            if let Some(log) = &mut truth
+                && t >= next_truth
+            {
+                next_truth = t + 0.05;
+                for (i, d) in w.drones.iter().enumerate() {
+                    let b = &d.body;
+                    let _ = writeln!(
+                        log,
+                        "{t:.3},{i},{},{:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:?}",
+                        d.name,
+                        b.position[0],
+                        b.position[1],
+                        b.position[2],
+                        b.roll,
+                        b.pitch,
+                        b.yaw,
+                        d.firmware.phase()
+                    );
                 }
+                let _ = log.flush();
             }
         }
         for (i, peer, packet) in outgoing.drain(..) {

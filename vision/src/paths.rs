@@ -60,10 +60,29 @@ impl Default for PathConfig {
     }
 }
 
+/// One blob as the path search sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Sighting {
+    at: [f64; 2],
+    /// Its larger side, pixels: how big the object looks (see
+    /// [`TrackPoint::span`]).
+    span: f64,
+}
+
+impl Sighting {
+    fn of(b: &Blob) -> Self {
+        let [x0, y0, x1, y1] = b.bounds;
+        Self {
+            at: b.centroid,
+            span: (x1 - x0).max(y1 - y0) as f64 + 1.0,
+        }
+    }
+}
+
 /// Every frame's blobs, in order.
 #[derive(Debug, Clone, Default)]
 pub struct Detections {
-    frames: Vec<Vec<[f64; 2]>>,
+    frames: Vec<Vec<Sighting>>,
 }
 
 impl Detections {
@@ -73,7 +92,8 @@ impl Detections {
         let mut kept: Vec<&Blob> = blobs.unwrap_or(&[]).iter().collect();
         kept.sort_by_key(|b| std::cmp::Reverse(b.area));
         kept.truncate(config.blobs_per_frame);
-        self.frames.push(kept.iter().map(|b| b.centroid).collect());
+        self.frames
+            .push(kept.iter().map(|b| Sighting::of(b)).collect());
     }
 
     pub fn frames(&self) -> usize {
@@ -211,7 +231,7 @@ pub fn best_paths(det: &Detections, config: &PathConfig) -> Vec<Path> {
 /// The highest-scoring path through the blobs not yet used, as (frame, blob)
 /// nodes in order.
 fn one_path(
-    frames: &[Vec<[f64; 2]>],
+    frames: &[Vec<Sighting>],
     used: &[Vec<bool>],
     config: &PathConfig,
 ) -> Option<Vec<(usize, usize)>> {
@@ -236,7 +256,7 @@ fn one_path(
             if used[f][j] {
                 continue;
             }
-            let here = frames[f][j];
+            let here = frames[f][j].at;
             // Starting here earns the detection alone.
             let mut b = Best {
                 score: 1.0,
@@ -248,11 +268,11 @@ fn one_path(
             for k in 1..=config.max_gap.min(f) {
                 let g = f - k;
                 let gap = (k - 1) as f64 * config.gap_cost;
-                for (i, (&p, prev)) in frames[g].iter().zip(&best[g]).enumerate() {
+                for (i, (seen, prev)) in frames[g].iter().zip(&best[g]).enumerate() {
                     if used[g][i] || prev.score - gap + 1.0 <= b.score {
                         continue;
                     }
-                    let kk = k as f64;
+                    let (p, kk) = (seen.at, k as f64);
                     let predicted = [p[0] + prev.velocity[0] * kk, p[1] + prev.velocity[1] * kk];
                     let tolerance = config.tolerance + config.tolerance_growth * (kk - 1.0);
                     let stray = (here[0] - predicted[0]).hypot(here[1] - predicted[1]) / tolerance;
@@ -309,25 +329,27 @@ fn one_path(
     Some(nodes)
 }
 
-fn to_path(frames: &[Vec<[f64; 2]>], nodes: &[(usize, usize)], rank: usize) -> Path {
+fn to_path(frames: &[Vec<Sighting>], nodes: &[(usize, usize)], rank: usize) -> Path {
     let at = |&(f, j): &(usize, usize)| frames[f][j];
+    let point = |s: Sighting| TrackPoint {
+        span: s.span,
+        ..TrackPoint::seen(s.at[0], s.at[1])
+    };
     let mut points = Vec::new();
     for w in nodes.windows(2) {
-        let (a, b) = (at(&w[0]), at(&w[1]));
+        let (a, b) = (at(&w[0]).at, at(&w[1]).at);
         let gap = w[1].0 - w[0].0;
-        points.push(TrackPoint::seen(a[0], a[1]));
+        points.push(point(at(&w[0])));
         for k in 1..gap {
             let t = k as f64 / gap as f64;
-            points.push(TrackPoint {
-                x: a[0] + (b[0] - a[0]) * t,
-                y: a[1] + (b[1] - a[1]) * t,
-                visible: false,
-            });
+            points.push(TrackPoint::unseen(
+                a[0] + (b[0] - a[0]) * t,
+                a[1] + (b[1] - a[1]) * t,
+            ));
         }
     }
     if let Some(last) = nodes.last() {
-        let p = at(last);
-        points.push(TrackPoint::seen(p[0], p[1]));
+        points.push(point(at(last)));
     }
     Path {
         start: nodes.first().map_or(0, |n| n.0 as u64),
@@ -618,6 +640,32 @@ mod tests {
         let a = path_of(0, 0, (0..100).map(|i| [i as f64, 10.0]));
         let b = path_of(1, 0, (0..100).map(|i| [i as f64, 100.0]));
         assert!(swaps(&[a, b], 20.0, 8).is_empty());
+    }
+
+    #[test]
+    fn a_path_knows_how_big_its_object_looked() {
+        let config = PathConfig::default();
+        let mut det = Detections::default();
+        for i in 0..40 {
+            // Seen every other frame: the frames between are coasted.
+            let seen = [blob([100.0 + 2.0 * f64::from(i), 80.0])];
+            det.push((i % 2 == 0).then_some(&seen[..]), &config);
+        }
+        let path = &best_paths(&det, &config)[0];
+        // The test blob's bounds are 7 × 5 pixels.
+        assert!(
+            path.points
+                .iter()
+                .filter(|p| p.visible)
+                .all(|p| p.span == 7.0)
+        );
+        assert!(
+            path.points
+                .iter()
+                .filter(|p| !p.visible)
+                .all(|p| p.span == 0.0)
+        );
+        assert!(path.points.iter().any(|p| !p.visible));
     }
 
     #[test]

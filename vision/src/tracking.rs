@@ -287,11 +287,8 @@ impl Track {
         }
         self.position = self.predicted();
         self.velocity = self.velocity.map(|v| v * config.coast_decay);
-        self.points.push(TrackPoint {
-            x: self.position[0],
-            y: self.position[1],
-            visible: false,
-        });
+        self.points
+            .push(TrackPoint::unseen(self.position[0], self.position[1]));
     }
 
     fn end(&mut self) {

@@ -21,6 +21,9 @@ pub struct TrackPoint {
     pub x: f64,
     pub y: f64,
     pub visible: bool,
+    /// How big the object looked here (its blob's larger side, pixels); 0 where
+    /// unseen or not measured.
+    pub span: f64,
 }
 
 impl TrackPoint {
@@ -29,6 +32,15 @@ impl TrackPoint {
             x,
             y,
             visible: true,
+            span: 0.0,
+        }
+    }
+
+    /// Where the object is believed to be in a frame that did not show it.
+    pub fn unseen(x: f64, y: f64) -> Self {
+        Self {
+            visible: false,
+            ..Self::seen(x, y)
         }
     }
 }
@@ -40,6 +52,9 @@ pub struct Features {
     pub points: usize,
     /// Bounding-box diagonal of the visible points, pixels.
     pub size: f64,
+    /// How big the object itself looked: the median [`TrackPoint::span`] of the
+    /// visible points that have one, pixels (0 if none has).
+    pub body: f64,
     /// Distance from the last visible point to the first, over the perimeter.
     pub closure_gap: f64,
     /// How far the closed path winds around its centroid, degrees.
@@ -95,6 +110,11 @@ pub struct ClassifierConfig {
     pub min_continuity: f64,
     /// A path smaller than this (bounding-box diagonal, pixels) is hovering.
     pub min_size: f64,
+    /// ...and so is one smaller than this many times [`Features::body`]: a dance
+    /// spans several lengths of the drone flying it, whatever its distance, while
+    /// a drone holding its spot (or flying onto it and settling) wobbles within
+    /// about one.
+    pub min_body_lengths: f64,
     /// The largest closure gap (over the perimeter) of a path seen to its end...
     pub max_closure_gap: f64,
     /// ...and of one whose end the tracker coasted through (an occlusion).
@@ -136,6 +156,10 @@ impl Default for ClassifierConfig {
             max_occluded: 0.5,
             min_continuity: 0.6,
             min_size: 30.0,
+            // True dances span 3.4 body lengths and more on the development
+            // seeds (field and real-like); a forager settling onto its spot
+            // wobbles in loops of about one (the demo's false triangle: 0.6).
+            min_body_lengths: 1.5,
             max_closure_gap: 0.1,
             max_occluded_closure_gap: 0.35,
             min_winding: 270.0,
@@ -255,12 +279,15 @@ pub fn classify(track: &[TrackPoint], config: &ClassifierConfig) -> Classificati
     }
     let (lo, hi) = bounds(&visible);
     f.size = (hi[0] - lo[0]).hypot(hi[1] - lo[1]);
-    if f.size < config.min_size {
-        return none(
-            f,
-            "too small: hovering",
-            beyond(-f.size, -config.min_size, 0.0),
-        );
+    f.body = median(
+        track
+            .iter()
+            .filter(|p| p.visible && p.span > 0.0)
+            .map(|p| p.span),
+    );
+    let min_size = config.min_size.max(config.min_body_lengths * f.body);
+    if f.size < min_size {
+        return none(f, "too small: hovering", beyond(-f.size, -min_size, 0.0));
     }
     let path_length: f64 = visible.windows(2).map(|w| dist(w[0], w[1])).sum();
     let gap = dist(visible[visible.len() - 1], visible[0]);
@@ -362,6 +389,16 @@ pub fn classify(track: &[TrackPoint], config: &ClassifierConfig) -> Classificati
         features: f,
         reason: None,
     }
+}
+
+/// The median, 0 of nothing.
+fn median(values: impl Iterator<Item = f64>) -> f64 {
+    let mut v: Vec<f64> = values.collect();
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mid = v.len() / 2;
+    *v.select_nth_unstable_by(mid, f64::total_cmp).1
 }
 
 /// See [`Features::thickness`]: the square root of the ratio of the points'

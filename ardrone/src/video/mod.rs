@@ -199,6 +199,14 @@ impl VideoClient {
         })
     }
 
+    /// The decoded pictures as they come, for a consumer that keeps its own
+    /// place (and must keep up: a picture replaced before it looked is gone).
+    pub fn subscribe(&self) -> watch::Receiver<Option<Arc<DecodedFrame>>> {
+        let mut rx = self.frames.clone();
+        rx.mark_unchanged();
+        rx
+    }
+
     /// Waits for a picture newer than the last one returned. Pictures that were
     /// replaced before this call saw them are counted in `dropped_slow_consumer`.
     pub async fn next_frame(&mut self) -> Option<Arc<DecodedFrame>> {
@@ -354,11 +362,11 @@ async fn read_loop(
             };
             pave.push(&buf[..n]);
             while let Some(frame) = pave.next_frame() {
-                if let Some(rec) = &mut recorder {
-                    if let Err(e) = rec.write(&frame) {
-                        tracing::error!("recording stopped: {e}");
-                        recorder = None;
-                    }
+                if let Some(rec) = &mut recorder
+                    && let Err(e) = rec.write(&frame)
+                {
+                    tracing::error!("recording stopped: {e}");
+                    recorder = None;
                 }
                 let dropped = queue.push(Item::Frame(frame));
                 update(&stats, |s| {

@@ -155,10 +155,11 @@ async fn serve_navdata(
         .intersection(DroneState::NAVDATA_DEMO | DroneState::NAVDATA_BOOTSTRAP)
         .is_empty();
         let at = Instant::now();
-        if socket.send_to(&packet, peer).await.is_ok() && full_mode {
-            if let Ok(mut s) = sent.lock() {
-                s.insert(seq, at);
-            }
+        if socket.send_to(&packet, peer).await.is_ok()
+            && full_mode
+            && let Ok(mut s) = sent.lock()
+        {
+            s.insert(seq, at);
         }
     }
 }

@@ -43,6 +43,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
 /// `mrocs check-config FILE`: parses and validates, flies nothing.
 fn check_config(file: &std::path::Path, json: bool) -> anyhow::Result<()> {
     let config = crate::config::Config::load(file)?;
+    // The daemon reads its token at start: a token file it cannot use fails here.
+    config.token()?;
     if json {
         println!("{}", serde_json::json!({ "ok": true, "config": config }));
     } else {
@@ -78,5 +80,18 @@ pub(crate) async fn shutdown_signal() {
     tokio::select! {
         _ = tokio::signal::ctrl_c() => {}
         _ = term.recv() => {}
+    }
+}
+
+/// Prints one line on stdout. A reader that has gone (`mrocs ... | head`) is
+/// not an error: there is no one left to tell.
+pub(crate) fn print_line(line: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match writeln!(out, "{line}").and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(anyhow::Error::new(e).context("cannot write to stdout"))
+        }
+        _ => Ok(()),
     }
 }

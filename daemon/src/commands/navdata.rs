@@ -8,7 +8,8 @@ use ardrone::proto::navdata::{Checksum, Navdata};
 use serde_json::{Value, json};
 
 pub fn decode(file: &Path, as_json: bool) -> anyhow::Result<()> {
-    let bytes = std::fs::read(file).with_context(|| format!("cannot read {}", file.display()))?;
+    // One datagram: at most what UDP carries.
+    let bytes = crate::input::read_bytes(file, 65_535)?;
     let (nav, checksum) = Navdata::decode_unverified(&bytes)
         .with_context(|| format!("{} is not a navdata datagram", file.display()))?;
     let checksum_value = match checksum {
@@ -24,8 +25,7 @@ pub fn decode(file: &Path, as_json: bool) -> anyhow::Result<()> {
     } else {
         summary(&nav, checksum_value, bytes.len())
     };
-    println!("{out}");
-    Ok(())
+    super::print_line(&out)
 }
 
 /// The `--json` object: the packet as serde writes it, plus the derived names.

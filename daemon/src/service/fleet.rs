@@ -92,6 +92,24 @@ impl Slot {
     }
 }
 
+/// How a link is named in status, logs and events.
+pub fn link_name(link: LinkState) -> &'static str {
+    match link {
+        LinkState::Connecting => "connecting",
+        LinkState::Up => "up",
+        LinkState::Lost => "lost",
+    }
+}
+
+impl Slot {
+    /// Connected, and navdata flowing.
+    pub fn linked(&self) -> bool {
+        self.drone
+            .as_ref()
+            .is_some_and(|d| d.telemetry().borrow().link == LinkState::Up)
+    }
+}
+
 /// One drone, as `mrocs status` shows it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DroneStatus {
@@ -116,12 +134,7 @@ impl DroneStatus {
             name: config.name.clone(),
             role: config.role,
             address: config.address.to_string(),
-            link: match telemetry.map(|t| t.link) {
-                None => "missing",
-                Some(LinkState::Connecting) => "connecting",
-                Some(LinkState::Up) => "up",
-                Some(LinkState::Lost) => "lost",
-            },
+            link: telemetry.map_or("missing", |t| link_name(t.link)),
             flight_state: nav.and_then(|n| n.control_state()).map(|c| c.to_string()),
             battery_percent: demo.map(|d| d.vbat_flying_percentage),
             altitude_m: demo.map(|d| f64::from(d.altitude) / 1000.0),

@@ -7,6 +7,7 @@ pub mod api;
 pub mod fleet;
 pub mod report;
 pub mod runner;
+pub mod sight;
 pub mod system;
 
 use std::path::{Path, PathBuf};
@@ -108,6 +109,16 @@ struct Daemon {
 pub async fn serve(config_path: &Path) -> anyhow::Result<()> {
     let config = Config::load(config_path)?;
     let token = config.token()?;
+    // Before anything is repaired or bound: a second daemon on the same folder
+    // must not "recover" the first one's live run.
+    let _reports = report::FolderLock::take(&config.reports.dir)?;
+    // Signals first, so that a SIGTERM while the drones connect is not lost.
+    let mut signals = Signals::new().context("installing signal handlers")?;
+    let bind = config.control.bind;
+    let listener = tokio::net::TcpListener::bind(bind)
+        .await
+        .with_context(|| format!("control API: cannot listen on {bind}"))?;
+    tracing::info!("control API on http://{bind}");
     let recovered = report::recover(&config.reports.dir)
         .with_context(|| format!("checking {}", config.reports.dir.display()))?;
     for mp4 in &recovered.recordings {
@@ -122,13 +133,6 @@ pub async fn serve(config_path: &Path) -> anyhow::Result<()> {
             run.display()
         );
     }
-    // Signals first, so that a SIGTERM while the drones connect is not lost.
-    let mut signals = Signals::new().context("installing signal handlers")?;
-    let bind = config.control.bind;
-    let listener = tokio::net::TcpListener::bind(bind)
-        .await
-        .with_context(|| format!("control API: cannot listen on {bind}"))?;
-    tracing::info!("control API on http://{bind}");
     let bound = listener.local_addr()?;
     let (requests_tx, mut requests) = mpsc::channel(32);
     let (token_tx, token_rx) = watch::channel(token);
@@ -211,7 +215,8 @@ pub async fn serve(config_path: &Path) -> anyhow::Result<()> {
 
 impl Daemon {
     fn status_line(&self) -> String {
-        let up = self.slots.iter().filter(|s| s.drone.is_some()).count();
+        // A drone whose link is lost is not connected, whatever the socket says.
+        let up = self.slots.iter().filter(|s| s.linked()).count();
         let drones = format!("{up}/{} drones connected", self.slots.len());
         match &self.mission {
             None => format!("idle, {drones}"),

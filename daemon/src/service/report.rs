@@ -16,6 +16,7 @@ use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime};
 
+use anyhow::Context;
 use ardrone::proto::navdata::Navdata;
 use image::{GrayImage, Luma};
 use serde::Serialize;
@@ -58,6 +59,8 @@ pub struct RoundReport {
     pub forager_abort: Option<String>,
     pub follower_abort: Option<String>,
     pub frames_recorded: Option<u64>,
+    /// Frames the recogniser was too far behind to take while it watched.
+    pub frames_skipped: Option<u64>,
     /// The round's folder, holding its recording and images.
     pub dir: PathBuf,
     pub recording: Option<PathBuf>,
@@ -81,6 +84,7 @@ impl RoundReport {
             forager_abort: None,
             follower_abort: None,
             frames_recorded: None,
+            frames_skipped: None,
             dir,
             recording: None,
             seconds: 0.0,
@@ -336,6 +340,38 @@ pub fn write_debug_images(dir: &Path, recognizer: &Recognizer) -> anyhow::Result
     Ok(())
 }
 
+/// An exclusive hold on a reports folder for as long as it lives (an advisory
+/// lock on `.lock` inside it, released by the kernel however the holder ends).
+#[derive(Debug)]
+pub struct FolderLock {
+    _file: File,
+}
+
+impl FolderLock {
+    pub fn take(dir: &Path) -> anyhow::Result<Self> {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create the reports folder {}", dir.display()))?;
+        let path = dir.join(".lock");
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .with_context(|| format!("cannot open {}", path.display()))?;
+        match file.try_lock() {
+            Ok(()) => Ok(Self { _file: file }),
+            Err(std::fs::TryLockError::WouldBlock) => anyhow::bail!(
+                "{} is in use by another mrocs daemon (it holds {}): give this one its own reports.dir",
+                dir.display(),
+                path.display()
+            ),
+            Err(std::fs::TryLockError::Error(e)) => {
+                Err(anyhow::Error::new(e).context(format!("cannot lock {}", path.display())))
+            }
+        }
+    }
+}
+
 /// What [`recover`] repaired.
 #[derive(Debug, Default, PartialEq, Eq)]
 pub struct Recovered {
@@ -382,6 +418,20 @@ pub fn recover(root: &Path) -> io::Result<Recovered> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_reports_folder_is_held_by_one_daemon_at_a_time() {
+        let dir = std::env::temp_dir().join(format!("mrocs-lock-{}", std::process::id()));
+        let first = FolderLock::take(&dir).unwrap();
+        let e = FolderLock::take(&dir).unwrap_err().to_string();
+        assert!(e.contains("in use by another mrocs daemon"), "{e}");
+        drop(first);
+        let again = FolderLock::take(&dir).unwrap();
+        // The lock file is no run: recovery passes it by.
+        assert_eq!(recover(&dir).unwrap(), Recovered::default());
+        drop(again);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     fn summary(mission: &str) -> Summary {
         Summary {

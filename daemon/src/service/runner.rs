@@ -10,6 +10,7 @@ use std::time::Duration;
 
 use ardrone::Drone;
 use ardrone::proto::navdata::{DroneState, Navdata};
+use ardrone::proto::session::LinkState;
 use ardrone::video::{VideoClient, VideoOptions};
 use mission::follower::{Follower, FollowerConfig, FollowerPhase};
 use mission::forager::{Abort, Command, Forager, ForagerConfig, Phase};
@@ -19,12 +20,14 @@ use serde::Serialize;
 use serde_json::json;
 use tokio::sync::watch;
 use vision::stabilise::Attitude;
-use vision::{Method, Recognizer};
+use vision::{Method, Outcome, Recognizer};
 
 use crate::config::{Config, DanceConfig, MissionConfig, RoundConfig, VisionConfig};
+use crate::service::fleet::link_name;
 use crate::service::report::{
-    ReportWriter, RoundReport, RunState, Summary, utc_now, write_debug_images,
+    ReportWriter, RoundReport, RunState, Summary, utc_now, write_atomically, write_debug_images,
 };
+use crate::service::sight::Sight;
 
 /// What the operator wants of a running mission.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -153,6 +156,7 @@ pub async fn run(
         progress,
         forager_home: [0.0; 2],
         follower_home: [0.0; 2],
+        links: [None; 2],
     };
     run.publish(0, None);
     let mut state = RunState::Complete;
@@ -198,6 +202,8 @@ struct Run {
     /// the last one landed, so the next plan is shifted back by the sum.
     forager_home: [f64; 2],
     follower_home: [f64; 2],
+    /// The forager's and the follower's link as last noted.
+    links: [Option<LinkState>; 2],
 }
 
 struct RoundOutcome {
@@ -210,7 +216,9 @@ struct RoundOutcome {
 struct Crew {
     forager: Forager,
     follower: Follower,
-    recognizer: Recognizer,
+    sight: Sight,
+    /// The recogniser's last verdict while the follower watched.
+    verdict: Option<Outcome>,
 }
 
 impl Crew {
@@ -330,6 +338,29 @@ async fn ready_to_fly(member: &Member) -> Result<(), String> {
     Ok(())
 }
 
+/// Once the recogniser's thread has finished: the round's debug images, and the
+/// verdict the follower concluded on (`verdict.json`: the features, the reason,
+/// every candidate path weighed), so a wrong reading can be looked into.
+async fn keep_verdict(index: usize, dir: &Path, verdict: Option<&Outcome>, sight: Sight) {
+    match tokio::task::spawn_blocking(move || sight.finish()).await {
+        Ok(Some(recognizer)) => {
+            if let Err(e) = write_debug_images(dir, &recognizer) {
+                tracing::warn!("round {index}: no debug images: {e:#}");
+            }
+        }
+        _ => tracing::warn!("round {index}: the recogniser's thread died; no debug images"),
+    }
+    let Some(verdict) = verdict else {
+        return;
+    };
+    let written = serde_json::to_vec_pretty(verdict)
+        .map_err(std::io::Error::other)
+        .and_then(|json| write_atomically(&dir.join("verdict.json"), &json));
+    if let Err(e) = written {
+        tracing::warn!("round {index}: verdict.json not written: {e}");
+    }
+}
+
 async fn apply(drone: &Drone, commands: Vec<Command>) {
     for c in commands {
         let sent = match c {
@@ -411,12 +442,14 @@ impl Run {
             .fly(index, &mut crew, &mut live, directives, start)
             .await;
         let (frames, mp4) = self.stop_recording(index).await;
-        if let Err(e) = write_debug_images(&dir, &crew.recognizer) {
-            tracing::warn!("round {index}: no debug images: {e:#}");
-        }
         let Crew {
-            forager, follower, ..
+            forager,
+            follower,
+            sight,
+            verdict,
         } = crew;
+        live.frames_skipped = Some(sight.dropped());
+        keep_verdict(index, &dir, verdict.as_ref(), sight).await;
         live.frames_recorded = frames;
         live.recording = mp4;
         live.seconds = self.report.t() - start;
@@ -486,10 +519,18 @@ impl Run {
             },
             ..FollowerConfig::default()
         });
+        let drone = self.follower.drone.clone();
+        let sight = Sight::feeding(
+            Recognizer::expecting(vision.method, vision.expect_at),
+            self.video.subscribe(),
+            move || camera_attitude(&drone),
+        )
+        .map_err(|e| format!("no thread for the recogniser: {e}"))?;
         Ok(Crew {
             forager,
             follower,
-            recognizer: Recognizer::expecting(vision.method, vision.expect_at),
+            sight,
+            verdict: None,
         })
     }
 
@@ -508,23 +549,10 @@ impl Run {
         let (mut last_f, mut last_w) = (0, 0);
         let mut next_outcome = 0.0;
         let mut operator = Operator::default();
-        let mut video_open = true;
         let mut tick = tokio::time::interval(TICK);
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         while !crew.landed() {
-            tokio::select! {
-                frame = self.video.next_frame(), if video_open => {
-                    match frame {
-                        Some(frame) if crew.follower.watching() => crew
-                            .recognizer
-                            .push_with_attitude(&frame.frame.image, camera_attitude(&self.follower.drone)),
-                        Some(_) => {}
-                        None => video_open = false,
-                    }
-                    continue;
-                }
-                _ = tick.tick() => {}
-            }
+            tick.tick().await;
             let t = self.report.t() - start;
             // The operator first: a landing or an emergency overrides the plan.
             let (mut out_f, mut out_w) =
@@ -540,11 +568,26 @@ impl Run {
             let nav_w = fresh(&self.follower.drone, &mut last_w);
             if !operator.stopped {
                 out_f.extend(crew.forager.tick(t, nav_f.as_ref()));
-                let outcome = (crew.follower.watching() && t >= next_outcome).then(|| {
+                crew.sight.watch(crew.follower.watching());
+                if crew.follower.watching() && t >= next_outcome {
                     next_outcome = t + interval;
-                    crew.recognizer.outcome()
-                });
+                    crew.sight.ask();
+                }
+                let outcome = crew
+                    .follower
+                    .watching()
+                    .then(|| crew.sight.take())
+                    .flatten();
                 out_w.extend(crew.follower.tick(t, nav_w.as_ref(), outcome.as_ref()));
+                if let Some(o) = outcome {
+                    self.report.event(json!({
+                        "event": "verdict", "pattern": o.pattern, "confidence": o.confidence,
+                        "reason": o.reason, "frames": o.frames,
+                    }));
+                    // Taken only while watching: the last is what the follower
+                    // concluded on (or gave up after).
+                    crew.verdict = Some(o);
+                }
             }
             apply(&self.forager.drone, out_f).await;
             apply(&self.follower.drone, out_w).await;
@@ -618,6 +661,34 @@ impl Run {
                 .event(json!({ "event": "phase", "drone": self.follower.name, "phase": phase_w }));
             live.follower_phase = phase_w;
             changed = true;
+        }
+        // Every intervention and every link change, as it happens.
+        for (member, abort, noted) in [
+            (&self.forager, forager.aborted(), &mut live.forager_abort),
+            (&self.follower, follower.aborted(), &mut live.follower_abort),
+        ] {
+            if let (None, Some(why)) = (noted.as_ref(), abort_name(abort)) {
+                tracing::warn!(drone = %member.name, "round {index}: {why}");
+                self.report
+                    .event(json!({ "event": "abort", "drone": member.name, "why": why }));
+                *noted = Some(why);
+                changed = true;
+            }
+        }
+        for (member, last) in [&self.forager, &self.follower]
+            .into_iter()
+            .zip(&mut self.links)
+        {
+            let link = member.drone.telemetry().borrow().link;
+            if *last != Some(link) {
+                if last.is_some() {
+                    tracing::warn!(drone = %member.name, "link {}", link_name(link));
+                }
+                self.report.event(
+                    json!({ "event": "link", "drone": member.name, "link": link_name(link) }),
+                );
+                *last = Some(link);
+            }
         }
         if let (Some(r), None) = (follower.report(), live.recognized) {
             live.recognized = Some(r.pattern);

@@ -110,10 +110,10 @@ fn deliver(message: Message) {
 
 impl Notifier {
     fn send(&self, message: Message) {
-        if let Some(outbox) = &self.outbox {
-            if outbox.try_send(message).is_err() {
-                tracing::debug!("sd_notify: the service manager is not reading; dropped");
-            }
+        if let Some(outbox) = &self.outbox
+            && outbox.try_send(message).is_err()
+        {
+            tracing::debug!("sd_notify: the service manager is not reading; dropped");
         }
     }
 

@@ -252,9 +252,8 @@ fn up_to_15_percent_occluded() {
                 .iter()
                 .enumerate()
                 .map(|(i, p)| TrackPoint {
-                    x: p[0],
-                    y: p[1],
                     visible: !(a..b).contains(&i),
+                    ..TrackPoint::seen(p[0], p[1])
                 })
                 .collect();
             check(shape, &t, &format!("occluded from {start}"));
@@ -274,9 +273,8 @@ fn everything_at_once() {
                 .iter()
                 .enumerate()
                 .map(|(i, p)| TrackPoint {
-                    x: p[0] + rng.gauss(1.5),
-                    y: p[1] + rng.gauss(1.5),
                     visible: !(100..130).contains(&i),
+                    ..TrackPoint::seen(p[0] + rng.gauss(1.5), p[1] + rng.gauss(1.5))
                 })
                 .collect();
             check(shape, &t, &format!("all nuisances, k={k}"));
@@ -425,4 +423,32 @@ fn an_arc_with_tails_is_still_none() {
 fn check_none_loop(points: &[TrackPoint], what: &str) {
     let c = classify_loop(points, &ClassifierConfig::default());
     assert_eq!(c.pattern, Pattern::None, "{what}: read as {:?}", c.pattern);
+}
+
+#[test]
+fn a_loop_smaller_than_two_drones_is_no_dance() {
+    // The same clean triangle, 60 px across: a dance if the drone flying it looks
+    // 12 px big (a far dancer), a wobble if it looks 50 px big (one settling
+    // onto its spot, near).
+    let pts = along(&Shape::Triangle.outline(CENTRE, 30.0, 0.2), 200);
+    let with_span = |span: f64| -> Vec<TrackPoint> {
+        pts.iter()
+            .map(|p| TrackPoint {
+                span,
+                ..TrackPoint::seen(p[0], p[1])
+            })
+            .collect()
+    };
+    let config = ClassifierConfig::default();
+    let far = classify(&with_span(12.0), &config);
+    assert_eq!(far.pattern, Pattern::Triangle, "{:?}", far.reason);
+    let near = classify(&with_span(50.0), &config);
+    assert_eq!(near.pattern, Pattern::None);
+    assert_eq!(near.reason, Some("too small: hovering"));
+    assert!((near.features.body - 50.0).abs() < 1e-9);
+    // Unmeasured spans (0) leave the fixed floor alone.
+    assert_eq!(
+        classify(&with_span(0.0), &config).pattern,
+        Pattern::Triangle
+    );
 }

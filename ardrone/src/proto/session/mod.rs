@@ -431,14 +431,14 @@ impl Session {
                 return Err(e.into());
             }
         };
-        if let Some(last) = self.last_seq {
-            if nav.sequence <= last {
-                self.stats.navdata_stale += 1;
-                return Err(Dropped::Stale {
-                    seq: nav.sequence,
-                    last,
-                });
-            }
+        if let Some(last) = self.last_seq
+            && nav.sequence <= last
+        {
+            self.stats.navdata_stale += 1;
+            return Err(Dropped::Stale {
+                seq: nav.sequence,
+                last,
+            });
         }
         self.stats.navdata_accepted += 1;
         self.last_navdata_at = Some(now);
@@ -469,10 +469,10 @@ impl Session {
             self.pcmd = Pcmd::HOVER;
             self.events.push_back(Event::LinkLost);
         }
-        if let Some(t) = self.emergency_toggle {
-            if now >= t.until {
-                self.emergency_toggle = None;
-            }
+        if let Some(t) = self.emergency_toggle
+            && now >= t.until
+        {
+            self.emergency_toggle = None;
         }
         self.config_timeouts(now);
     }
@@ -646,10 +646,10 @@ impl Session {
                     .push_back(Event::FlightStateChanged { from, to });
             }
         }
-        if let Some(t) = self.emergency_toggle {
-            if state.contains(DroneState::EMERGENCY) == t.target {
-                self.emergency_toggle = None;
-            }
+        if let Some(t) = self.emergency_toggle
+            && state.contains(DroneState::EMERGENCY) == t.target
+        {
+            self.emergency_toggle = None;
         }
 
         self.advance_handshake(state);

@@ -84,10 +84,10 @@ impl Harness {
         }
         if now >= self.next_nav {
             self.next_nav = now + self.nav_period;
-            if let Some(bytes) = self.drone.navdata(now) {
-                if !self.cut_downlink {
-                    self.to_client.push_back((now + self.latency, bytes));
-                }
+            if let Some(bytes) = self.drone.navdata(now)
+                && !self.cut_downlink
+            {
+                self.to_client.push_back((now + self.latency, bytes));
             }
         }
         if self.session.poll_timeout().is_some_and(|t| t <= now) {
