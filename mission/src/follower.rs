@@ -159,6 +159,19 @@ impl Follower {
         }
     }
 
+    /// The forager gave up its dance (a safety landing, a timeout): nothing will
+    /// come to watch, so the follower lands rather than hover out its watch.
+    pub fn stand_down(&mut self, now: f64) -> Vec<Command> {
+        match self.phase {
+            FollowerPhase::Start | FollowerPhase::Landing | FollowerPhase::Landed => Vec::new(),
+            _ => {
+                self.abort.get_or_insert(Abort::NoDance);
+                self.enter(FollowerPhase::Landing, now);
+                vec![Command::Land]
+            }
+        }
+    }
+
     /// The estimated position, metres in the frame of the take-off point.
     pub fn position(&self) -> [f64; 3] {
         self.seen.estimate.pose().position
@@ -473,6 +486,23 @@ mod tests {
                 .is_empty(),
             "nothing after a stop"
         );
+    }
+
+    #[test]
+    fn with_no_dance_to_come_it_lands() {
+        let mut f = Follower::new(FollowerConfig {
+            settle_time: 0.0,
+            ..FollowerConfig::default()
+        });
+        assert!(f.stand_down(0.0).is_empty(), "on the ground: nothing to do");
+        f.tick(0.0, None, None);
+        f.tick(0.1, Some(&nav(MajorState::Hovering, 1600)), None);
+        f.tick(0.2, Some(&nav(MajorState::Hovering, 1600)), None);
+        assert!(f.watching());
+        assert_eq!(f.stand_down(0.3), vec![Command::Land]);
+        assert_eq!(*f.phase(), FollowerPhase::Landing);
+        assert_eq!(f.aborted(), Some(Abort::NoDance));
+        assert!(f.report().is_none(), "it read nothing");
     }
 
     #[test]

@@ -49,6 +49,8 @@ pub enum Abort {
     Operator,
     /// The drone reported its motors cut without this mission asking.
     DroneEmergency,
+    /// The follower's: the forager's dance ended early, there is nothing to watch.
+    NoDance,
 }
 
 #[derive(Debug, Clone, PartialEq)]

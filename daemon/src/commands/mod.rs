@@ -43,8 +43,21 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
 /// `mrocs check-config FILE`: parses and validates, flies nothing.
 fn check_config(file: &std::path::Path, json: bool) -> anyhow::Result<()> {
     let config = crate::config::Config::load(file)?;
-    // The daemon reads its token at start: a token file it cannot use fails here.
-    config.token()?;
+    // The daemon reads its token at start: a token file it could not use fails
+    // here; one not on this machine (checking a config written for another)
+    // is said, not failed.
+    match config.token() {
+        Err(crate::config::ConfigError::Read(crate::input::InputError::Io { path, cause }))
+            if cause.kind() == std::io::ErrorKind::NotFound =>
+        {
+            eprintln!(
+                "mrocs: note: control.token_file {path} does not exist here; the daemon will not start until it does"
+            );
+        }
+        other => {
+            other?;
+        }
+    }
     if json {
         println!("{}", serde_json::json!({ "ok": true, "config": config }));
     } else {

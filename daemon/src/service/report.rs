@@ -16,7 +16,6 @@ use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime};
 
-use anyhow::Context;
 use ardrone::proto::navdata::Navdata;
 use image::{GrayImage, Luma};
 use serde::Serialize;
@@ -348,18 +347,27 @@ pub struct FolderLock {
 }
 
 impl FolderLock {
-    pub fn take(dir: &Path) -> anyhow::Result<Self> {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("cannot create the reports folder {}", dir.display()))?;
+    /// The hold, or `None` for a folder that cannot be written at all (nothing
+    /// there can be damaged, and every mission will say it cannot keep its
+    /// report); an error if another daemon holds it.
+    pub fn take(dir: &Path) -> anyhow::Result<Option<Self>> {
         let path = dir.join(".lock");
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&path)
-            .with_context(|| format!("cannot open {}", path.display()))?;
+        let opened = std::fs::create_dir_all(dir).and_then(|()| {
+            std::fs::OpenOptions::new()
+                .create(true)
+                .truncate(false)
+                .write(true)
+                .open(&path)
+        });
+        let file = match opened {
+            Ok(file) => file,
+            Err(e) => {
+                tracing::warn!("reports folder {} is not writable: {e}", dir.display());
+                return Ok(None);
+            }
+        };
         match file.try_lock() {
-            Ok(()) => Ok(Self { _file: file }),
+            Ok(()) => Ok(Some(Self { _file: file })),
             Err(std::fs::TryLockError::WouldBlock) => anyhow::bail!(
                 "{} is in use by another mrocs daemon (it holds {}): give this one its own reports.dir",
                 dir.display(),
@@ -422,11 +430,18 @@ mod tests {
     #[test]
     fn a_reports_folder_is_held_by_one_daemon_at_a_time() {
         let dir = std::env::temp_dir().join(format!("mrocs-lock-{}", std::process::id()));
-        let first = FolderLock::take(&dir).unwrap();
+        let first = FolderLock::take(&dir).unwrap().unwrap();
         let e = FolderLock::take(&dir).unwrap_err().to_string();
         assert!(e.contains("in use by another mrocs daemon"), "{e}");
         drop(first);
         let again = FolderLock::take(&dir).unwrap();
+        assert!(again.is_some());
+        // A folder that cannot be made is no one's to hold.
+        assert!(
+            FolderLock::take(&dir.join(".lock").join("sub"))
+                .unwrap()
+                .is_none()
+        );
         // The lock file is no run: recovery passes it by.
         assert_eq!(recover(&dir).unwrap(), Recovered::default());
         drop(again);

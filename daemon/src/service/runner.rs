@@ -383,6 +383,7 @@ fn abort_name(abort: Option<Abort>) -> Option<String> {
         Abort::EmergencyStop => "emergency stop".to_owned(),
         Abort::Operator => "landed by the operator".to_owned(),
         Abort::DroneEmergency => "the drone cut its motors".to_owned(),
+        Abort::NoDance => "the forager's dance ended early".to_owned(),
     })
 }
 
@@ -568,6 +569,9 @@ impl Run {
             let nav_w = fresh(&self.follower.drone, &mut last_w);
             if !operator.stopped {
                 out_f.extend(crew.forager.tick(t, nav_f.as_ref()));
+                if *crew.forager.phase() == Phase::Landed && crew.forager.aborted().is_some() {
+                    out_w.extend(crew.follower.stand_down(t));
+                }
                 crew.sight.watch(crew.follower.watching());
                 if crew.follower.watching() && t >= next_outcome {
                     next_outcome = t + interval;
