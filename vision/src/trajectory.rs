@@ -226,19 +226,61 @@ pub fn classify_loop(track: &[TrackPoint], config: &ClassifierConfig) -> Classif
     if whole.pattern != Pattern::None {
         return whole;
     }
-    match longest_loop(track, 0.4) {
-        Some(range) if range.clone().count() < track.len() => {
-            // A second chance is held to a higher standard.
-            let inner = classify(&track[range], &config.strict());
-            if inner.pattern != Pattern::None {
-                inner
-            } else {
-                whole
+    // Second chances, held to a higher standard: the longest stretch that
+    // closes on itself, then what follows each of the last few pauses (a dancer
+    // settles on its first vertex before it dances, and the approach before that
+    // pause, overshoot and all, is no part of the dance).
+    let loops = longest_loop(track, 0.4).filter(|r| r.clone().count() < track.len());
+    let after_pauses = pause_ends(track, 3)
+        .into_iter()
+        .map(|start| start..=track.len() - 1);
+    let strict = config.strict();
+    loops
+        .into_iter()
+        .chain(after_pauses)
+        .map(|range| classify(&track[range], &strict))
+        .find(|inner| inner.pattern != Pattern::None)
+        .unwrap_or(whole)
+}
+
+/// Where the last `most` pauses of the track end, latest first: runs of at
+/// least [`PAUSE_FRAMES`] visible points within a third of the object's size
+/// (or 5 px) of the run's first, each at least 20 points before the end.
+fn pause_ends(track: &[TrackPoint], most: usize) -> Vec<usize> {
+    let body = median(
+        track
+            .iter()
+            .filter(|p| p.visible && p.span > 0.0)
+            .map(|p| p.span),
+    );
+    let radius = (body / 3.0).max(5.0);
+    let mut ends = Vec::new();
+    let mut anchor: Option<(usize, [f64; 2])> = None;
+    let close_run = |anchor: Option<(usize, [f64; 2])>, at: usize, ends: &mut Vec<usize>| {
+        if let Some((from, _)) = anchor
+            && at - from >= PAUSE_FRAMES
+            && at + 20 <= track.len()
+        {
+            ends.push(at);
+        }
+    };
+    for (i, p) in track.iter().enumerate().filter(|(_, p)| p.visible) {
+        match anchor {
+            Some((_, a)) if dist(a, [p.x, p.y]) <= radius => {}
+            _ => {
+                close_run(anchor, i, &mut ends);
+                anchor = Some((i, [p.x, p.y]));
             }
         }
-        _ => whole,
     }
+    ends.reverse();
+    ends.truncate(most);
+    ends
 }
+
+/// A pause: this many frames still (0.67 s at the drone's 30 fps; the forager
+/// settles on its first vertex for a second).
+const PAUSE_FRAMES: usize = 20;
 
 /// Classifies a track.
 pub fn classify(track: &[TrackPoint], config: &ClassifierConfig) -> Classification {

@@ -410,6 +410,47 @@ fn the_dance_is_found_inside_an_arrival_and_a_departure() {
 }
 
 #[test]
+fn the_dance_after_its_starting_pause_is_found_whatever_came_before() {
+    // The forager flew in from the right, overshot into the circle, came back
+    // to its start, settled there for a second and flew one lap, ending (lagging)
+    // just short of it. The whole track closes (its first point is near its
+    // last), so the longest "loop" is the whole track, approach included, and no
+    // conic fits that; what follows the pause is the circle.
+    let r = 100.0;
+    let start = [CENTRE[0] + r, CENTRE[1]];
+    let line = |a: [f64; 2], b: [f64; 2], n: usize| -> Vec<[f64; 2]> {
+        (0..n)
+            .map(|i| {
+                let t = i as f64 / n as f64;
+                [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t]
+            })
+            .collect()
+    };
+    let inside = [CENTRE[0] + 0.3 * r, CENTRE[1]];
+    let mut pts = line([start[0] + 30.0, start[1] - 6.0], inside, 50);
+    pts.extend(line(inside, start, 35));
+    let mut jitter = Rand(3);
+    pts.extend((0..30).map(|_| [start[0] + jitter.gauss(1.0), start[1] + jitter.gauss(1.0)]));
+    pts.extend((0..300).map(|i| {
+        let a = i as f64 / 300.0 * 0.97 * std::f64::consts::TAU;
+        [CENTRE[0] + r * a.cos(), CENTRE[1] + r * a.sin()]
+    }));
+    let t = track(&pts);
+    assert_eq!(
+        classify(&t, &ClassifierConfig::default()).pattern,
+        Pattern::None
+    );
+    let c = classify_loop(&t, &ClassifierConfig::default());
+    assert_eq!(c.pattern, Pattern::Circle, "{:#?}", c.features);
+    // Without the pause, nothing says where the dance began.
+    let no_pause: Vec<[f64; 2]> = pts[..85].iter().chain(&pts[115..]).copied().collect();
+    assert_eq!(
+        classify_loop(&track(&no_pause), &ClassifierConfig::default()).pattern,
+        Pattern::None
+    );
+}
+
+#[test]
 fn an_arc_with_tails_is_still_none() {
     let arc: Vec<[f64; 2]> = (0..200)
         .map(|i| {
