@@ -220,7 +220,7 @@ pub fn longest_loop(
 }
 
 /// [`classify`] the whole track, or, if that finds no shape, the longest closed
-/// loop inside it (see [`longest_loop`]).
+/// loop inside it (see [`longest_loop`]), or what follows one of its last pauses.
 pub fn classify_loop(track: &[TrackPoint], config: &ClassifierConfig) -> Classification {
     let whole = classify(track, config);
     if whole.pattern != Pattern::None {
@@ -243,9 +243,10 @@ pub fn classify_loop(track: &[TrackPoint], config: &ClassifierConfig) -> Classif
         .unwrap_or(whole)
 }
 
-/// Where the last `most` pauses of the track end, latest first: runs of at
-/// least [`PAUSE_FRAMES`] visible points within a third of the object's size
-/// (or 5 px) of the run's first, each at least 20 points before the end.
+/// Where the last `most` pauses of the track end, latest first: runs lasting
+/// at least [`PAUSE_FRAMES`] frames whose visible points all stay within a third
+/// of the object's size (or 5 px) of the run's first, each ending at least 20
+/// frames before the track does.
 fn pause_ends(track: &[TrackPoint], most: usize) -> Vec<usize> {
     let body = median(
         track
