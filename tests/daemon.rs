@@ -198,6 +198,14 @@ async fn setup(tag: &str, lane: u8) -> Setup {
     }
 }
 
+/// [`setup`], and a daemon on it that has told systemd it is ready.
+async fn ready_daemon(tag: &str, lane: u8) -> (Setup, Daemon) {
+    let setup = setup(tag, lane).await;
+    let daemon = Daemon::start(tag, &setup.file, format!("{}:7411", setup.first));
+    daemon.expect("READY=1", Duration::from_secs(20));
+    (setup, daemon)
+}
+
 /// Polls the daemon's status (off the runtime) until `done` holds.
 async fn until_status(
     daemon: &Daemon,
@@ -369,14 +377,7 @@ fn phase(sim: &Simulator, i: usize) -> Phase {
 
 #[tokio::test(flavor = "multi_thread")]
 async fn sigterm_mid_mission_lands_the_drones_and_keeps_the_report() {
-    let Setup {
-        first,
-        sim,
-        reports,
-        file,
-    } = setup("daemon-term", 180).await;
-    let daemon = Daemon::start("daemon-term", &file, format!("{first}:7411"));
-    daemon.expect("READY=1", Duration::from_secs(20));
+    let (Setup { sim, reports, .. }, daemon) = ready_daemon("daemon-term", 180).await;
 
     let status = mid_mission(&daemon).await;
     let again = one_line_error(&daemon.cli(&["mission", "start", "paper"], Some("s3cret")));
@@ -452,14 +453,7 @@ async fn sigterm_mid_mission_lands_the_drones_and_keeps_the_report() {
 
 #[tokio::test(flavor = "multi_thread")]
 async fn a_lost_link_and_the_safety_landing_it_causes_are_logged_as_they_happen() {
-    let Setup {
-        first,
-        sim,
-        reports,
-        file,
-    } = setup("daemon-link", 210).await;
-    let daemon = Daemon::start("daemon-link", &file, format!("{first}:7411"));
-    daemon.expect("READY=1", Duration::from_secs(20));
+    let (Setup { sim, reports, .. }, daemon) = ready_daemon("daemon-link", 210).await;
     mid_mission(&daemon).await;
     sim.cut_link(0, Duration::from_secs(6));
     let status = until_status(&daemon, Duration::from_secs(60), |s| {
@@ -484,14 +478,7 @@ async fn a_lost_link_and_the_safety_landing_it_causes_are_logged_as_they_happen(
 
 #[tokio::test(flavor = "multi_thread")]
 async fn the_emergency_stop_cuts_both_drones_mid_mission_and_a_new_mission_can_fly() {
-    let Setup {
-        first,
-        sim,
-        reports,
-        file,
-    } = setup("daemon-emergency", 200).await;
-    let daemon = Daemon::start("daemon-emergency", &file, format!("{first}:7411"));
-    daemon.expect("READY=1", Duration::from_secs(20));
+    let (Setup { sim, reports, .. }, daemon) = ready_daemon("daemon-emergency", 200).await;
     mid_mission(&daemon).await;
 
     let cut = json(&daemon.cli(&["emergency", "--json"], Some("s3cret")));
@@ -535,10 +522,11 @@ async fn the_emergency_stop_cuts_both_drones_mid_mission_and_a_new_mission_can_f
     daemon.signal("TERM");
     let (code, err) = tokio::task::block_in_place(|| daemon.wait(Duration::from_secs(120)));
     assert_eq!(code, Some(0), "{err}");
+    // The other run folder (the daemon's `.lock` lies beside them).
     let second = std::fs::read_dir(&reports)
         .unwrap()
         .map(|e| e.unwrap().path())
-        .find(|p| *p != run)
+        .find(|p| p.is_dir() && *p != run)
         .unwrap();
     let events = std::fs::read_to_string(second.join("events.jsonl")).unwrap();
     assert_eq!(phase(&sim, 0), Phase::Landed, "{err}\n{events}");
