@@ -66,6 +66,16 @@ struct Daemon {
 
 impl Daemon {
     fn start(tag: &str, config_file: &Path, api: String) -> Self {
+        Self::start_with_fd_limit(tag, config_file, api, None)
+    }
+
+    /// Started with at most `fd_limit` open files (`ulimit -n`), if given.
+    fn start_with_fd_limit(
+        tag: &str,
+        config_file: &Path,
+        api: String,
+        fd_limit: Option<u32>,
+    ) -> Self {
         let socket = scratch(tag, "notify.sock");
         let _ = std::fs::remove_file(&socket);
         let notify = UnixDatagram::bind(&socket).unwrap();
@@ -80,7 +90,18 @@ impl Daemon {
                 }
             });
         }
-        let child = Command::new(env!("CARGO_BIN_EXE_mrocs"))
+        let mut command = match fd_limit {
+            // `exec`: the child is the daemon itself, for signals and reaping.
+            Some(n) => {
+                let mut sh = Command::new("sh");
+                sh.arg("-c")
+                    .arg(format!(r#"ulimit -n {n} && exec "$0" "$@""#))
+                    .arg(env!("CARGO_BIN_EXE_mrocs"));
+                sh
+            }
+            None => Command::new(env!("CARGO_BIN_EXE_mrocs")),
+        };
+        let child = command
             .args(["daemon", "--config"])
             .arg(config_file)
             .env("NOTIFY_SOCKET", &socket)
@@ -294,7 +315,13 @@ async fn ready_status_token_reload_and_a_clean_stop() {
     }
     // Landing a fleet on the ground is harmless, and says whom it told.
     let landed = json(&daemon.cli(&["land", "--json"], Some("s3cret")));
-    assert_eq!(landed["drones"], serde_json::json!(["alpha", "bravo"]));
+    assert_eq!(
+        landed["drones"],
+        serde_json::json!([
+            { "drone": "alpha", "confirmed": true },
+            { "drone": "bravo", "confirmed": true },
+        ])
+    );
 
     // SIGHUP reloads: a new mission and a new drone (which nothing answers for)
     // appear at once; a broken file is refused and kept out.
@@ -451,6 +478,110 @@ async fn sigterm_mid_mission_lands_the_drones_and_keeps_the_report() {
     );
 }
 
+/// Keeps opening connections to `addr` until `stop`, holding the newest `n`
+/// open: half of them send nothing, the others half a request head (a
+/// "slowloris"). Returns how many it opened.
+fn flood(addr: String, n: usize, stop: Arc<std::sync::atomic::AtomicBool>) -> usize {
+    use std::io::Write;
+    let mut held = std::collections::VecDeque::new();
+    let mut opened = 0;
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+        let Ok(mut stream) = std::net::TcpStream::connect(&addr) else {
+            continue;
+        };
+        if opened % 2 == 1 {
+            let _ = stream.write_all(b"GET /v1/status HTTP/1.1\r\nHost: ");
+        }
+        opened += 1;
+        held.push_back(stream);
+        if held.len() > n {
+            held.pop_front();
+        }
+    }
+    opened
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_flood_of_idle_connections_neither_locks_out_land_nor_costs_the_recording() {
+    // The daemon may hold 512 files; the flood alone would take more than that.
+    let Setup {
+        first,
+        sim,
+        reports,
+        file,
+    } = setup("daemon-flood", 230).await;
+    let daemon =
+        Daemon::start_with_fd_limit("daemon-flood", &file, format!("{first}:7411"), Some(512));
+    daemon.expect("READY=1", Duration::from_secs(20));
+    mid_mission(&daemon).await;
+    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flooding = {
+        let (addr, stop) = (daemon.api.clone(), stop.clone());
+        std::thread::spawn(move || flood(addr, 700, stop))
+    };
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    let landed = tokio::task::block_in_place(|| daemon.cli(&["land", "--json"], Some("s3cret")));
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let opened = flooding.join().unwrap();
+    assert!(opened > 700, "the flood opened only {opened}");
+    assert!(landed.status.success(), "{}", one_line_error(&landed));
+    let status = until_status(&daemon, Duration::from_secs(40), |s| {
+        s["mission_running"] == false
+    })
+    .await;
+    assert_eq!(status["mission"]["state"], "landed", "{status:#}");
+    assert_eq!(phase(&sim, 0), Phase::Landed);
+    let summary = read_json(&run_dir(&reports, "paper").join("summary.json"));
+    let mp4 = PathBuf::from(summary["rounds"][0]["recording"].as_str().unwrap());
+    assert!(
+        std::fs::metadata(&mp4).unwrap().len() > 10_000,
+        "{summary:#}"
+    );
+    assert_eq!(summary["report_errors"], 0, "{summary:#}");
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn landing_drones_that_are_gone_is_reported_unconfirmed_not_done() {
+    let (Setup { sim, reports, .. }, daemon) = ready_daemon("daemon-gone", 240).await;
+    mid_mission(&daemon).await;
+    // Both drones out of reach, still flying.
+    sim.cut_link(0, Duration::from_secs(15));
+    sim.cut_link(1, Duration::from_secs(15));
+    let out = tokio::task::block_in_place(|| daemon.cli(&["land", "--json"], Some("s3cret")));
+    assert!(
+        !out.status.success(),
+        "a landing nobody confirmed is no success"
+    );
+    let answer: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for d in answer["drones"].as_array().unwrap() {
+        assert_eq!(d["confirmed"], false, "{answer}");
+        assert!(d["why"].as_str().unwrap().contains("navdata"), "{answer}");
+    }
+    assert!(
+        one_line_error(&out).contains("not confirmed on alpha, bravo"),
+        "{}",
+        one_line_error(&out)
+    );
+    let status = until_status(&daemon, Duration::from_secs(60), |s| {
+        s["mission_running"] == false
+    })
+    .await;
+    // The report says what is known: they were told to land, nothing confirmed it.
+    let summary = read_json(&run_dir(&reports, "paper").join("summary.json"));
+    let round = &summary["rounds"][0];
+    for key in ["forager_phase", "follower_phase"] {
+        let phase = round[key].as_str().unwrap();
+        assert!(phase.starts_with("unknown (link lost"), "{key}: {phase}");
+    }
+    assert_eq!(status["mission"]["state"], "landed", "{status:#}");
+    daemon.signal("TERM");
+    let (code, err) = tokio::task::block_in_place(|| daemon.wait(Duration::from_secs(90)));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("NOT CONFIRMED"), "{err}");
+    // Once the links came back, the drivers' repeated landing brought them down.
+    assert_eq!(phase(&sim, 0), Phase::Landed, "{err}");
+}
+
 #[tokio::test(flavor = "multi_thread")]
 async fn a_lost_link_and_the_safety_landing_it_causes_are_logged_as_they_happen() {
     let (Setup { sim, reports, .. }, daemon) = ready_daemon("daemon-link", 210).await;
@@ -482,7 +613,13 @@ async fn the_emergency_stop_cuts_both_drones_mid_mission_and_a_new_mission_can_f
     mid_mission(&daemon).await;
 
     let cut = json(&daemon.cli(&["emergency", "--json"], Some("s3cret")));
-    assert_eq!(cut["drones"], serde_json::json!(["alpha", "bravo"]));
+    assert_eq!(
+        cut["drones"],
+        serde_json::json!([
+            { "drone": "alpha", "confirmed": true },
+            { "drone": "bravo", "confirmed": true },
+        ])
+    );
     assert_eq!(cut["mission_stopped"], "paper");
     let status = until_status(&daemon, Duration::from_secs(10), |s| {
         s["mission_running"] == false
@@ -653,6 +790,32 @@ fn bad_configs_are_refused_with_file_line_and_key() {
             "[mission.m]\nrounds = []\n",
             "bad.toml:2:1: mission.m.rounds: a mission needs rounds",
         ),
+        // What would fail only in flight.
+        (
+            "[dance]\naltitude = 1e9\n",
+            "bad.toml:2:12: dance.altitude: the triangle reaches 1000000001.04 m, above the safety ceiling (3 m)",
+        ),
+        (
+            "[safety]\nceiling = 3.0\n[dance]\naltitude = 1.95\ncircle_radius = 1.3\n",
+            "bad.toml:4:12: dance.altitude: the circle reaches 3.25 m, above the safety ceiling (3 m)",
+        ),
+        (
+            "[dance]\nspeed = 100\n",
+            "bad.toml:2:9: dance.speed: must be at most 2 m/s",
+        ),
+        (
+            "[vision]\nwatch_timeout = 1e12\n",
+            "bad.toml:2:17: vision.watch_timeout: must be more than 0 and at most 600 s",
+        ),
+        // Names end up in folder names, logs and terminals.
+        (
+            "[mission.\"../escaped\"]\nrounds = [{ pattern = \"circle\", message = \"x\" }]\n",
+            "bad.toml:1:10: mission.\"../escaped\": '.' is not allowed in a name",
+        ),
+        (
+            "[[drone]]\nname = \"a\\u001b[2Jb\"\nrole = \"forager\"\naddress = \"127.0.0.2\"\n",
+            "bad.toml:2:8: drone[0].name: '\\u{1b}' is not allowed in a name",
+        ),
     ];
     let file = scratch("daemon-config", "bad.toml");
     for (text, expected) in cases {
@@ -662,7 +825,8 @@ fn bad_configs_are_refused_with_file_line_and_key() {
             args.push(file.to_str().unwrap());
             let err = one_line_error(&common::mrocs(&args));
             let err = err.trim_end().strip_prefix("mrocs: ").unwrap();
-            let err = err.rsplit_once("/").map_or(err, |(_, name)| name);
+            let folder = format!("{}/", file.parent().unwrap().display());
+            let err = err.strip_prefix(&folder).unwrap_or(err);
             assert!(err.starts_with(expected), "{command:?} {text:?}: {err}");
         }
     }

@@ -90,6 +90,22 @@ fn the_demo_refuses_a_fleet_past_loopback_an_unknown_world_method_and_wind() {
         let err = common::one_line_error(&out);
         assert!(err.contains("a duration is above 0"), "{seconds}: {err}");
     }
+    // A ground-truth log that cannot be written is an error, not a log line.
+    let addr = common::fleet_base(66).to_string();
+    let out = common::mrocs(&[
+        "sim",
+        "--addr",
+        &addr,
+        "--truth",
+        "/nonexistent/truth.csv",
+        "--seconds",
+        "1",
+    ]);
+    let err = common::one_line_error(&out);
+    assert!(
+        err.contains("ground truth log /nonexistent/truth.csv"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -77,6 +77,46 @@ async fn config_set_waits_for_the_ack() {
 }
 
 #[tokio::test]
+async fn navdata_without_a_completed_handshake_says_what_was_seen() {
+    let fake = LoopbackDrone::start(unique_loopback_ip(), frames_of(PAVE))
+        .await
+        .unwrap();
+    // It answers, but never takes the CONFIG that switches on demo navdata.
+    fake.firmware().ignore_configs = u32::MAX;
+    let options = ConnectOptions {
+        connect_timeout: Duration::from_millis(1500),
+        ..ConnectOptions::default()
+    };
+    let err = Drone::connect(fake.addr, options).await.unwrap_err();
+    assert!(matches!(err, DroneError::Handshake { .. }), "{err}");
+    let text = err.to_string();
+    assert!(
+        text.contains("sends navdata") && text.contains("never showed NAVDATA_DEMO"),
+        "{text}"
+    );
+}
+
+#[tokio::test]
+async fn a_config_too_long_for_one_datagram_is_refused_not_sent() {
+    let (fake, drone) = drone_and_client().await;
+    let before = fake.firmware().received.len();
+    let err = drone
+        .set_config("custom:value", &"y".repeat(2000))
+        .await
+        .unwrap_err();
+    assert!(matches!(err, DroneError::Refused { .. }), "{err}");
+    assert!(err.to_string().contains("1024-byte"), "{err}");
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    let fw = fake.firmware();
+    assert!(
+        !fw.received[before..]
+            .iter()
+            .any(|c| c.command.name() == "CONFIG"),
+        "nothing was sent"
+    );
+}
+
+#[tokio::test]
 async fn config_set_times_out_without_an_ack() {
     let (fake, drone) = drone_and_client().await;
     fake.firmware().ignore_configs = u32::MAX;
@@ -113,6 +153,51 @@ async fn config_dump_reflects_what_was_set() {
     assert!(dump.len() > 50);
     // A second dump over the same connection works too.
     assert_eq!(drone.config().await.unwrap(), dump);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_control_port_that_never_answers_stalls_nothing_else() {
+    // A listener whose one-connection backlog is full: the kernel drops further
+    // SYNs, so a connect to it hangs (as to a drone gone quiet mid-handshake).
+    let fake = LoopbackDrone::start(unique_loopback_ip(), frames_of(PAVE))
+        .await
+        .unwrap();
+    let socket = tokio::net::TcpSocket::new_v4().unwrap();
+    socket.bind((fake.addr.ip, 0).into()).unwrap();
+    let blackhole = socket.listen(1).unwrap();
+    let port = blackhole.local_addr().unwrap().port();
+    let mut queued = Vec::new();
+    while let Ok(Ok(s)) = tokio::time::timeout(
+        Duration::from_millis(200),
+        tokio::net::TcpStream::connect((fake.addr.ip, port)),
+    )
+    .await
+    {
+        queued.push(s);
+    }
+    let addr = DroneAddr {
+        control: port,
+        ..fake.addr
+    };
+    let drone = Drone::connect(addr, ConnectOptions::default())
+        .await
+        .unwrap();
+    let sequence = |d: &Drone| d.telemetry().borrow().navdata.as_ref().unwrap().sequence;
+    let dumping = {
+        let drone = drone.clone();
+        tokio::spawn(async move { drone.config().await })
+    };
+    let before = sequence(&drone);
+    tokio::time::sleep(Duration::from_millis(1000)).await;
+    let during = sequence(&drone) - before;
+    // The driver kept reading navdata (and sending AT) while the connect hung.
+    assert!(during >= 5, "{during} navdata packets in a second");
+    let err = dumping.await.unwrap().unwrap_err().to_string();
+    assert!(
+        err.contains(&format!("connecting to {}:{port}", fake.addr.ip)),
+        "{err}"
+    );
+    drop(queued);
 }
 
 #[tokio::test]

@@ -69,6 +69,18 @@ async fn takeoff_land_and_emergency() {
     let out = mrocs(drone_args(&fake, &["emergency"])).await;
     assert!(stdout(&out).contains("emergency"));
     assert!(fake.firmware().state.contains(DroneState::EMERGENCY));
+    // A take-off now says why it cannot, at once; `reset` clears the way.
+    let out = mrocs(drone_args(&fake, &["takeoff"])).await;
+    let err = common::one_line_error(&out);
+    assert!(
+        err.contains("is in emergency") && err.contains("reset"),
+        "{err}"
+    );
+    let out = mrocs(drone_args(&fake, &["reset"])).await;
+    assert!(stdout(&out).contains("out of emergency"));
+    assert!(!fake.firmware().state.contains(DroneState::EMERGENCY));
+    let out = mrocs(drone_args(&fake, &["takeoff"])).await;
+    assert!(stdout(&out).contains("airborne"));
 }
 
 #[tokio::test(flavor = "multi_thread")]
@@ -208,6 +220,46 @@ async fn video_record_gives_a_playable_mp4() {
         (v["width"].as_u64(), v["height"].as_u64()),
         (Some(640), Some(360))
     );
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_recording_that_could_not_be_kept_is_refused_before_it_starts() {
+    let fake = LoopbackDrone::start(unique_loopback_ip(), frames_of(PAVE))
+        .await
+        .unwrap();
+    let folder = scratch("record-into");
+    std::fs::create_dir_all(&folder).unwrap();
+    let out = mrocs(drone_args(
+        &fake,
+        &[
+            "video",
+            "record",
+            folder.to_str().unwrap(),
+            "--seconds",
+            "1",
+        ],
+    ))
+    .await;
+    let err = one_line_error(&out);
+    assert!(err.contains("is a folder"), "{err}");
+    assert_eq!(
+        std::fs::read_dir(&folder).unwrap().count(),
+        0,
+        "nothing left"
+    );
+    let nowhere = folder.join("missing").join("v.mp4");
+    let out = mrocs(drone_args(
+        &fake,
+        &[
+            "video",
+            "record",
+            nowhere.to_str().unwrap(),
+            "--seconds",
+            "1",
+        ],
+    ))
+    .await;
+    assert!(one_line_error(&out).contains("no such folder"));
 }
 
 #[tokio::test(flavor = "multi_thread")]

@@ -13,7 +13,7 @@ use tokio::time::Instant;
 use crate::ports;
 use crate::proto::at::{AtCommand, FlightAnimation, LedAnimation, Pcmd};
 use crate::proto::config::{ConfigDump, ConfigError, ConfigIds, DumpReader};
-use crate::proto::navdata::Navdata;
+use crate::proto::navdata::{DroneState, Navdata};
 use crate::proto::session::{
     ConfigFailure, Event, LinkState, Port, RequestId, Session, SessionConfig, SessionStats,
 };
@@ -65,8 +65,19 @@ impl std::fmt::Display for DroneAddr {
 pub enum DroneError {
     #[error("no navdata from {addr} within {waited:?}: is the drone on and reachable?")]
     NoAnswer { addr: DroneAddr, waited: Duration },
+    #[error("{addr} sends navdata, but the handshake did not complete within {waited:?}: {seen}")]
+    Handshake {
+        addr: DroneAddr,
+        waited: Duration,
+        seen: String,
+    },
     #[error("socket error: {0}")]
     Io(#[from] std::io::Error),
+    #[error("config {key} cannot be sent: {why}")]
+    Refused {
+        key: String,
+        why: crate::proto::at::AtError,
+    },
     #[error("config {key} was refused: {failure}")]
     Config { key: String, failure: ConfigFailure },
     #[error("no configuration dump from {addr} within {waited:?}")]
@@ -182,10 +193,17 @@ impl Drone {
                 events,
             }),
             Ok(Err(_)) => Err(DroneError::Closed),
-            Err(_) => Err(DroneError::NoAnswer {
-                addr,
-                waited: options.connect_timeout,
-            }),
+            Err(_) => {
+                let waited = options.connect_timeout;
+                match telemetry.borrow().navdata.as_ref() {
+                    Some(nav) => Err(DroneError::Handshake {
+                        addr,
+                        waited,
+                        seen: handshake_seen(nav),
+                    }),
+                    None => Err(DroneError::NoAnswer { addr, waited }),
+                }
+            }
         }
     }
 
@@ -270,8 +288,14 @@ impl Drone {
         }
     }
 
-    /// Sets a configuration key; completes once the drone acknowledged it.
+    /// Sets a configuration key; completes once the drone acknowledged it. A
+    /// key or value the firmware could never take (too long for one datagram,
+    /// a quote or a line break in it) is refused here.
     pub async fn set_config(&self, key: &str, value: &str) -> Result<(), DroneError> {
+        AtCommand::config_that_fits(key, value).map_err(|e| DroneError::Refused {
+            key: key.into(),
+            why: e,
+        })?;
         let (reply, rx) = oneshot::channel();
         self.command(Command::SetConfig {
             key: key.into(),
@@ -308,6 +332,20 @@ impl Drone {
     }
 }
 
+/// What the last navdata of a handshake that never completed shows.
+fn handshake_seen(nav: &Navdata) -> String {
+    let word = nav.state.bits();
+    if !nav.state.contains(DroneState::NAVDATA_DEMO) {
+        format!(
+            "its state word (0x{word:08x}) never showed NAVDATA_DEMO: it did not take general:navdata_demo"
+        )
+    } else {
+        format!(
+            "its state word (0x{word:08x}) shows demo navdata, but the configuration was never acknowledged"
+        )
+    }
+}
+
 /// What a completed request resolves.
 enum Waiter {
     Config(oneshot::Sender<Result<(), ConfigFailure>>),
@@ -318,7 +356,9 @@ enum Waiter {
 
 /// A configuration dump in progress: its request, its deadline, who waits for it.
 struct DumpWaiter {
-    id: RequestId,
+    /// `None` while the control connection is still being opened: the dump is
+    /// asked for once it is (the drone sends it only to a connected client).
+    id: Option<RequestId>,
     deadline: Instant,
     reply: oneshot::Sender<Result<ConfigDump, DroneError>>,
 }
@@ -332,15 +372,27 @@ struct Driver {
     events: broadcast::Sender<Event>,
     waiters: HashMap<RequestId, Waiter>,
     dump_waiter: Option<DumpWaiter>,
-    control: Option<mpsc::Receiver<Result<Vec<u8>, ConfigError>>>,
+    control: Option<mpsc::Receiver<Control>>,
     dump_timeout: Duration,
 }
+
+/// What the control connection's task (TCP 5559) reports.
+#[derive(Debug)]
+enum Control {
+    Connected,
+    /// It could not connect.
+    Failed(std::io::Error),
+    Reply(Result<Vec<u8>, ConfigError>),
+}
+
+/// How long opening the control connection may take.
+const CONTROL_CONNECT_LIMIT: Duration = Duration::from_secs(2);
 
 impl Driver {
     async fn run(mut self, mut commands: mpsc::Receiver<Command>) {
         let mut buf = vec![0u8; 65536];
         loop {
-            self.flush().await;
+            self.flush();
             let deadline = self
                 .session
                 .poll_timeout()
@@ -357,11 +409,11 @@ impl Driver {
                     Err(e) => tracing::debug!("navdata socket: {e}"),
                 },
                 command = commands.recv() => match command {
-                    Some(command) => self.on_command(command).await,
+                    Some(command) => self.on_command(command),
                     // Every handle is gone.
                     None => break,
                 },
-                reply = recv_control(&mut self.control) => self.on_dump(reply),
+                report = recv_control(&mut self.control) => self.on_control(report),
                 () = tokio::time::sleep_until(deadline) => {
                     self.session.handle_timeout(Instant::now().into_std());
                 }
@@ -399,14 +451,17 @@ impl Driver {
         }
     }
 
-    async fn flush(&mut self) {
+    /// Sends what the session has queued without waiting: a datagram the
+    /// socket cannot take now is dropped (and counted by no one: AT commands
+    /// repeat every 30 ms, and UDP would lose it as easily).
+    fn flush(&mut self) {
         let now = Instant::now().into_std();
         while let Some(t) = self.session.poll_transmit(now) {
             let to = match t.port {
                 Port::Navdata => self.addr.navdata_addr(),
                 Port::At => self.addr.at_addr(),
             };
-            if let Err(e) = self.socket.send_to(&t.payload, to).await {
+            if let Err(e) = self.socket.try_send_to(&t.payload, to) {
                 tracing::debug!("send to {to}: {e}");
             }
         }
@@ -435,7 +490,7 @@ impl Driver {
     }
 
     fn resolve(&mut self, id: RequestId, result: Result<(), ConfigFailure>) {
-        if self.dump_waiter.as_ref().is_some_and(|w| w.id == id) {
+        if self.dump_waiter.as_ref().is_some_and(|w| w.id == Some(id)) {
             // A dump completes when its bytes arrive, not on the ACK alone; a
             // failure ends it now.
             if let Err(failure) = result
@@ -463,7 +518,9 @@ impl Driver {
         }
     }
 
-    async fn on_command(&mut self, command: Command) {
+    /// Never awaits: the loop that runs it sends AT every 30 ms and reads
+    /// navdata, and the firmware's watchdog does not wait.
+    fn on_command(&mut self, command: Command) {
         let now = Instant::now().into_std();
         match command {
             Command::Takeoff => self.session.takeoff(),
@@ -490,23 +547,45 @@ impl Driver {
                     ))));
                     return;
                 }
-                if self.control.is_none() {
-                    match open_control(self.addr.control_addr()).await {
-                        Ok(rx) => self.control = Some(rx),
-                        Err(e) => {
-                            let _ = reply.send(Err(DroneError::Io(e)));
-                            return;
-                        }
-                    }
-                }
-                let id = self.session.request_config_dump();
-                let deadline = Instant::now() + self.dump_timeout;
+                let id = if self.control.is_some() {
+                    Some(self.session.request_config_dump())
+                } else {
+                    // Opened beside the loop; the dump is asked for once it is.
+                    self.control = Some(open_control(self.addr.control_addr()));
+                    None
+                };
+                let deadline = Instant::now()
+                    + self.dump_timeout
+                    + if id.is_none() {
+                        CONTROL_CONNECT_LIMIT
+                    } else {
+                        Duration::ZERO
+                    };
                 self.dump_waiter = Some(DumpWaiter {
                     id,
                     deadline,
                     reply,
                 });
             }
+        }
+    }
+
+    fn on_control(&mut self, report: Option<Control>) {
+        match report {
+            Some(Control::Reply(reply)) => self.on_dump(Some(reply)),
+            Some(Control::Connected) => {
+                if let Some(w) = self.dump_waiter.as_mut().filter(|w| w.id.is_none()) {
+                    w.id = Some(self.session.request_config_dump());
+                    w.deadline = Instant::now() + self.dump_timeout;
+                }
+            }
+            Some(Control::Failed(e)) => {
+                self.control = None;
+                if let Some(w) = self.dump_waiter.take() {
+                    let _ = w.reply.send(Err(DroneError::Io(e)));
+                }
+            }
+            None => self.on_dump(None),
         }
     }
 
@@ -524,9 +603,7 @@ impl Driver {
     }
 }
 
-async fn recv_control(
-    control: &mut Option<mpsc::Receiver<Result<Vec<u8>, ConfigError>>>,
-) -> Option<Result<Vec<u8>, ConfigError>> {
+async fn recv_control(control: &mut Option<mpsc::Receiver<Control>>) -> Option<Control> {
     match control {
         Some(rx) => rx.recv().await,
         None => std::future::pending().await,
@@ -540,20 +617,30 @@ async fn sleep_until_opt(deadline: Option<Instant>) {
     }
 }
 
-/// Connects TCP 5559 and forwards each NUL-terminated reply.
-async fn open_control(
-    addr: SocketAddr,
-) -> std::io::Result<mpsc::Receiver<Result<Vec<u8>, ConfigError>>> {
-    let mut stream = tokio::time::timeout(Duration::from_secs(2), TcpStream::connect(addr))
-        .await
-        .map_err(|_| {
-            std::io::Error::new(
-                std::io::ErrorKind::TimedOut,
-                format!("connecting to {addr}"),
-            )
-        })??;
+/// Connects TCP 5559 in a task of its own, says whether it could, then
+/// forwards each NUL-terminated reply.
+fn open_control(addr: SocketAddr) -> mpsc::Receiver<Control> {
     let (tx, rx) = mpsc::channel(4);
     tokio::spawn(async move {
+        let mut stream =
+            match tokio::time::timeout(CONTROL_CONNECT_LIMIT, TcpStream::connect(addr)).await {
+                Ok(Ok(stream)) => stream,
+                Ok(Err(e)) => {
+                    let _ = tx.send(Control::Failed(e)).await;
+                    return;
+                }
+                Err(_) => {
+                    let e = std::io::Error::new(
+                        std::io::ErrorKind::TimedOut,
+                        format!("connecting to {addr}"),
+                    );
+                    let _ = tx.send(Control::Failed(e)).await;
+                    return;
+                }
+            };
+        if tx.send(Control::Connected).await.is_err() {
+            return;
+        }
         let mut reader = DumpReader::new();
         let mut buf = vec![0u8; 16 * 1024];
         loop {
@@ -566,14 +653,14 @@ async fn open_control(
             loop {
                 match reader.push(chunk) {
                     Ok(Some(reply)) => {
-                        if tx.send(Ok(reply)).await.is_err() {
+                        if tx.send(Control::Reply(Ok(reply))).await.is_err() {
                             return;
                         }
                         chunk = &[];
                     }
                     Ok(None) => break,
                     Err(e) => {
-                        let _ = tx.send(Err(e)).await;
+                        let _ = tx.send(Control::Reply(Err(e))).await;
                         break;
                     }
                 }
@@ -581,5 +668,5 @@ async fn open_control(
         }
         let _ = stream.shutdown().await;
     });
-    Ok(rx)
+    rx
 }

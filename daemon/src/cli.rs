@@ -364,6 +364,9 @@ pub enum DroneCommand {
     Land,
     /// Cut the motors now.
     Emergency,
+    /// Clear an emergency (motors cut) once the drone is on the ground, so it
+    /// can take off again.
+    Reset,
     /// Read or change the configuration.
     Config {
         #[command(subcommand)]

@@ -112,6 +112,31 @@ impl Default for VisionConfig {
     }
 }
 
+/// Drone and mission names go into folder names, logs and terminals: letters,
+/// digits, `-` and `_` only (no path, no escape sequence), 1 to 64 of them.
+pub fn safe_name(name: &str) -> Result<(), String> {
+    if name.is_empty() {
+        return Err("a name cannot be empty".into());
+    }
+    if name.len() > 64 {
+        return Err("a name is at most 64 characters".into());
+    }
+    if let Some(c) = name
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || *c == '-' || *c == '_'))
+    {
+        return Err(format!(
+            "{:?} is not allowed in a name (letters, digits, `-` and `_` only)",
+            c
+        ));
+    }
+    Ok(())
+}
+
+/// The fastest and largest dance a config may ask for (m/s, m).
+const MAX_DANCE_SPEED: f64 = 2.0;
+const MAX_DANCE_SIZE: f64 = 10.0;
+
 /// How the forager dances and where the follower watches from. The forager takes
 /// off facing the follower, `distance` metres in front of it.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
@@ -293,15 +318,21 @@ fn name(s: &str) -> Key {
     Key::Name(s.to_owned())
 }
 
-/// `drone[1].address`, the way `serde_path_to_error` prints paths.
+/// `drone[1].address`, the way `serde_path_to_error` prints paths; a key that
+/// is no bare TOML key is quoted (escaped), as TOML would write it.
 fn key_path(path: &[Key]) -> String {
     let mut out = String::new();
     for k in path {
         match k {
-            Key::Name(n) if out.is_empty() => out.push_str(n),
             Key::Name(n) => {
-                out.push('.');
-                out.push_str(n);
+                if !out.is_empty() {
+                    out.push('.');
+                }
+                if safe_name(n).is_ok() {
+                    out.push_str(n);
+                } else {
+                    out.push_str(&format!("{n:?}"));
+                }
             }
             Key::Index(i) => out.push_str(&format!("[{i}]")),
         }
@@ -392,8 +423,8 @@ impl Config {
     fn validate_drones(&self) -> Result<(), Problem> {
         let drone_key = |i: usize, field: &str| vec![name("drone"), Key::Index(i), name(field)];
         for (i, d) in self.drones.iter().enumerate() {
-            if d.name.trim().is_empty() {
-                return Err(problem(drone_key(i, "name"), "a drone needs a name"));
+            if let Err(why) = safe_name(&d.name) {
+                return Err(problem(drone_key(i, "name"), why));
             }
             if let Some(j) = self.drones[..i].iter().position(|o| o.name == d.name) {
                 return Err(problem(
@@ -424,6 +455,9 @@ impl Config {
                 path.extend_from_slice(rest);
                 path
             };
+            if let Err(why) = safe_name(mission_name) {
+                return Err(problem(at(&[]), why));
+            }
             if m.rounds.is_empty() {
                 return Err(problem(at(&[name("rounds")]), "a mission needs rounds"));
             }
@@ -474,11 +508,14 @@ impl Config {
                 "a confidence is between 0 and 1",
             ));
         }
-        for (field, value) in [("interval", v.interval), ("watch_timeout", v.watch_timeout)] {
-            if !(value > 0.0 && value.is_finite()) {
+        for (field, value, most) in [
+            ("interval", v.interval, 10.0),
+            ("watch_timeout", v.watch_timeout, 600.0),
+        ] {
+            if !(value > 0.0 && value <= most) {
                 return Err(problem(
                     vec![name("vision"), name(field)],
-                    "must be a positive number of seconds",
+                    format!("must be more than 0 and at most {most} s"),
                 ));
             }
         }
@@ -499,15 +536,47 @@ impl Config {
 
     fn validate_dance(&self) -> Result<(), Problem> {
         let d = &self.dance;
-        if !(d.vertex_hover >= 0.0 && d.vertex_hover.is_finite()) {
+        let dance = |field| vec![name("dance"), name(field)];
+        if !(d.vertex_hover >= 0.0 && d.vertex_hover <= 30.0) {
+            return Err(problem(dance("vertex_hover"), "must be 0 to 30 seconds"));
+        }
+        // What the follower can film and a drone indoors can fly (the AR.Drone
+        // 2.0 reaches about 5 m/s; dances are read best at 0.5 m/s and below).
+        if d.speed.is_nan() || d.speed > MAX_DANCE_SPEED {
             return Err(problem(
-                vec![name("dance"), name("vertex_hover")],
-                "must be zero or more seconds",
+                dance("speed"),
+                format!("must be at most {MAX_DANCE_SPEED} m/s"),
             ));
         }
+        for (field, size) in [
+            ("triangle_side", d.triangle_side),
+            ("circle_radius", d.circle_radius),
+            ("rectangle", d.rectangle[0].max(d.rectangle[1])),
+        ] {
+            if size.is_nan() || size > MAX_DANCE_SIZE {
+                return Err(problem(
+                    dance(field),
+                    format!("must be at most {MAX_DANCE_SIZE} m"),
+                ));
+            }
+        }
         for pattern in [Pattern::Triangle, Pattern::Circle, Pattern::Rectangle] {
-            if let Some(Err(e)) = self.dance.plan(pattern, [0.0; 2]).map(|p| p.validate()) {
+            let Some(plan) = self.dance.plan(pattern, [0.0; 2]) else {
+                continue;
+            };
+            if let Err(e) = plan.validate() {
                 return Err(problem(vec![name("dance")], format!("the {pattern}: {e}")));
+            }
+            // The safety policy would land the forager mid-dance.
+            if plan.highest() >= self.safety.ceiling {
+                return Err(problem(
+                    dance("altitude"),
+                    format!(
+                        "the {pattern} reaches {:.2} m, above the safety ceiling ({} m)",
+                        plan.highest(),
+                        self.safety.ceiling
+                    ),
+                ));
             }
         }
         if !(self.dance.follower_altitude >= 0.5

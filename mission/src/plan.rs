@@ -140,6 +140,16 @@ impl FlightPlan {
         Ok(())
     }
 
+    /// The plan's highest point, metres above the take-off point.
+    pub fn highest(&self) -> f64 {
+        self.altitude
+            + if matches!(self.plane, Plane::Vertical { .. }) {
+                self.half_height()
+            } else {
+                0.0
+            }
+    }
+
     fn half_height(&self) -> f64 {
         match self.shape {
             Shape::Circle { radius, .. } => radius,

@@ -99,8 +99,13 @@ impl SafetyPolicy {
                 "must be positive and shorter than link_land_after".into(),
             ));
         }
-        if !(self.ceiling > 0.0 && self.ceiling.is_finite()) {
-            return Err(("ceiling", "must be positive".into()));
+        // The firmware's own `altitude_max` tops out at 100 m.
+        if !(self.ceiling > 0.0 && self.ceiling <= 100.0) {
+            return Err(("ceiling", "must be more than 0 and at most 100 m".into()));
+        }
+        // A link silent for a minute is no link to hover on.
+        if self.link_land_after > 60.0 {
+            return Err(("link_land_after", "must be at most 60 s".into()));
         }
         if let Some(g) = self.geofence {
             // Written so that NaN fails too.

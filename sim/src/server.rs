@@ -177,6 +177,22 @@ impl Simulator {
         let now = Instant::now();
         let mut seeds = Rng::new(config.seed);
         let mut sockets = Vec::new();
+        // Opened before anything runs: a log that cannot be written is an
+        // error to the caller, not a line in the log.
+        let truth = match &config.truth_log {
+            Some(path) => {
+                let file = std::fs::File::create(path).map_err(|e| {
+                    std::io::Error::new(
+                        e.kind(),
+                        format!("ground truth log {}: {e}", path.display()),
+                    )
+                })?;
+                let mut w = std::io::BufWriter::new(file);
+                writeln!(w, "t,drone,name,x,y,z,roll,pitch,yaw,phase")?;
+                Some(w)
+            }
+            None => None,
+        };
         let mut drones = Vec::new();
         for (i, spec) in config.drones.iter().enumerate() {
             let addr = spec.addr;
@@ -227,11 +243,7 @@ impl Simulator {
         let stop = Arc::new(AtomicBool::new(false));
         let mut tasks = Vec::new();
         let nav_sockets: Vec<Arc<UdpSocket>> = sockets.iter().map(|s| s.0.clone()).collect();
-        tasks.push(tokio::spawn(physics(
-            world.clone(),
-            nav_sockets,
-            config.truth_log.clone(),
-        )));
+        tasks.push(tokio::spawn(physics(world.clone(), nav_sockets, truth)));
         for (i, (navdata, at, video, control)) in sockets.into_iter().enumerate() {
             tasks.push(tokio::spawn(serve_navdata(world.clone(), i, navdata)));
             tasks.push(tokio::spawn(serve_at(world.clone(), i, at)));
@@ -304,19 +316,8 @@ impl Simulator {
 async fn physics(
     world: Arc<Mutex<World>>,
     nav_sockets: Vec<Arc<UdpSocket>>,
-    truth: Option<PathBuf>,
+    mut truth: Option<std::io::BufWriter<std::fs::File>>,
 ) {
-    let mut truth = truth.and_then(|path| match std::fs::File::create(&path) {
-        Ok(f) => {
-            let mut w = std::io::BufWriter::new(f);
-            let _ = writeln!(w, "t,drone,name,x,y,z,roll,pitch,yaw,phase");
-            Some(w)
-        }
-        Err(e) => {
-            tracing::error!("ground truth log {}: {e}", path.display());
-            None
-        }
-    });
     let mut tick = tokio::time::interval(Duration::from_millis(5));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut last = Instant::now();

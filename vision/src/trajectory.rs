@@ -227,13 +227,20 @@ pub fn classify_loop(track: &[TrackPoint], config: &ClassifierConfig) -> Classif
         return whole;
     }
     // Second chances, held to a higher standard: the longest stretch that
-    // closes on itself, then what follows each of the last few pauses (a dancer
-    // settles on its first vertex before it dances, and the approach before that
-    // pause, overshoot and all, is no part of the dance).
+    // closes on itself, then what follows each of the last few pauses, up to
+    // the track's end or to a later pause (a dancer settles on its first vertex
+    // before it dances and holds its last before it leaves: the approach before,
+    // overshoot and all, and the landing after are no part of the dance).
     let loops = longest_loop(track, 0.4).filter(|r| r.clone().count() < track.len());
-    let after_pauses = pause_ends(track, 3)
-        .into_iter()
-        .map(|start| start..=track.len() - 1);
+    let pauses = pauses(track, 4);
+    let after_pauses = pauses.iter().flat_map(|&(_, end)| {
+        let later_pauses = pauses
+            .iter()
+            .filter(move |&&(start, _)| start > end)
+            .map(move |&(start, _)| end..=start);
+        let to_the_end = (end + 20 <= track.len()).then(|| end..=track.len() - 1);
+        to_the_end.into_iter().chain(later_pauses)
+    });
     let strict = config.strict();
     loops
         .into_iter()
@@ -243,11 +250,10 @@ pub fn classify_loop(track: &[TrackPoint], config: &ClassifierConfig) -> Classif
         .unwrap_or(whole)
 }
 
-/// Where the last `most` pauses of the track end, latest first: runs lasting
-/// at least [`PAUSE_FRAMES`] frames whose visible points all stay within a third
-/// of the object's size (or 5 px) of the run's first, each ending at least 20
-/// frames before the track does.
-fn pause_ends(track: &[TrackPoint], most: usize) -> Vec<usize> {
+/// The last `most` pauses of the track, latest first, as (first, last) frame:
+/// runs lasting at least [`PAUSE_FRAMES`] frames whose visible points all stay
+/// within a third of the object's size (or 5 px) of the run's first.
+fn pauses(track: &[TrackPoint], most: usize) -> Vec<(usize, usize)> {
     let body = median(
         track
             .iter()
@@ -255,28 +261,29 @@ fn pause_ends(track: &[TrackPoint], most: usize) -> Vec<usize> {
             .map(|p| p.span),
     );
     let radius = (body / 3.0).max(5.0);
-    let mut ends = Vec::new();
-    let mut anchor: Option<(usize, [f64; 2])> = None;
-    let close_run = |anchor: Option<(usize, [f64; 2])>, at: usize, ends: &mut Vec<usize>| {
-        if let Some((from, _)) = anchor
-            && at - from >= PAUSE_FRAMES
-            && at + 20 <= track.len()
+    let mut runs = Vec::new();
+    // The run so far: where it began, its first point, its last visible frame.
+    let mut run: Option<(usize, [f64; 2], usize)> = None;
+    let mut close = |run: Option<(usize, [f64; 2], usize)>| {
+        if let Some((from, _, to)) = run
+            && to + 1 - from >= PAUSE_FRAMES
         {
-            ends.push(at);
+            runs.push((from, to));
         }
     };
     for (i, p) in track.iter().enumerate().filter(|(_, p)| p.visible) {
-        match anchor {
-            Some((_, a)) if dist(a, [p.x, p.y]) <= radius => {}
+        match &mut run {
+            Some((_, anchor, last)) if dist(*anchor, [p.x, p.y]) <= radius => *last = i,
             _ => {
-                close_run(anchor, i, &mut ends);
-                anchor = Some((i, [p.x, p.y]));
+                close(run);
+                run = Some((i, [p.x, p.y], i));
             }
         }
     }
-    ends.reverse();
-    ends.truncate(most);
-    ends
+    close(run);
+    runs.reverse();
+    runs.truncate(most);
+    runs
 }
 
 /// A pause: this many frames still (0.67 s at the drone's 30 fps; the forager

@@ -359,6 +359,25 @@ impl AtCommand {
         }
     }
 
+    /// A CONFIG as the session sends it (after a CONFIG_IDS when multiconfig is
+    /// on), refused here unless both fit one datagram whatever their numbers:
+    /// the firmware ignores longer datagrams, so it would never be ACKed.
+    pub fn config_that_fits(key: &str, value: &str) -> Result<Self, AtError> {
+        let config = Self::config(key, value)?;
+        let group = [
+            Self::ConfigIds(ConfigIds {
+                session: u32::MAX,
+                profile: u32::MAX,
+                application: u32::MAX,
+            }),
+            config,
+        ];
+        let mut seq = u32::MAX - 2;
+        DatagramWriter::new().try_push(&mut seq, &group)?;
+        let [_, config] = group;
+        Ok(config)
+    }
+
     /// `AT*CONFIG=n,"key","value"`.
     pub fn config(key: &str, value: &str) -> Result<Self, AtError> {
         Ok(Self::Config {
@@ -1107,6 +1126,12 @@ mod tests {
         ));
         assert!(writer.is_empty());
         assert_eq!(seq, 9, "a refused command consumes no sequence number");
+        // Refused before it is queued, with room for its CONFIG_IDS.
+        assert!(matches!(
+            AtCommand::config_that_fits("custom:value", &"y".repeat(MAX_DATAGRAM - 40)),
+            Err(AtError::CommandTooLong(_))
+        ));
+        assert!(AtCommand::config_that_fits("custom:value", &"y".repeat(800)).is_ok());
     }
 
     fn any_float() -> impl Strategy<Value = f32> {

@@ -1,6 +1,7 @@
 //! `mrocs status | mission start NAME | land | emergency`: a client of a running
 //! daemon's control API.
 
+use crate::commands::say;
 use std::time::Duration;
 
 use anyhow::{Context, bail};
@@ -39,10 +40,21 @@ impl Client {
         })
     }
 
+    /// The answer, if it is a success.
     fn call(&self, method: &str, path: &str) -> anyhow::Result<Value> {
+        let (status, body) = self.send(method, path)?;
+        if !(200..300).contains(&status) {
+            let why = body["error"].as_str().unwrap_or("no reason given");
+            bail!("the daemon refused ({status}): {why}");
+        }
+        Ok(body)
+    }
+
+    /// The answer's status code and JSON body, whatever the status.
+    fn send(&self, method: &str, path: &str) -> anyhow::Result<(u16, Value)> {
         let url = format!("{}{path}", self.base);
         let auth = self.token.as_ref().map(|t| format!("Bearer {t}"));
-        let response = match method {
+        let attempt = || match method {
             "GET" => {
                 let mut r = self.agent.get(&url);
                 if let Some(a) = &auth {
@@ -60,6 +72,20 @@ impl Client {
                 r.send("{}")
             }
         };
+        // A daemon shedding a flood of connections may close ours before it
+        // read the request: status, land and emergency are safe to ask again
+        // (starting a mission is not).
+        let idempotent = method == "GET" || path == "/v1/land" || path == "/v1/emergency";
+        let mut response = attempt();
+        for _ in 0..3 {
+            match &response {
+                Err(ureq::Error::Io(e)) if idempotent && shed(e) => {
+                    std::thread::sleep(Duration::from_millis(50));
+                    response = attempt();
+                }
+                _ => break,
+            }
+        }
         let response = response.map_err(|e| {
             anyhow::anyhow!(
                 "no daemon answers at {}: {e} (is `mrocs daemon` running?)",
@@ -71,33 +97,44 @@ impl Client {
             .into_body()
             .read_json()
             .with_context(|| format!("{url}: the answer is not JSON"))?;
-        if !status.is_success() {
-            let why = body["error"].as_str().unwrap_or("no reason given");
-            bail!("the daemon refused ({}): {why}", status.as_u16());
-        }
-        Ok(body)
+        Ok((status.as_u16(), body))
     }
+}
+
+/// How a connection the daemon closed before answering shows.
+fn shed(e: &std::io::Error) -> bool {
+    use std::io::ErrorKind::{BrokenPipe, ConnectionAborted, ConnectionReset, UnexpectedEof};
+    matches!(
+        e.kind(),
+        ConnectionReset | ConnectionAborted | BrokenPipe | UnexpectedEof
+    )
 }
 
 pub fn status(api: &ApiArgs, json: bool) -> anyhow::Result<()> {
     let status = Client::new(api)?.call("GET", "/v1/status")?;
     if json {
-        println!("{status}");
+        say!("{status}");
         return Ok(());
     }
-    println!(
+    say!(
         "mrocs {}, up {:.0} s: {}",
         status["version"].as_str().unwrap_or("?"),
         status["uptime_s"].as_f64().unwrap_or(0.0),
         status["summary"].as_str().unwrap_or("")
     );
-    println!(
+    say!(
         "{:<12} {:<9} {:<15} {:<11} {:<20} {:>7} {:>9}",
-        "DRONE", "ROLE", "ADDRESS", "LINK", "STATE", "BATTERY", "ALTITUDE"
+        "DRONE",
+        "ROLE",
+        "ADDRESS",
+        "LINK",
+        "STATE",
+        "BATTERY",
+        "ALTITUDE"
     );
     for d in status["drones"].as_array().into_iter().flatten() {
         let text = |k: &str| d[k].as_str().unwrap_or("-").to_owned();
-        println!(
+        say!(
             "{:<12} {:<9} {:<15} {:<11} {:<20} {:>7} {:>9}",
             text("name"),
             text("role"),
@@ -118,7 +155,7 @@ pub fn status(api: &ApiArgs, json: bool) -> anyhow::Result<()> {
     }
     let m = &status["mission"];
     if m.is_object() {
-        println!(
+        say!(
             "mission {} ({}), round {}/{}; report in {}",
             m["mission"].as_str().unwrap_or("?"),
             m["state"].as_str().unwrap_or("?"),
@@ -128,10 +165,10 @@ pub fn status(api: &ApiArgs, json: bool) -> anyhow::Result<()> {
         );
         let live = m["current"].as_object().map(|_| &m["current"]);
         for r in m["rounds"].as_array().into_iter().flatten().chain(live) {
-            println!("  {}", round_line(r));
+            say!("  {}", round_line(r));
         }
     } else {
-        println!(
+        say!(
             "no mission has run; configured: {}",
             strings(&status["missions"]).join(", ")
         );
@@ -172,9 +209,9 @@ pub fn start(name: &str, api: &ApiArgs, json: bool) -> anyhow::Result<()> {
     let path = format!("/v1/missions/{}/start", encode_segment(name));
     let started = Client::new(api)?.call("POST", &path)?;
     if json {
-        println!("{started}");
+        say!("{started}");
     } else {
-        println!(
+        say!(
             "mission {name} started: {} rounds, {} dances, {} watches (follow it with `mrocs status`)",
             started["rounds"],
             started["forager"].as_str().unwrap_or("?"),
@@ -189,26 +226,45 @@ pub fn land(api: &ApiArgs, json: bool) -> anyhow::Result<()> {
 }
 
 pub fn emergency(api: &ApiArgs, json: bool) -> anyhow::Result<()> {
-    action(api, "/v1/emergency", "motors cut on", json)
+    action(api, "/v1/emergency", "motors cut", json)
 }
 
+/// Land or emergency: one line per drone, and a failure unless navdata
+/// confirmed the command on every one (the daemon answers 502 then).
 fn action(api: &ApiArgs, path: &str, what: &str, json: bool) -> anyhow::Result<()> {
-    let done = Client::new(api)?.call("POST", path)?;
+    let (status, done) = Client::new(api)?.send("POST", path)?;
+    if status != 200 && status != 502 {
+        let why = done["error"].as_str().unwrap_or("no reason given");
+        bail!("the daemon refused ({status}): {why}");
+    }
+    let drones = done["drones"].as_array().cloned().unwrap_or_default();
     if json {
-        println!("{done}");
+        say!("{done}");
     } else {
-        let drones = strings(&done["drones"]);
-        println!(
-            "{what}: {}",
-            if drones.is_empty() {
-                "no drone".to_owned()
-            } else {
-                drones.join(", ")
-            }
-        );
-        if let Some(m) = done["mission_stopped"].as_str() {
-            println!("mission {m} stopped");
+        if drones.is_empty() {
+            say!("{what}: no drone is configured");
         }
+        for d in &drones {
+            let name = d["drone"].as_str().unwrap_or("?");
+            match d["why"].as_str() {
+                None => say!("{what}: {name} (confirmed by its navdata)"),
+                Some(why) => say!("{what}: {name} NOT CONFIRMED: {why}"),
+            }
+        }
+        if let Some(m) = done["mission_stopped"].as_str() {
+            say!("mission {m} stopped");
+        }
+    }
+    let unconfirmed: Vec<&str> = drones
+        .iter()
+        .filter(|d| d["confirmed"] != true)
+        .filter_map(|d| d["drone"].as_str())
+        .collect();
+    if status == 502 || !unconfirmed.is_empty() {
+        bail!(
+            "not confirmed on {}: check them with `mrocs status`",
+            unconfirmed.join(", ")
+        );
     }
     Ok(())
 }

@@ -3,6 +3,7 @@
 //! recognises the pattern from the decoded H.264 and reads the message; every round
 //! is reported as in the daemon.
 
+use crate::commands::say;
 use std::net::{IpAddr, Ipv4Addr};
 use std::path::Path;
 use std::time::Instant;
@@ -119,7 +120,7 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
                 })
             })
             .collect();
-        println!(
+        say!(
             "{}",
             json!({
                 "rounds": rounds,
@@ -132,13 +133,13 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
         );
     } else {
         for r in &summary.rounds {
-            println!(
+            say!(
                 "{}\n  report: {}",
                 round_line(&serde_json::to_value(r)?),
                 r.dir.display()
             );
         }
-        println!(
+        say!(
             "{}/{} recognised in {seconds:.0} s; the whole report is in {}",
             summary.correct(),
             summary.rounds.len(),

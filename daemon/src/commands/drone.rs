@@ -1,5 +1,6 @@
 //! `mrocs drone --addr IP ... COMMAND`: one drone, directly.
 
+use crate::commands::say;
 use std::io::Write;
 use std::path::Path;
 use std::time::Duration;
@@ -40,16 +41,31 @@ pub async fn run(args: DroneArgs) -> anyhow::Result<()> {
     match args.command {
         DroneCommand::Status { json } => status(&drone, json).await,
         DroneCommand::Takeoff => {
+            // The firmware ignores a take-off while its motors are cut.
+            if state(&drone).contains(DroneState::EMERGENCY) {
+                bail!(
+                    "{} is in emergency (motors cut): clear it with `mrocs drone --addr {} reset` once it is on the ground",
+                    drone.addr(),
+                    drone.addr()
+                );
+            }
             drone.takeoff().await?;
-            wait_for_state(&drone, "airborne", |s| s.contains(DroneState::FLY)).await
+            wait_for_state(&drone, "airborne", true, |s| s.contains(DroneState::FLY)).await
+        }
+        DroneCommand::Reset => {
+            drone.reset_emergency().await?;
+            wait_for_state(&drone, "out of emergency", false, |s| {
+                !s.contains(DroneState::EMERGENCY)
+            })
+            .await
         }
         DroneCommand::Land => {
             drone.land().await?;
-            wait_for_state(&drone, "landed", |s| !s.contains(DroneState::FLY)).await
+            wait_for_state(&drone, "landed", true, |s| !s.contains(DroneState::FLY)).await
         }
         DroneCommand::Emergency => {
             drone.emergency().await?;
-            wait_for_state(&drone, "in emergency", |s| {
+            wait_for_state(&drone, "in emergency", false, |s| {
                 s.contains(DroneState::EMERGENCY)
             })
             .await
@@ -61,7 +77,7 @@ pub async fn run(args: DroneArgs) -> anyhow::Result<()> {
             command: ConfigCommand::Set { key, value },
         } => {
             drone.set_config(&key, &value).await?;
-            println!("{key} = {value} (acknowledged)");
+            say!("{key} = {value} (acknowledged)");
             Ok(())
         }
         DroneCommand::Navdata {
@@ -71,16 +87,37 @@ pub async fn run(args: DroneArgs) -> anyhow::Result<()> {
     }
 }
 
+/// The state word of the newest navdata (connect waited for some).
+fn state(drone: &Drone) -> DroneState {
+    drone
+        .telemetry()
+        .borrow()
+        .navdata
+        .as_ref()
+        .map_or(DroneState::empty(), |n| n.state)
+}
+
+/// Waits for navdata to show `done`; with `emergency_ends`, the motors cut
+/// while waiting end the wait too, as the failure it is.
 async fn wait_for_state(
     drone: &Drone,
     what: &str,
+    emergency_ends: bool,
     done: impl Fn(DroneState) -> bool,
 ) -> anyhow::Result<()> {
     let mut telemetry = drone.telemetry();
-    let reached = telemetry.wait_for(|t| t.navdata.as_ref().is_some_and(|n| done(n.state)));
+    let reached = telemetry.wait_for(|t| {
+        t.navdata.as_ref().is_some_and(|n| {
+            done(n.state) || (emergency_ends && n.state.contains(DroneState::EMERGENCY))
+        })
+    });
     match tokio::time::timeout(FLIGHT_CHANGE_TIMEOUT, reached).await {
+        Ok(Ok(_)) if !done(state(drone)) => bail!(
+            "{} went into emergency (motors cut) instead of being {what}",
+            drone.addr()
+        ),
         Ok(Ok(_)) => {
-            println!("{}: {what}", drone.addr());
+            say!("{}: {what}", drone.addr());
             Ok(())
         }
         Ok(Err(_)) => bail!(
@@ -122,9 +159,9 @@ async fn status(drone: &Drone, as_json: bool) -> anyhow::Result<()> {
         "firmware_version": version,
     });
     if as_json {
-        println!("{value}");
+        say!("{value}");
     } else {
-        println!(
+        say!(
             "{}: link {}, {}, battery {} %, altitude {:.2} m, pitch {:.1}° roll {:.1}° yaw {:.1}°, firmware {}",
             drone.addr(),
             value["link"].as_str().unwrap_or("?"),
@@ -148,15 +185,15 @@ async fn config_get(drone: &Drone, key: Option<&str>, as_json: bool) -> anyhow::
                 .get(key)
                 .with_context(|| format!("the drone has no key {key}"))?;
             if as_json {
-                println!("{}", json!({ key: value }));
+                say!("{}", json!({ key: value }));
             } else {
-                println!("{value}");
+                say!("{value}");
             }
         }
-        None if as_json => println!("{}", serde_json::to_string(&dump)?),
+        None if as_json => say!("{}", serde_json::to_string(&dump)?),
         None => {
             for (key, value) in dump.iter() {
-                println!("{key} = {value}");
+                say!("{key} = {value}");
             }
         }
     }
@@ -207,7 +244,7 @@ async fn record_navdata(drone: &Drone, file: &Path, seconds: f64) -> anyhow::Res
             () = tokio::time::sleep_until(end) => break,
         }
     }
-    println!(
+    say!(
         "{}: {packets} navdata packets in {seconds} s written to {}{}",
         drone.addr(),
         file.display(),
@@ -236,6 +273,18 @@ async fn record_video(
         connect_timeout: timeout,
         ..VideoOptions::default()
     };
+    // Before anything is recorded: a recording that cannot be kept is refused.
+    if file.is_dir() {
+        bail!(
+            "{} is a folder: give the recording a file name, such as {}",
+            file.display(),
+            file.join("recording.mp4").display()
+        );
+    }
+    let folder = file.parent().filter(|p| !p.as_os_str().is_empty());
+    if let Some(folder) = folder.filter(|p| !p.is_dir()) {
+        bail!("{}: no such folder", folder.display());
+    }
     let video = VideoClient::connect(addr.video_addr(), options)?;
     video.start_recording(file.to_owned()).await?;
     let deadline = tokio::time::Instant::now() + timeout;
@@ -258,7 +307,7 @@ async fn record_video(
     }
     let recording = video.stop_recording().await?;
     let stats = video.stats();
-    println!(
+    say!(
         "{}: {} frames at {:.1} fps written to {} (raw stream kept in {}; {} skipped before the first keyframe, {} bytes of garbage)",
         addr,
         recording.frames,

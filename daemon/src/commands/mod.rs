@@ -59,9 +59,9 @@ fn check_config(file: &std::path::Path, json: bool) -> anyhow::Result<()> {
         }
     }
     if json {
-        println!("{}", serde_json::json!({ "ok": true, "config": config }));
+        say!("{}", serde_json::json!({ "ok": true, "config": config }));
     } else {
-        println!(
+        say!(
             "{}: ok ({} drones, missions: {}; control API on {})",
             file.display(),
             config.drones.len(),
@@ -95,6 +95,15 @@ pub(crate) async fn shutdown_signal() {
         _ = term.recv() => {}
     }
 }
+
+/// `println!` for commands: through [`print_line`], so a reader that has gone
+/// ends nothing and a full disk is an error, never a panic.
+macro_rules! say {
+    ($($arg:tt)*) => {
+        $crate::commands::print_line(&format!($($arg)*))?
+    };
+}
+pub(crate) use say;
 
 /// Prints one line on stdout. A reader that has gone (`mrocs ... | head`) is
 /// not an error: there is no one left to tell.

@@ -1,5 +1,6 @@
 //! `mrocs recognize FILE [--method paper|robust] [--json] [--debug-dir DIR]`.
 
+use crate::commands::say;
 use std::io::IsTerminal;
 use std::path::Path;
 use std::time::Instant;
@@ -76,9 +77,9 @@ pub fn run(
             "fps": outcome.frames as f64 / seconds.max(1e-9),
         });
         value["video"] = json!({ "width": summary.width, "height": summary.height, "container": summary.container });
-        println!("{value}");
+        say!("{value}");
     } else {
-        println!(
+        say!(
             "{}: {} ({} method, confidence {:.2}, extent {}, {} frames in {seconds:.1} s){}",
             file.display(),
             outcome.pattern,

@@ -1,5 +1,6 @@
 //! `mrocs sim`: simulated drones for any AR.Drone client.
 
+use crate::commands::say;
 use std::net::Ipv4Addr;
 use std::time::Duration;
 
@@ -54,7 +55,7 @@ pub async fn run(args: SimArgs) -> anyhow::Result<()> {
     let simulator = Simulator::start(config.clone()).await?;
     for (index, f) in faults {
         simulator.set_faults(index, f);
-        println!("  {} has faults: {f:?}", config.drones[index].name);
+        say!("  {} has faults: {f:?}", config.drones[index].name);
     }
     let wind = if args.wind.wind > 0.0 {
         format!(
@@ -64,13 +65,14 @@ pub async fn run(args: SimArgs) -> anyhow::Result<()> {
     } else {
         String::new()
     };
-    println!(
+    say!(
         "simulating {} AR.Drone 2.0 ({env:?}, seed {}{wind}):",
-        args.drones, args.seed
+        args.drones,
+        args.seed
     );
     for d in &config.drones {
         let [x, y, z] = d.start.position;
-        println!(
+        say!(
             "  {:<9} {:<15} navdata udp/{} video tcp/{} at udp/{} control tcp/{}  start ({x:.2}, {y:.2}, {z:.2}) m, yaw {:.0}°",
             d.name,
             d.addr.ip,
@@ -82,23 +84,23 @@ pub async fn run(args: SimArgs) -> anyhow::Result<()> {
         );
     }
     if let Some(truth) = &args.truth {
-        println!("ground truth: {}", truth.display());
+        say!("ground truth: {}", truth.display());
     }
     match args.seconds {
         Some(s) => {
-            println!("running for {s} s");
+            say!("running for {s} s");
             tokio::select! {
                 () = tokio::time::sleep(Duration::from_secs_f64(s.max(0.0))) => {}
                 () = shutdown_signal() => {}
             }
         }
         None => {
-            println!("running until interrupted (Ctrl-C)");
+            say!("running until interrupted (Ctrl-C)");
             shutdown_signal().await;
         }
     }
     drop(simulator);
-    println!("stopped");
+    say!("stopped");
     Ok(())
 }
 

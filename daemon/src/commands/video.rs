@@ -1,5 +1,6 @@
 //! `mrocs video decode FILE --out DIR [--json]`.
 
+use crate::commands::say;
 use std::path::Path;
 
 use anyhow::Context;
@@ -18,9 +19,9 @@ pub fn decode(file: &Path, out: &Path, as_json: bool) -> anyhow::Result<()> {
             .with_context(|| format!("cannot write {}", path.display()))
     })?;
     if as_json {
-        println!("{}", serde_json::to_string(&summary)?);
+        say!("{}", serde_json::to_string(&summary)?);
     } else {
-        println!(
+        say!(
             "{}: {} frames of {}x{} ({}) written to {}{}",
             file.display(),
             summary.frames_decoded,

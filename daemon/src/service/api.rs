@@ -1,12 +1,15 @@
 //! The control API: HTTP JSON, loopback by default, optionally behind a bearer
 //! token. A thin shell: every handler forwards a [`Request`] to the daemon's task
-//! and returns its answer.
+//! and returns its answer. It serves its own connections: a request head must
+//! arrive within 5 s, and at most [`MAX_CONNECTIONS`] are open at once.
 //!
 //! ```text
 //! GET  /v1/status                  the drones and the mission (DaemonStatus)
 //! POST /v1/missions/{name}/start   202, or 404 (no such mission) / 409 (busy, drone missing)
 //! POST /v1/land                    land every drone, end the mission
 //! POST /v1/emergency               cut every drone's motors
+//!                                  (both: 200 when navdata confirmed it on
+//!                                  every drone, else 502; per-drone answers)
 //! ```
 
 use axum::Json;
@@ -16,11 +19,16 @@ use axum::http::{HeaderMap, StatusCode, header};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
+use hyper::service::Service as _;
 use serde_json::json;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, oneshot, watch};
 use tokio_util::sync::CancellationToken;
+use tokio_util::task::TaskTracker;
 
 use super::Request;
+use super::admission::{Admission, Admit};
 
 #[derive(Debug, Clone)]
 pub struct ApiState {
@@ -105,14 +113,99 @@ pub fn browser_refusal(
     None
 }
 
+/// At most this many connections at once (see [`super::admission`]): the
+/// rest of the daemon's file descriptors (1024 by default) stay free for
+/// recordings and links. A new client has until this many more connections
+/// arrive to send its request head before it can be evicted.
+pub const MAX_CONNECTIONS: usize = 256;
+/// A client has this long to send a request's head, on a new connection or
+/// between the requests of a kept-alive one.
+const HEADER_TIMEOUT: Duration = Duration::from_secs(5);
+/// A request's head (and what the server buffers per connection) is small.
+const MAX_BUFFER: usize = 64 * 1024;
+/// When the process is out of file descriptors, `accept` fails at once: wait
+/// before trying again rather than spin.
+const ACCEPT_BACKOFF: Duration = Duration::from_millis(50);
+
+/// Serves the API until `stop`, then lets requests in flight finish (a few
+/// seconds at most).
 pub async fn serve(
     listener: tokio::net::TcpListener,
     state: ApiState,
     stop: CancellationToken,
 ) -> std::io::Result<()> {
-    axum::serve(listener, router(state))
-        .with_graceful_shutdown(async move { stop.cancelled().await })
-        .await
+    let app = router(state);
+    let table = Arc::new(Mutex::new(Admission::new(MAX_CONNECTIONS)));
+    let connections = TaskTracker::new();
+    let mut http = hyper::server::conn::http1::Builder::new();
+    http.timer(hyper_util::rt::TokioTimer::new())
+        .header_read_timeout(HEADER_TIMEOUT)
+        .max_buf_size(MAX_BUFFER);
+    let mut last_accept_warning: Option<Instant> = None;
+    loop {
+        let stream = tokio::select! {
+            _ = stop.cancelled() => break,
+            accepted = listener.accept() => match accepted {
+                Ok((stream, _)) => stream,
+                Err(e) => {
+                    if last_accept_warning.is_none_or(|at| at.elapsed() > Duration::from_secs(10)) {
+                        tracing::warn!("control API: cannot accept a connection: {e}");
+                        last_accept_warning = Some(Instant::now());
+                    }
+                    tokio::time::sleep(ACCEPT_BACKOFF).await;
+                    continue;
+                }
+            },
+        };
+        let close = CancellationToken::new();
+        let id = match lock(&table).admit(close.clone()) {
+            Admit::Accepted { id, evicted } => {
+                if let Some(evicted) = evicted {
+                    evicted.cancel();
+                }
+                id
+            }
+            Admit::Refused(_) => continue,
+        };
+        let app = hyper_util::service::TowerToHyperService::new(app.clone());
+        let marks = table.clone();
+        let service = hyper::service::service_fn(move |request| {
+            lock(&marks).busy(id, true);
+            let answer = app.call(request);
+            let marks = marks.clone();
+            async move {
+                let response = answer.await;
+                lock(&marks).busy(id, false);
+                response
+            }
+        });
+        let connection = http.serve_connection(hyper_util::rt::TokioIo::new(stream), service);
+        let (table, stop) = (table.clone(), stop.clone());
+        connections.spawn(async move {
+            tokio::pin!(connection);
+            let mut stopping = false;
+            loop {
+                tokio::select! {
+                    _ = connection.as_mut() => break,
+                    _ = close.cancelled() => break,
+                    _ = stop.cancelled(), if !stopping => {
+                        connection.as_mut().graceful_shutdown();
+                        stopping = true;
+                    }
+                }
+            }
+            lock(&table).closed(id);
+        });
+    }
+    connections.close();
+    let _ = tokio::time::timeout(Duration::from_secs(5), connections.wait()).await;
+    Ok(())
+}
+
+fn lock<T>(table: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    table
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 pub fn router(state: ApiState) -> Router {
@@ -189,11 +282,21 @@ async fn status(State(state): State<ApiState>) -> Response {
 }
 
 async fn land(State(state): State<ApiState>) -> Response {
-    answer(&state, Request::Land).await
+    acted(ask(&state, Request::Land).await)
 }
 
 async fn emergency(State(state): State<ApiState>) -> Response {
-    answer(&state, Request::Emergency).await
+    acted(ask(&state, Request::Emergency).await)
+}
+
+/// 200 when every drone's navdata confirmed the command; 502 (the drones, not
+/// the request, failed) with the same per-drone answer otherwise.
+fn acted(action: Result<super::Action, Response>) -> Response {
+    match action {
+        Ok(action) if action.confirmed() => Json(action).into_response(),
+        Ok(action) => (StatusCode::BAD_GATEWAY, Json(action)).into_response(),
+        Err(response) => response,
+    }
 }
 
 async fn start(State(state): State<ApiState>, Path(name): Path<String>) -> Response {

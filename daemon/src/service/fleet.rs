@@ -3,7 +3,7 @@
 
 use std::time::Duration;
 
-use ardrone::proto::navdata::DroneState;
+use ardrone::proto::navdata::{DroneState, MajorState, Navdata};
 use ardrone::proto::session::LinkState;
 use ardrone::{ConnectOptions, Drone, Telemetry};
 use serde::Serialize;
@@ -89,6 +89,133 @@ impl Slot {
                 .as_ref()
                 .is_some_and(|n| n.state.contains(DroneState::FLY))
         })
+    }
+}
+
+/// What became of a command to one drone.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Told {
+    pub drone: String,
+    /// Navdata received after the command shows it took effect.
+    pub confirmed: bool,
+    /// Why it is not confirmed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub why: Option<String>,
+}
+
+/// How long `land` and `emergency` wait for navdata to show they took effect.
+pub const CONFIRM_LIMIT: Duration = Duration::from_secs(2);
+
+/// Whether navdata shows the drone landing or down (motors cut counts: it is
+/// coming down, whatever else it says).
+pub fn shows_landing(nav: &Navdata) -> bool {
+    nav.state.contains(DroneState::EMERGENCY)
+        || nav.control_state().is_some_and(|c| {
+            matches!(
+                c.major,
+                MajorState::Landing | MajorState::Landed | MajorState::Default | MajorState::Init
+            )
+        })
+}
+
+/// Whether navdata shows the motors cut.
+pub fn shows_motors_cut(nav: &Navdata) -> bool {
+    nav.state.contains(DroneState::EMERGENCY)
+}
+
+/// A command on its way to each configured drone: what [`confirm_all`] waits on.
+#[derive(Debug)]
+pub struct Sent(Vec<(String, Delivery)>);
+
+/// The drone and when its command went to its driver, or why it did not.
+type Delivery = Result<(Drone, tokio::time::Instant), String>;
+
+/// Sends a command to every connected drone (each driver sends it on its next
+/// tick).
+pub async fn send_all<F, Fut>(slots: &[Slot], command: F) -> Sent
+where
+    F: Fn(Drone) -> Fut,
+    Fut: std::future::Future<Output = Result<(), ardrone::DroneError>>,
+{
+    let mut sent = Vec::new();
+    for slot in slots {
+        let name = slot.config.name.clone();
+        let Some(drone) = slot.drone.clone() else {
+            sent.push((name, Err("not connected".to_owned())));
+            continue;
+        };
+        let since = tokio::time::Instant::now();
+        let result = match command(drone.clone()).await {
+            Ok(()) => Ok((drone, since)),
+            Err(e) => Err(format!("not sent: {e}")),
+        };
+        sent.push((name, result));
+    }
+    Sent(sent)
+}
+
+/// Waits, up to [`CONFIRM_LIMIT`] for all together, for each drone's navdata
+/// newer than the command to show (`shows`) that it took effect: a drone whose
+/// link is gone is reported, never counted as done.
+pub async fn confirm_all(sent: Sent, shows: fn(&Navdata) -> bool) -> Vec<Told> {
+    let mut answers = JoinSet::new();
+    let mut told = Vec::new();
+    for (i, (name, result)) in sent.0.into_iter().enumerate() {
+        told.push(Told {
+            drone: name,
+            confirmed: false,
+            why: None,
+        });
+        match result {
+            Ok((drone, since)) => {
+                answers.spawn(async move { (i, confirm(drone, since, shows).await) });
+            }
+            Err(why) => told[i].why = Some(why),
+        }
+    }
+    while let Some(answer) = answers.join_next().await {
+        if let Ok((i, why)) = answer {
+            told[i].confirmed = why.is_none();
+            told[i].why = why;
+        }
+    }
+    for t in told.iter().filter(|t| !t.confirmed) {
+        tracing::error!(drone = %t.drone, "not confirmed: {}", t.why.as_deref().unwrap_or("?"));
+    }
+    told
+}
+
+/// Waits for navdata newer than `since` that `shows` the command took effect;
+/// why not, if it never came.
+async fn confirm(
+    drone: Drone,
+    since: tokio::time::Instant,
+    shows: fn(&Navdata) -> bool,
+) -> Option<String> {
+    let mut telemetry = drone.telemetry();
+    let seen = telemetry.wait_for(|t| {
+        t.received_at.is_some_and(|at| at >= since) && t.navdata.as_ref().is_some_and(shows)
+    });
+    match tokio::time::timeout(CONFIRM_LIMIT, seen).await {
+        Ok(Ok(_)) => None,
+        Ok(Err(_)) => Some("the driver stopped".into()),
+        Err(_) => Some(unconfirmed_why(&drone.telemetry().borrow(), since)),
+    }
+}
+
+/// Why navdata did not confirm a command sent at `since`.
+fn unconfirmed_why(t: &Telemetry, since: tokio::time::Instant) -> String {
+    let limit = CONFIRM_LIMIT.as_secs_f64();
+    if t.link == LinkState::Lost {
+        return format!("the link is lost: no navdata for {limit} s");
+    }
+    match (&t.navdata, t.received_at) {
+        (Some(nav), Some(at)) if at >= since => format!(
+            "navdata still shows {} after {limit} s",
+            nav.control_state()
+                .map_or("no control state".to_owned(), |c| c.to_string())
+        ),
+        _ => format!("no navdata within {limit} s"),
     }
 }
 

@@ -3,6 +3,7 @@
 //! signals, control-API requests, the end of a mission, reconnections, and a
 //! housekeeping tick for sd_notify's STATUS= and WATCHDOG=1.
 
+pub mod admission;
 pub mod api;
 pub mod fleet;
 pub mod report;
@@ -73,9 +74,31 @@ pub struct Refusal {
 /// What a land or emergency request did.
 #[derive(Debug, Clone, Serialize)]
 pub struct Action {
-    /// The drones told.
-    pub drones: Vec<String>,
+    /// Every configured drone, and whether its navdata confirmed the command.
+    pub drones: Vec<fleet::Told>,
     pub mission_stopped: Option<String>,
+}
+
+impl Action {
+    pub fn confirmed(&self) -> bool {
+        self.drones.iter().all(|d| d.confirmed)
+    }
+}
+
+/// `alpha confirmed, bravo NOT CONFIRMED (the link is lost: ...)`
+fn told_line(drones: &[fleet::Told]) -> String {
+    let each: Vec<String> = drones
+        .iter()
+        .map(|d| match &d.why {
+            None => format!("{} confirmed", d.drone),
+            Some(why) => format!("{} NOT CONFIRMED ({why})", d.drone),
+        })
+        .collect();
+    if each.is_empty() {
+        "no drone".into()
+    } else {
+        each.join(", ")
+    }
 }
 
 /// How long the shutdown waits for a mission to land and close its report, and
@@ -258,11 +281,15 @@ impl Daemon {
             Request::Start { mission, reply } => {
                 let _ = reply.send(self.start(&mission));
             }
+            // Sent at once; the wait for navdata to confirm runs beside the
+            // daemon's loop, which goes on serving.
             Request::Land(reply) => {
-                let _ = reply.send(self.land_all().await);
+                let confirming = self.land_all().await;
+                tokio::spawn(async move { reply.send(confirming.await) });
             }
             Request::Emergency(reply) => {
-                let _ = reply.send(self.emergency().await);
+                let confirming = self.emergency().await;
+                tokio::spawn(async move { reply.send(confirming.await) });
             }
         }
     }
@@ -369,10 +396,9 @@ impl Daemon {
         tracing::error!(mission = active.name, "{failure}");
         // The runner is gone, perhaps mid-flight: the drivers still repeat its last
         // command, which may be a move. Land everything.
-        let drones = self
-            .tell_every_drone("land", |d| async move { d.land().await })
-            .await;
-        tracing::warn!("landed {drones:?} after the mission's end");
+        let sent = fleet::send_all(&self.slots, |d| async move { d.land().await }).await;
+        let drones = fleet::confirm_all(sent, fleet::shows_landing).await;
+        tracing::warn!("landing after the mission's end: {}", told_line(&drones));
     }
 
     /// Drones flying outside any mission (a mission lands its own).
@@ -380,28 +406,33 @@ impl Daemon {
         self.slots.iter().filter(|s| s.flying()).collect()
     }
 
-    async fn land_all(&mut self) -> Action {
+    /// Tells every drone to land, and the mission to end; what the drones'
+    /// navdata then confirms.
+    async fn land_all(&mut self) -> impl Future<Output = Action> + use<> {
         let mission_stopped = self.direct_mission(Directive::Land);
-        let drones = self
-            .tell_every_drone("land", |d| async move { d.land().await })
-            .await;
-        tracing::warn!("land all: {drones:?}");
-        Action {
-            drones,
-            mission_stopped,
+        let sent = fleet::send_all(&self.slots, |d| async move { d.land().await }).await;
+        async move {
+            let drones = fleet::confirm_all(sent, fleet::shows_landing).await;
+            tracing::warn!("land all: {}", told_line(&drones));
+            Action {
+                drones,
+                mission_stopped,
+            }
         }
     }
 
-    async fn emergency(&mut self) -> Action {
-        // The motors first, the mission's bookkeeping second.
-        let drones = self
-            .tell_every_drone("emergency", |d| async move { d.emergency().await })
-            .await;
+    /// Cuts every drone's motors, then ends the mission; what the drones'
+    /// navdata then confirms.
+    async fn emergency(&mut self) -> impl Future<Output = Action> + use<> {
+        let sent = fleet::send_all(&self.slots, |d| async move { d.emergency().await }).await;
         let mission_stopped = self.direct_mission(Directive::Emergency);
-        tracing::error!("EMERGENCY: motors cut on {drones:?}");
-        Action {
-            drones,
-            mission_stopped,
+        async move {
+            let drones = fleet::confirm_all(sent, fleet::shows_motors_cut).await;
+            tracing::error!("EMERGENCY: motors cut: {}", told_line(&drones));
+            Action {
+                drones,
+                mission_stopped,
+            }
         }
     }
 
@@ -410,24 +441,6 @@ impl Daemon {
         let active = self.mission.as_ref()?;
         active.directive.send_replace(directive);
         Some(active.name.clone())
-    }
-
-    /// Sends a command to every connected drone; the names of those told.
-    async fn tell_every_drone<F, Fut>(&self, what: &str, command: F) -> Vec<String>
-    where
-        F: Fn(Drone) -> Fut,
-        Fut: std::future::Future<Output = Result<(), ardrone::DroneError>>,
-    {
-        let mut told = Vec::new();
-        for slot in &self.slots {
-            if let Some(drone) = &slot.drone {
-                if let Err(e) = command(drone.clone()).await {
-                    tracing::error!(drone = %slot.config.name, "{what} not sent: {e}");
-                }
-                told.push(slot.config.name.clone());
-            }
-        }
-        told
     }
 
     fn retry_missing(&mut self) {

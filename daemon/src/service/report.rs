@@ -63,6 +63,9 @@ pub struct RoundReport {
     /// The round's folder, holding its recording and images.
     pub dir: PathBuf,
     pub recording: Option<PathBuf>,
+    /// Why `recording` is missing, when it is.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recording_error: Option<String>,
     pub seconds: f64,
 }
 
@@ -86,6 +89,7 @@ impl RoundReport {
             frames_skipped: None,
             dir,
             recording: None,
+            recording_error: None,
             seconds: 0.0,
         }
     }

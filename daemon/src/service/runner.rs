@@ -99,6 +99,9 @@ pub struct MissionStatus {
 /// of the machines' own step timeouts; and the longest a landing may then take.
 const ROUND_LIMIT: f64 = 240.0;
 const LANDING_LIMIT: f64 = 30.0;
+/// A landing (or an emergency stop) that no navdata has confirmed ends the
+/// round once both drones have been silent this long.
+const SILENT_LANDING_LIMIT: Duration = Duration::from_secs(5);
 const TICK: Duration = Duration::from_millis(10);
 const EMERGENCY_RESET_LIMIT: Duration = Duration::from_secs(3);
 /// A drone in emergency is reset once its altitude reads below this, or after
@@ -274,6 +277,15 @@ impl Operator {
     }
 }
 
+/// How long since `drone` last sent navdata (forever if it never did).
+fn silent_for(drone: &Drone) -> Duration {
+    drone
+        .telemetry()
+        .borrow()
+        .received_at
+        .map_or(Duration::MAX, |at| at.elapsed())
+}
+
 /// The newest navdata of `drone` if it is newer than `last`.
 fn fresh(drone: &Drone, last: &mut u32) -> Option<Navdata> {
     // Compared in place: this runs every tick, and most ticks bring nothing new.
@@ -437,12 +449,26 @@ impl Run {
                 };
             }
         };
-        self.start_recording(index, &dir).await;
+        let not_recording = self.start_recording(index, &dir).await;
         let start = self.report.t();
         let mut ended = self
             .fly(index, &mut crew, &mut live, directives, start)
             .await;
-        let (frames, mp4) = self.stop_recording(index).await;
+        // The machines believe what they commanded; say so where no navdata
+        // backs it (status shows the link lost, the report must not say Landed).
+        for (member, phase) in [
+            (&self.forager, &mut live.forager_phase),
+            (&self.follower, &mut live.follower_phase),
+        ] {
+            if member.drone.telemetry().borrow().link != LinkState::Up {
+                *phase = format!("unknown (link lost; commanded {phase})");
+                tracing::error!(drone = %member.name, "round {index} ends with its link lost: {phase}");
+                self.report.event(
+                    json!({ "event": "unconfirmed", "drone": member.name, "phase": *phase }),
+                );
+            }
+        }
+        let recorded = self.stop_recording(index).await;
         let Crew {
             forager,
             follower,
@@ -451,8 +477,13 @@ impl Run {
         } = crew;
         live.frames_skipped = Some(sight.dropped());
         keep_verdict(index, &dir, verdict.as_ref(), sight).await;
-        live.frames_recorded = frames;
-        live.recording = mp4;
+        match recorded {
+            Ok((frames, mp4)) => {
+                live.frames_recorded = Some(frames);
+                live.recording = Some(mp4);
+            }
+            Err(why) => live.recording_error = Some(not_recording.unwrap_or(why)),
+        }
         live.seconds = self.report.t() - start;
         live.forager_abort = abort_name(forager.aborted());
         live.follower_abort = abort_name(follower.aborted());
@@ -565,6 +596,19 @@ impl Run {
                 tracing::error!("the drones did not report landing within {LANDING_LIMIT} s");
                 return Some(operator.ended.unwrap_or(RunState::Failed));
             }
+            // Told to land, and neither drone has said anything for a while: no
+            // point waiting out the limit for news that cannot come (the
+            // drivers keep repeating the landing should a link come back).
+            if (operator.landing_since.is_some() || operator.stopped)
+                && [&self.forager, &self.follower]
+                    .iter()
+                    .all(|m| silent_for(&m.drone) > SILENT_LANDING_LIMIT)
+            {
+                tracing::error!(
+                    "neither drone has sent navdata for {SILENT_LANDING_LIMIT:?}: the round ends unconfirmed"
+                );
+                return Some(operator.ended.unwrap_or(RunState::Failed));
+            }
             let nav_f = fresh(&self.forager.drone, &mut last_f);
             let nav_w = fresh(&self.follower.drone, &mut last_w);
             if !operator.stopped {
@@ -607,30 +651,28 @@ impl Run {
         operator.ended
     }
 
-    async fn start_recording(&self, index: usize, dir: &Path) {
+    /// Why the round is not recorded, if it is not.
+    async fn start_recording(&self, index: usize, dir: &Path) -> Option<String> {
         let mp4 = dir.join("follower.mp4");
-        match tokio::time::timeout(RECORDING_LIMIT, self.video.start_recording(mp4)).await {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => tracing::warn!("round {index} is not recorded: {e}"),
-            Err(_) => tracing::warn!("round {index} is not recorded: the video link is stuck"),
-        }
+        let why = match tokio::time::timeout(RECORDING_LIMIT, self.video.start_recording(mp4)).await
+        {
+            Ok(Ok(())) => return None,
+            Ok(Err(e)) => e.to_string(),
+            Err(_) => "the video link is stuck".to_owned(),
+        };
+        tracing::warn!("round {index} is not recorded: {why}");
+        Some(why)
     }
 
-    /// Frames recorded and the MP4, if the recording finished.
-    async fn stop_recording(&self, index: usize) -> (Option<u64>, Option<PathBuf>) {
-        match tokio::time::timeout(RECORDING_LIMIT, self.video.stop_recording()).await {
-            Ok(Ok(r)) => (Some(r.frames), Some(r.mp4)),
-            Ok(Err(e)) => {
-                tracing::warn!("round {index}: no recording: {e}");
-                (None, None)
-            }
-            Err(_) => {
-                tracing::warn!(
-                    "round {index}: the recording did not finish; its raw stream is kept"
-                );
-                (None, None)
-            }
-        }
+    /// Frames recorded and the MP4 if the recording finished, or why not.
+    async fn stop_recording(&self, index: usize) -> Result<(u64, PathBuf), String> {
+        let why = match tokio::time::timeout(RECORDING_LIMIT, self.video.stop_recording()).await {
+            Ok(Ok(r)) => return Ok((r.frames, r.mp4)),
+            Ok(Err(e)) => e.to_string(),
+            Err(_) => "the recording did not finish; its raw stream is kept".to_owned(),
+        };
+        tracing::warn!("round {index}: no recording: {why}");
+        Err(why)
     }
 
     /// Logs what changed this tick: telemetry rows, phase changes, the verdict.

@@ -24,6 +24,16 @@ fn outline(shape: Shape, rotation: f64) -> Vec<[f64; 2]> {
     shape.outline(CENTRE, 110.0, rotation)
 }
 
+/// `n` points from `a` towards `b` (not reaching it).
+fn line(a: [f64; 2], b: [f64; 2], n: usize) -> Vec<[f64; 2]> {
+    (0..n)
+        .map(|i| {
+            let t = i as f64 / n as f64;
+            [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t]
+        })
+        .collect()
+}
+
 fn track(points: &[[f64; 2]]) -> Vec<TrackPoint> {
     points
         .iter()
@@ -418,14 +428,6 @@ fn the_dance_after_its_starting_pause_is_found_whatever_came_before() {
     // conic fits that; what follows the pause is the circle.
     let r = 100.0;
     let start = [CENTRE[0] + r, CENTRE[1]];
-    let line = |a: [f64; 2], b: [f64; 2], n: usize| -> Vec<[f64; 2]> {
-        (0..n)
-            .map(|i| {
-                let t = i as f64 / n as f64;
-                [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t]
-            })
-            .collect()
-    };
     let inside = [CENTRE[0] + 0.3 * r, CENTRE[1]];
     let mut pts = line([start[0] + 30.0, start[1] - 6.0], inside, 50);
     pts.extend(line(inside, start, 35));
@@ -435,19 +437,44 @@ fn the_dance_after_its_starting_pause_is_found_whatever_came_before() {
         let a = i as f64 / 300.0 * 0.97 * std::f64::consts::TAU;
         [CENTRE[0] + r * a.cos(), CENTRE[1] + r * a.sin()]
     }));
-    let t = track(&pts);
-    assert_eq!(
-        classify(&t, &ClassifierConfig::default()).pattern,
-        Pattern::None
-    );
-    let c = classify_loop(&t, &ClassifierConfig::default());
-    assert_eq!(c.pattern, Pattern::Circle, "{:#?}", c.features);
+    only_a_second_look_finds(Shape::Circle, &pts);
     // Without the pause, nothing says where the dance began.
     let no_pause: Vec<[f64; 2]> = pts[..85].iter().chain(&pts[115..]).copied().collect();
     assert_eq!(
         classify_loop(&track(&no_pause), &ClassifierConfig::default()).pattern,
         Pattern::None
     );
+}
+
+#[test]
+fn the_dance_between_its_starting_pause_and_its_closing_hold_is_found() {
+    // The demo's forager: it rises from the ground into view below its start,
+    // settles there, flies one lap and holds its end, then lands where it took
+    // off. The whole track closes (a stick up and down to the ground hangs off
+    // the circle), so the longest loop is all of it; what follows the pause runs
+    // down to the ground and is open. Between the pause and the hold: the circle.
+    let r = 100.0;
+    let start = [CENTRE[0] + r, CENTRE[1]];
+    let ground = [start[0], start[1] + 160.0];
+    let mut jitter = Rand(5);
+    let mut still = |at: [f64; 2], n: usize| -> Vec<[f64; 2]> {
+        (0..n)
+            .map(|_| [at[0] + jitter.gauss(1.0), at[1] + jitter.gauss(1.0)])
+            .collect()
+    };
+    let mut pts = line(ground, start, 60);
+    pts.extend(still(start, 30));
+    pts.extend((0..300).map(|i| {
+        let a = i as f64 / 300.0 * std::f64::consts::TAU;
+        [CENTRE[0] + r * a.cos(), CENTRE[1] + r * a.sin()]
+    }));
+    pts.extend(still(start, 40));
+    pts.extend(line(start, ground, 60));
+    pts.extend(still(ground, 40));
+    only_a_second_look_finds(Shape::Circle, &pts);
+    // Up and down without a lap between is still nothing.
+    let no_lap: Vec<[f64; 2]> = pts[..90].iter().chain(&pts[390..]).copied().collect();
+    check_none_loop(&track(&no_lap), "a climb, a pause and a landing");
 }
 
 #[test]
@@ -459,6 +486,15 @@ fn an_arc_with_tails_is_still_none() {
         })
         .collect();
     check_none_loop(&track(&arc), "arc");
+}
+
+/// The whole track is no shape; [`classify_loop`] finds `shape` inside it.
+fn only_a_second_look_finds(shape: Shape, points: &[[f64; 2]]) {
+    let t = track(points);
+    let config = ClassifierConfig::default();
+    assert_eq!(classify(&t, &config).pattern, Pattern::None);
+    let c = classify_loop(&t, &config);
+    assert_eq!(c.pattern, shape.pattern(), "{:#?}", c.features);
 }
 
 fn check_none_loop(points: &[TrackPoint], what: &str) {

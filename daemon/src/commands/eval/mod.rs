@@ -8,6 +8,7 @@ pub mod dataset;
 mod figures;
 mod report;
 
+use crate::commands::say;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -180,7 +181,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
             serde_json::to_string_pretty(&trials)?,
         )?;
         figures::write_all(out, &trials, &methods)?;
-        println!("figures and tables written to {}", out.display());
+        say!("figures and tables written to {}", out.display());
     }
     Ok(())
 }
