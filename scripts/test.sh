@@ -14,5 +14,17 @@ echo "== cargo fmt --check" >&2
 cargo fmt --all --check
 echo "== cargo clippy" >&2
 cargo clippy --workspace --all-targets --locked -- -D warnings
+echo "== the pure crates need neither tokio nor FFmpeg" >&2
+for crate in mission vision; do
+  if cargo tree -e normal -p "$crate" --locked | grep -E " (tokio|ffmpeg-next) v"; then
+    echo "$crate depends on the above; it must depend on ardrone's protocol alone" >&2
+    exit 1
+  fi
+done
+if cargo tree -e normal -p ardrone --no-default-features --locked | grep -E " (tokio|ffmpeg-next) v"; then
+  echo "ardrone without its io feature still needs the above" >&2
+  exit 1
+fi
+cargo check -p ardrone --no-default-features --all-targets --locked
 echo "== cargo test" >&2
 cargo test --workspace --locked

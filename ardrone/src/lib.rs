@@ -6,14 +6,21 @@
 //!   the TCP control connection and pumps the session.
 //! - [`video`] streams TCP 5555 through PaVE framing into FFmpeg's H.264 decoder,
 //!   keeping only the newest picture, and records crash-safely.
+//!
+//! The shell and the video come with the default feature `io`; without it the
+//! crate is the protocol alone (no tokio, no FFmpeg), for pure logic, fuzzing
+//! or other runtimes.
 
+#[cfg(feature = "io")]
 pub mod drone;
 pub mod proto;
+#[cfg(feature = "io")]
 pub mod video;
 
 #[cfg(any(test, feature = "testing"))]
 pub mod testing;
 
+#[cfg(feature = "io")]
 pub use drone::{ConnectOptions, Drone, DroneAddr, DroneError, Telemetry};
 
 /// The drone's well-known ports (`SC/config.h`).

@@ -75,7 +75,7 @@ pub enum Command {
         /// `robust` (tracking and trajectory shape; the default) or `paper` (the
         /// paper's Algorithm 1 exactly).
         #[arg(long, default_value = "robust")]
-        method: String,
+        method: vision::Method,
         #[arg(long)]
         json: bool,
         /// Write the fused mask, the filled shape and the track as PNGs here.
@@ -108,11 +108,11 @@ pub struct DemoArgs {
     pub addr: Ipv4Addr,
     /// `indoor` (a textured room) or `outdoor` (grass and sky).
     #[arg(long, default_value = "indoor")]
-    pub env: String,
+    pub env: sim::render::Environment,
     /// The follower's recogniser: `robust` (the default) or `paper` (the paper's
     /// Algorithm 1 exactly).
     #[arg(long, default_value = "robust")]
-    pub method: String,
+    pub method: vision::Method,
     #[command(flatten)]
     pub wind: WindArgs,
 }
@@ -137,6 +137,19 @@ impl WindArgs {
 }
 
 /// A number on the command line (checked further by the caller).
+/// `WIDTHxHEIGHT`, even, within what the renderer and the encoders take.
+fn frame_size(text: &str) -> Result<(u32, u32), String> {
+    let (w, h) = text.split_once('x').ok_or("WIDTHxHEIGHT, e.g. 320x180")?;
+    let (Ok(w), Ok(h)) = (w.parse::<u32>(), h.parse::<u32>()) else {
+        return Err("WIDTHxHEIGHT in whole pixels, e.g. 320x180".into());
+    };
+    if (64..=1280).contains(&w) && (36..=720).contains(&h) && w % 2 == 0 && h % 2 == 0 {
+        Ok((w, h))
+    } else {
+        Err("width 64..1280 and height 36..720, both even".into())
+    }
+}
+
 fn number(text: &str, what: &str) -> Result<f64, String> {
     text.parse()
         .map_err(|_| format!("{text:?} is not a {what}"))
@@ -220,8 +233,8 @@ pub struct EvalArgs {
     pub per_class: u16,
     /// Rendered frame size, WIDTHxHEIGHT (default: 320x180 for the paper's
     /// conditions, the drone's 640x360 for the field).
-    #[arg(long)]
-    pub size: Option<String>,
+    #[arg(long, value_parser = frame_size)]
+    pub size: Option<(u32, u32)>,
     /// Seeds the sequences within the split: the same seed gives the same tables.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -302,7 +315,7 @@ pub struct SimArgs {
     pub addr: Ipv4Addr,
     /// `indoor` (a textured room) or `outdoor` (grass and sky).
     #[arg(long, default_value = "indoor")]
-    pub env: String,
+    pub env: sim::render::Environment,
     /// Fixes drift, noise and textures: the same seed gives the same run.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -430,4 +443,32 @@ pub enum VideoCommand {
         #[arg(long)]
         json: bool,
     },
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[test]
+    fn frame_sizes_are_even_and_in_range() {
+        assert_eq!(frame_size("320x180"), Ok((320, 180)));
+        assert_eq!(frame_size("1280x720"), Ok((1280, 720)));
+        for bad in ["321x180", "32x18", "4000x2000", "320", "axb", "-320x180"] {
+            assert!(frame_size(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn methods_and_worlds_are_typed_values() {
+        let cli = Cli::try_parse_from(["mrocs", "demo", "--env", "outdoor", "--method", "paper"])
+            .unwrap();
+        let Command::Demo(demo) = cli.command else {
+            panic!("not the demo");
+        };
+        assert_eq!(demo.env, sim::render::Environment::Outdoor);
+        assert_eq!(demo.method, vision::Method::Paper);
+        let err = Cli::try_parse_from(["mrocs", "demo", "--env", "mars"]).unwrap_err();
+        assert!(err.to_string().contains("indoor or outdoor"), "{err}");
+    }
 }

@@ -10,7 +10,6 @@ use std::time::Instant;
 
 use anyhow::{Context, bail};
 use serde_json::json;
-use sim::render::Environment;
 use sim::{SimConfig, Simulator};
 use tokio::sync::watch;
 
@@ -31,8 +30,7 @@ const SEED: u64 = 11;
 pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
     // A forager and a follower, both on loopback.
     loopback_fleet(args.addr, 2)?;
-    let environment: Environment = args.env.parse().map_err(anyhow::Error::msg)?;
-    let method: vision::Method = args.method.parse().map_err(anyhow::Error::msg)?;
+    let (environment, method) = (args.env, args.method);
     let mut config = Config::parse(SIM_CONFIG, Path::new("examples/sim.toml"))?;
     let follower_ip = Ipv4Addr::from(u32::from(args.addr) + 1);
     config.drones[0].address = IpAddr::V4(args.addr);

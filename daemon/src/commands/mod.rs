@@ -33,7 +33,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             method,
             json,
             debug_dir,
-        } => recognize::run(&file, &method, json, debug_dir.as_deref()),
+        } => recognize::run(&file, method, json, debug_dir.as_deref()),
         Command::Video {
             command: VideoCommand::Decode { file, out, json },
         } => video::decode(&file, &out, json),

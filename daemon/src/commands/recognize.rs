@@ -16,11 +16,10 @@ use image::RgbImage;
 
 pub fn run(
     file: &Path,
-    method: &str,
+    method: Method,
     as_json: bool,
     debug_dir: Option<&Path>,
 ) -> anyhow::Result<()> {
-    let method: Method = method.parse().map_err(anyhow::Error::msg)?;
     let mut recognizer = Recognizer::new(method);
     let progress = std::io::stderr().is_terminal().then(|| {
         let bar = indicatif::ProgressBar::new_spinner();

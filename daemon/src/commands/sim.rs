@@ -7,7 +7,6 @@ use std::time::Duration;
 use anyhow::{Context, bail};
 use sim::dynamics::Body;
 use sim::faults::Faults;
-use sim::render::Environment;
 use sim::{SimConfig, Simulator};
 
 use crate::cli::SimArgs;
@@ -31,7 +30,7 @@ pub async fn run(args: SimArgs) -> anyhow::Result<()> {
         bail!("--drones must be at least 1");
     }
     loopback_fleet(args.addr, args.drones)?;
-    let env: Environment = args.env.parse().map_err(anyhow::Error::msg)?;
+    let env = args.env;
     let mut config = SimConfig::fleet(args.drones, args.addr, env, args.seed);
     for pose in &args.poses {
         let (index, body) = parse_pose(pose).with_context(|| format!("--pose {pose}"))?;

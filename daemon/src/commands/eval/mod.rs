@@ -129,7 +129,7 @@ impl Trial {
 }
 
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
-    let size = args.size.as_deref().map(parse_size).transpose()?;
+    let size = args.size;
     let (jobs, generator) = match &args.videos {
         Some(dir) => {
             let manifest = Manifest::load(dir)?;
@@ -184,21 +184,6 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         say!("figures and tables written to {}", out.display());
     }
     Ok(())
-}
-
-fn parse_size(text: &str) -> anyhow::Result<(u32, u32)> {
-    let (w, h) = text
-        .split_once('x')
-        .context("--size is WIDTHxHEIGHT, e.g. 320x180")?;
-    let (w, h): (u32, u32) = (
-        w.parse().context("--size: bad width")?,
-        h.parse().context("--size: bad height")?,
-    );
-    anyhow::ensure!(
-        (64..=1280).contains(&w) && (36..=720).contains(&h) && w % 2 == 0 && h % 2 == 0,
-        "--size {text}: width 64..1280 and height 36..720, both even"
-    );
-    Ok((w, h))
 }
 
 /// Where compressed sequences are written: the user's `--save-videos` folder, or
