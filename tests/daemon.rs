@@ -838,3 +838,32 @@ fn bad_configs_are_refused_with_file_line_and_key() {
         "the cause once: {err}"
     );
 }
+
+#[test]
+fn a_token_file_that_cannot_serve_is_named_by_its_key() {
+    let file = scratch("daemon-token-file", "mrocs.toml");
+    let token = file.with_file_name("api.token");
+    std::fs::write(&token, "\n").unwrap();
+    std::fs::write(&file, "[control]\ntoken_file = \"api.token\"\n").unwrap();
+    let path = file.to_str().unwrap();
+    // Empty: nobody could ever authenticate.
+    for command in [
+        &["check-config", path][..],
+        &["daemon", "--config", path][..],
+    ] {
+        let err = one_line_error(&common::mrocs(command));
+        assert!(
+            err.contains("control.token_file: ") && err.contains("api.token is empty"),
+            "{command:?}: {err}"
+        );
+    }
+    // Missing: said by check-config (the file may live on the ground laptop
+    // only), refused by the daemon.
+    std::fs::remove_file(&token).unwrap();
+    let out = common::mrocs(&["check-config", path]);
+    assert!(out.status.success());
+    let note = String::from_utf8_lossy(&out.stderr);
+    assert!(note.contains("does not exist here"), "{note}");
+    let err = one_line_error(&common::mrocs(&["daemon", "--config", path]));
+    assert!(err.contains("control.token_file: cannot read"), "{err}");
+}

@@ -286,8 +286,10 @@ pub struct RoundConfig {
 pub enum ConfigError {
     #[error(transparent)]
     Read(#[from] crate::input::InputError),
-    #[error("{}: the token file is empty", path.display())]
+    #[error("control.token_file: {} is empty (write the token in it, or remove the key)", path.display())]
     EmptyToken { path: PathBuf },
+    #[error("control.token_file: {0}")]
+    TokenFile(crate::input::InputError),
     #[error("{}:{line}:{column}: {}{message}", file.display(), key_prefix(key))]
     Invalid {
         file: PathBuf,
@@ -649,7 +651,8 @@ impl Config {
         match (&self.control.token, &self.control.token_file) {
             (Some(t), _) => Ok(Some(t.clone())),
             (None, Some(path)) => {
-                let token = crate::input::read_text(path, TOKEN_LIMIT)?;
+                let token =
+                    crate::input::read_text(path, TOKEN_LIMIT).map_err(ConfigError::TokenFile)?;
                 match token.trim() {
                     // An empty token would let nobody in, and say nothing why.
                     "" => Err(ConfigError::EmptyToken { path: path.clone() }),

@@ -131,19 +131,14 @@ mod tests {
 
     proptest! {
         #[test]
+        // The cells themselves are drawn by proptest, so a failure shrinks to
+        // a small mask.
         fn equals_a_true_median_everywhere(
-            w in 1usize..40,
-            h in 1usize..30,
-            density in 0.0f64..1.0,
-            seed in any::<u64>(),
+            (w, h, cells) in (1usize..40, 1usize..30).prop_flat_map(|(w, h)| {
+                (Just(w), Just(h), proptest::collection::vec(any::<bool>(), w * h))
+            }),
         ) {
-            let mut state = seed | 1;
-            let m = Mask::from_fn(w, h, |_, _| {
-                state ^= state << 13;
-                state ^= state >> 7;
-                state ^= state << 17;
-                (state % 1000) as f64 / 1000.0 < density
-            });
+            let m = Mask::from_fn(w, h, |x, y| cells[y * w + x]);
             let filtered = majority_7x7(&m);
             for y in 0..h {
                 for x in 0..w {

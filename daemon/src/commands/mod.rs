@@ -47,9 +47,10 @@ fn check_config(file: &std::path::Path, json: bool) -> anyhow::Result<()> {
     // here; one not on this machine (checking a config written for another)
     // is said, not failed.
     match config.token() {
-        Err(crate::config::ConfigError::Read(crate::input::InputError::Io { path, cause }))
-            if cause.kind() == std::io::ErrorKind::NotFound =>
-        {
+        Err(crate::config::ConfigError::TokenFile(crate::input::InputError::Io {
+            path,
+            cause,
+        })) if cause.kind() == std::io::ErrorKind::NotFound => {
             eprintln!(
                 "mrocs: note: control.token_file {path} does not exist here; the daemon will not start until it does"
             );
