@@ -7,6 +7,7 @@ pub mod admission;
 pub mod api;
 pub mod fleet;
 pub mod report;
+pub mod round;
 pub mod runner;
 pub mod sight;
 pub mod system;

@@ -208,9 +208,11 @@ impl ReportWriter {
     }
 
     /// Appends an event: `{"t": .., "utc": .., <fields>}`.
-    pub fn event(&mut self, fields: serde_json::Value) {
+    pub fn event(&mut self, event: &impl Serialize) {
         let mut line = serde_json::json!({ "t": round3(self.t()), "utc": utc_now() });
-        if let (Some(line), serde_json::Value::Object(fields)) = (line.as_object_mut(), fields) {
+        if let (Some(line), Ok(serde_json::Value::Object(fields))) =
+            (line.as_object_mut(), serde_json::to_value(event))
+        {
             line.extend(fields);
         }
         let written = self.events.line(&line.to_string());
@@ -484,7 +486,7 @@ mod tests {
         let dir = w.dir().to_owned();
         assert_eq!(dir, root.join("survey-2026-12-13T070000Z"));
         assert_eq!(read(&dir.join("summary.json"))["state"], "running");
-        w.event(serde_json::json!({ "event": "takeoff", "drone": "a" }));
+        w.event(&serde_json::json!({ "event": "takeoff", "drone": "a" }));
         w.telemetry(1, "a", "TakingOff", &Navdata::default());
         let round_dir = w.round_dir(1, Pattern::Circle).unwrap();
         w.finish_round(RoundReport {
@@ -528,7 +530,7 @@ mod tests {
         let root = scratch("failing");
         let mut w = ReportWriter::create(&root, summary("gone")).unwrap();
         std::fs::remove_dir_all(w.dir()).unwrap();
-        w.event(serde_json::json!({ "event": "still flying" }));
+        w.event(&serde_json::json!({ "event": "still flying" }));
         w.finish(RunState::Complete);
         assert!(w.summary().report_errors >= 1);
         assert_eq!(w.summary().state, RunState::Complete);

@@ -12,15 +12,14 @@ use ardrone::Drone;
 use ardrone::proto::navdata::{DroneState, Navdata};
 use ardrone::proto::session::LinkState;
 use ardrone::video::{VideoClient, VideoOptions};
-use mission::follower::{Follower, FollowerConfig, FollowerPhase};
+use mission::follower::{Follower, FollowerConfig};
 use mission::forager::{Abort, Command, Forager, ForagerConfig, Phase};
 use mission::safety::SafetyPolicy;
 use mission::vocabulary::Vocabulary;
 use serde::Serialize;
-use serde_json::json;
 use tokio::sync::watch;
 use vision::stabilise::Attitude;
-use vision::{Method, Outcome, Recognizer};
+use vision::{Method, Outcome, Pattern, Recognizer};
 
 use crate::config::{Config, DanceConfig, MissionConfig, RoundConfig, VisionConfig};
 use crate::service::fleet::link_name;
@@ -29,16 +28,58 @@ use crate::service::report::{
 };
 use crate::service::sight::Sight;
 
-/// What the operator wants of a running mission.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Directive {
-    Fly,
-    /// Land both drones and end the mission.
-    Land,
-    /// The daemon is stopping: land, finish the report, end.
-    Shutdown,
-    /// Cut the motors.
-    Emergency,
+pub use super::round::Directive;
+use super::round::{Ending, LANDING_LIMIT, Round, SILENT_LANDING_LIMIT, Sensed, ended_by};
+
+/// What the runner puts in `events.jsonl` besides the round's own
+/// ([`RoundEvent`](super::round::RoundEvent)); the report adds the time.
+#[derive(Debug, Serialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+enum RunEvent<'a> {
+    MissionFailed {
+        why: String,
+    },
+    MissionEnd {
+        state: RunState,
+    },
+    RoundStart {
+        round: usize,
+        pattern: Pattern,
+        message: &'a str,
+    },
+    RoundFailed {
+        why: &'a str,
+    },
+    RoundEnd {
+        round: usize,
+        sent: Pattern,
+        recognized: Option<Pattern>,
+        message: Option<&'a str>,
+        correct: Option<bool>,
+    },
+    Phase {
+        drone: &'a str,
+        phase: &'a str,
+    },
+    /// A machine gave up its part (safety, a timeout, the operator).
+    Abort {
+        drone: &'a str,
+        why: &'a str,
+    },
+    Link {
+        drone: &'a str,
+        link: &'static str,
+    },
+    Recognized {
+        pattern: Pattern,
+        confidence: f64,
+        message: Option<&'a str>,
+    },
+    /// The round ended with this drone's link lost: its phase is unconfirmed.
+    Unconfirmed {
+        drone: &'a str,
+        phase: &'a str,
+    },
 }
 
 /// A drone taking part, by its config name.
@@ -97,11 +138,6 @@ pub struct MissionStatus {
 
 /// The longest a round may take before the runner lands both drones itself, on top
 /// of the machines' own step timeouts; and the longest a landing may then take.
-const ROUND_LIMIT: f64 = 240.0;
-const LANDING_LIMIT: f64 = 30.0;
-/// A landing (or an emergency stop) that no navdata has confirmed ends the
-/// round once both drones have been silent this long.
-const SILENT_LANDING_LIMIT: Duration = Duration::from_secs(5);
 const TICK: Duration = Duration::from_millis(10);
 const EMERGENCY_RESET_LIMIT: Duration = Duration::from_secs(3);
 /// A drone in emergency is reset once its altitude reads below this, or after
@@ -140,7 +176,7 @@ pub async fn run(
             Ok(video) => video,
             Err(e) => {
                 tracing::error!("no video decoder for {}: {e}", follower.name);
-                report.event(json!({ "event": "mission_failed", "why": e.to_string() }));
+                report.event(&RunEvent::MissionFailed { why: e.to_string() });
                 report.finish(RunState::Failed);
                 progress.send_replace(Some(MissionStatus {
                     summary: report.summary().clone(),
@@ -178,20 +214,10 @@ pub async fn run(
         }
     }
     run.report.finish(state);
-    run.report
-        .event(json!({ "event": "mission_end", "state": state }));
+    run.report.event(&RunEvent::MissionEnd { state });
     run.publish(run.report.summary().rounds.len(), None);
     tracing::info!(mission = %run.spec.name, ?state, correct = run.report.summary().correct(), "mission ended");
     Ok(run.report.summary().clone())
-}
-
-fn ended_by(directive: Directive) -> RunState {
-    match directive {
-        Directive::Fly => RunState::Complete,
-        Directive::Land => RunState::Landed,
-        Directive::Shutdown => RunState::Interrupted,
-        Directive::Emergency => RunState::Emergency,
-    }
 }
 
 struct Run {
@@ -215,66 +241,10 @@ struct RoundOutcome {
     ended: Option<RunState>,
 }
 
-/// One round's sans-IO machines and the follower's recogniser.
+/// One round's sans-IO machine and the follower's recogniser.
 struct Crew {
-    forager: Forager,
-    follower: Follower,
+    round: Round,
     sight: Sight,
-    /// The recogniser's last verdict while the follower watched.
-    verdict: Option<Outcome>,
-}
-
-impl Crew {
-    fn landed(&self) -> bool {
-        *self.forager.phase() == Phase::Landed && *self.follower.phase() == FollowerPhase::Landed
-    }
-}
-
-/// What the operator's directives (and the round's time limit) did so far.
-#[derive(Debug, Default)]
-struct Operator {
-    /// When a landing was ordered, round time.
-    landing_since: Option<f64>,
-    /// The motors were cut: the machines get no more ticks.
-    stopped: bool,
-    ended: Option<RunState>,
-}
-
-impl Operator {
-    /// Acts on `directive` once: the commands it makes each machine send now.
-    fn obey(
-        &mut self,
-        directive: Directive,
-        t: f64,
-        crew: &mut Crew,
-        report: &mut ReportWriter,
-    ) -> (Vec<Command>, Vec<Command>) {
-        match directive {
-            Directive::Emergency if !self.stopped => {
-                self.stopped = true;
-                self.ended = Some(RunState::Emergency);
-                report.event(json!({ "event": "emergency" }));
-                (
-                    crew.forager.emergency_stop(t),
-                    crew.follower.emergency_stop(t),
-                )
-            }
-            Directive::Land | Directive::Shutdown if self.landing_since.is_none() => {
-                self.landing_since = Some(t);
-                self.ended = Some(ended_by(directive));
-                report.event(
-                    json!({ "event": "land_all", "why": format!("{directive:?}").to_lowercase() }),
-                );
-                (crew.forager.land_now(t), crew.follower.land_now(t))
-            }
-            _ if t > ROUND_LIMIT && self.landing_since.is_none() => {
-                self.landing_since = Some(t);
-                report.event(json!({ "event": "round_timeout" }));
-                (crew.forager.land_now(t), crew.follower.land_now(t))
-            }
-            _ => (Vec::new(), Vec::new()),
-        }
-    }
 }
 
 /// How long since `drone` last sent navdata (forever if it never did).
@@ -432,15 +402,16 @@ impl Run {
             }
         };
         let mut live = RoundReport::new(index, round.pattern, &round.message, dir.clone());
-        self.report.event(json!({
-            "event": "round_start", "round": index, "pattern": round.pattern, "message": round.message,
-        }));
+        self.report.event(&RunEvent::RoundStart {
+            round: index,
+            pattern: round.pattern,
+            message: &round.message,
+        });
         let mut crew = match self.prepare(round).await {
             Ok(crew) => crew,
             Err(why) => {
                 tracing::error!("round {index} cannot start: {why}");
-                self.report
-                    .event(json!({ "event": "round_failed", "why": why }));
+                self.report.event(&RunEvent::RoundFailed { why: &why });
                 live.forager_phase = "Landed".into();
                 live.follower_phase = "Landed".into();
                 return RoundOutcome {
@@ -463,18 +434,15 @@ impl Run {
             if member.drone.telemetry().borrow().link != LinkState::Up {
                 *phase = format!("unknown (link lost; commanded {phase})");
                 tracing::error!(drone = %member.name, "round {index} ends with its link lost: {phase}");
-                self.report.event(
-                    json!({ "event": "unconfirmed", "drone": member.name, "phase": *phase }),
-                );
+                self.report.event(&RunEvent::Unconfirmed {
+                    drone: &member.name,
+                    phase,
+                });
             }
         }
         let recorded = self.stop_recording(index).await;
-        let Crew {
-            forager,
-            follower,
-            sight,
-            verdict,
-        } = crew;
+        let Crew { round, sight } = crew;
+        let (forager, follower, verdict) = round.into_parts();
         live.frames_skipped = Some(sight.dropped());
         keep_verdict(index, &dir, verdict.as_ref(), sight).await;
         match recorded {
@@ -502,10 +470,13 @@ impl Run {
         {
             ended = Some(RunState::Failed);
         }
-        self.report.event(json!({
-            "event": "round_end", "round": index, "sent": live.sent, "recognized": live.recognized,
-            "message": live.message, "correct": live.correct,
-        }));
+        self.report.event(&RunEvent::RoundEnd {
+            round: index,
+            sent: live.sent,
+            recognized: live.recognized,
+            message: live.message.as_deref(),
+            correct: live.correct,
+        });
         RoundOutcome {
             report: live,
             ended,
@@ -559,16 +530,14 @@ impl Run {
         )
         .map_err(|e| format!("no thread for the recogniser: {e}"))?;
         Ok(Crew {
-            forager,
-            follower,
+            round: Round::new(forager, follower, vision.interval),
             sight,
-            verdict: None,
         })
     }
 
-    /// Ticks both machines every 10 ms until both have landed, feeding the follower's
-    /// frames to the recogniser while it watches; returns how the mission must end,
-    /// if the operator (or a timeout) ended it.
+    /// Steps the round every 10 ms until both drones have landed, feeding the
+    /// follower's verdicts in and carrying out what each step says; returns how
+    /// the mission must end, if the operator (or a limit) ended it.
     async fn fly(
         &mut self,
         index: usize,
@@ -577,78 +546,58 @@ impl Run {
         directives: &mut watch::Receiver<Directive>,
         start: f64,
     ) -> Option<RunState> {
-        let interval = self.spec.vision.interval;
         let (mut last_f, mut last_w) = (0, 0);
-        let mut next_outcome = 0.0;
-        let mut operator = Operator::default();
+        let mut watching = false;
         let mut tick = tokio::time::interval(TICK);
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-        while !crew.landed() {
+        loop {
             tick.tick().await;
-            let t = self.report.t() - start;
-            // The operator first: a landing or an emergency overrides the plan.
-            let (mut out_f, mut out_w) =
-                operator.obey(*directives.borrow_and_update(), t, crew, &mut self.report);
-            if operator
-                .landing_since
-                .is_some_and(|since| t - since > LANDING_LIMIT)
-            {
-                tracing::error!("the drones did not report landing within {LANDING_LIMIT} s");
-                return Some(operator.ended.unwrap_or(RunState::Failed));
-            }
-            // Told to land, and neither drone has said anything for a while: no
-            // point waiting out the limit for news that cannot come (the
-            // drivers keep repeating the landing should a link come back).
-            if (operator.landing_since.is_some() || operator.stopped)
-                && [&self.forager, &self.follower]
-                    .iter()
-                    .all(|m| silent_for(&m.drone) > SILENT_LANDING_LIMIT)
-            {
-                tracing::error!(
-                    "neither drone has sent navdata for {SILENT_LANDING_LIMIT:?}: the round ends unconfirmed"
-                );
-                return Some(operator.ended.unwrap_or(RunState::Failed));
-            }
             let nav_f = fresh(&self.forager.drone, &mut last_f);
             let nav_w = fresh(&self.follower.drone, &mut last_w);
-            if !operator.stopped {
-                out_f.extend(crew.forager.tick(t, nav_f.as_ref()));
-                if *crew.forager.phase() == Phase::Landed && crew.forager.aborted().is_some() {
-                    out_w.extend(crew.follower.stand_down(t));
-                }
-                crew.sight.watch(crew.follower.watching());
-                if crew.follower.watching() && t >= next_outcome {
-                    next_outcome = t + interval;
-                    crew.sight.ask();
-                }
-                let outcome = crew
-                    .follower
-                    .watching()
-                    .then(|| crew.sight.take())
-                    .flatten();
-                out_w.extend(crew.follower.tick(t, nav_w.as_ref(), outcome.as_ref()));
-                if let Some(o) = outcome {
-                    self.report.event(json!({
-                        "event": "verdict", "pattern": o.pattern, "confidence": o.confidence,
-                        "reason": o.reason, "frames": o.frames,
-                    }));
-                    // Taken only while watching: the last is what the follower
-                    // concluded on (or gave up after).
-                    crew.verdict = Some(o);
-                }
+            let step = crew.round.step(Sensed {
+                t: self.report.t() - start,
+                directive: *directives.borrow_and_update(),
+                forager: nav_f.as_ref(),
+                follower: nav_w.as_ref(),
+                silence: [&self.forager, &self.follower]
+                    .map(|m| silent_for(&m.drone).as_secs_f64()),
+                verdict: watching.then(|| crew.sight.take()).flatten(),
+            });
+            for event in &step.events {
+                self.report.event(event);
             }
-            apply(&self.forager.drone, out_f).await;
-            apply(&self.follower.drone, out_w).await;
+            match step.end {
+                Some(Ending::LandingLimit(state)) => {
+                    tracing::error!("the drones did not report landing within {LANDING_LIMIT} s");
+                    return Some(state);
+                }
+                Some(Ending::Silent(state)) => {
+                    tracing::error!(
+                        "neither drone has sent navdata for {SILENT_LANDING_LIMIT} s: the round ends unconfirmed"
+                    );
+                    return Some(state);
+                }
+                _ => {}
+            }
+            watching = step.watch;
+            crew.sight.watch(step.watch);
+            if step.ask {
+                crew.sight.ask();
+            }
+            apply(&self.forager.drone, step.forager).await;
+            apply(&self.follower.drone, step.follower).await;
             self.note(
                 live,
                 index,
-                &crew.forager,
-                &crew.follower,
+                crew.round.forager(),
+                crew.round.follower(),
                 nav_f.as_ref(),
                 nav_w.as_ref(),
             );
+            if let Some(Ending::Landed(state)) = step.end {
+                return state;
+            }
         }
-        operator.ended
     }
 
     /// Why the round is not recorded, if it is not.
@@ -697,14 +646,18 @@ impl Run {
         }
         let mut changed = false;
         if live.forager_phase != phase_f {
-            self.report
-                .event(json!({ "event": "phase", "drone": self.forager.name, "phase": phase_f }));
+            self.report.event(&RunEvent::Phase {
+                drone: &self.forager.name,
+                phase: &phase_f,
+            });
             live.forager_phase = phase_f;
             changed = true;
         }
         if live.follower_phase != phase_w {
-            self.report
-                .event(json!({ "event": "phase", "drone": self.follower.name, "phase": phase_w }));
+            self.report.event(&RunEvent::Phase {
+                drone: &self.follower.name,
+                phase: &phase_w,
+            });
             live.follower_phase = phase_w;
             changed = true;
         }
@@ -715,8 +668,10 @@ impl Run {
         ] {
             if let (None, Some(why)) = (noted.as_ref(), abort_name(abort)) {
                 tracing::warn!(drone = %member.name, "round {index}: {why}");
-                self.report
-                    .event(json!({ "event": "abort", "drone": member.name, "why": why }));
+                self.report.event(&RunEvent::Abort {
+                    drone: &member.name,
+                    why: &why,
+                });
                 *noted = Some(why);
                 changed = true;
             }
@@ -730,9 +685,10 @@ impl Run {
                 if last.is_some() {
                     tracing::warn!(drone = %member.name, "link {}", link_name(link));
                 }
-                self.report.event(
-                    json!({ "event": "link", "drone": member.name, "link": link_name(link) }),
-                );
+                self.report.event(&RunEvent::Link {
+                    drone: &member.name,
+                    link: link_name(link),
+                });
                 *last = Some(link);
             }
         }
@@ -742,9 +698,11 @@ impl Run {
             live.message = r.message.clone();
             live.correct = Some(r.pattern == live.sent);
             live.seconds_watched = Some(r.watched);
-            self.report.event(json!({
-                "event": "recognized", "pattern": r.pattern, "confidence": r.confidence, "message": r.message,
-            }));
+            self.report.event(&RunEvent::Recognized {
+                pattern: r.pattern,
+                confidence: r.confidence,
+                message: r.message.as_deref(),
+            });
             changed = true;
         }
         if changed {

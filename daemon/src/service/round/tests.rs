@@ -1,0 +1,321 @@
+//! Every way a round ends, in virtual time: hand-made navdata, no sockets.
+
+use super::*;
+use ardrone::proto::navdata::{ControlState, Demo, DroneState, MajorState, Options};
+use mission::follower::FollowerConfig;
+use mission::forager::ForagerConfig;
+use vision::Method;
+
+/// A packet saying the drone is in `major` at `altitude` metres.
+fn nav(sequence: u32, major: MajorState, altitude: f64) -> Navdata {
+    let mut state = DroneState::NAVDATA_DEMO;
+    if !matches!(
+        major,
+        MajorState::Landed | MajorState::Default | MajorState::Init
+    ) {
+        state |= DroneState::FLY;
+    }
+    let mut options = Options::default();
+    options.demo = Some(Demo {
+        ctrl_state: ControlState { major, minor: 0 }.raw(),
+        vbat_flying_percentage: 90,
+        altitude: (altitude * 1000.0) as i32,
+        ..Demo::default()
+    });
+    Navdata {
+        state,
+        sequence,
+        vision_defined: 0,
+        options,
+    }
+}
+
+/// A round of the circle, with the default dance and the follower on its spot
+/// (its take-off point, 1.6 m up).
+fn round() -> Round {
+    let plan = crate::config::DanceConfig::default()
+        .plan(Pattern::Circle, [0.0, 0.0])
+        .unwrap();
+    let forager = Forager::new(ForagerConfig::new(plan)).unwrap();
+    Round::new(forager, Follower::new(FollowerConfig::default()), 0.5)
+}
+
+/// Both drones as `state` says, every step: 10 ms steps, navdata every 70 ms
+/// (15 Hz), links never silent.
+struct Flight {
+    round: Round,
+    t: f64,
+    sequence: u32,
+}
+
+impl Flight {
+    fn new() -> Self {
+        Self {
+            round: round(),
+            t: 0.0,
+            sequence: 0,
+        }
+    }
+
+    /// One 10 ms step with the drones in `forager` / `follower` (and how long
+    /// each has been silent), the operator saying `directive`.
+    fn step_with(
+        &mut self,
+        directive: Directive,
+        states: [(MajorState, f64); 2],
+        silence: [f64; 2],
+        verdict: Option<Outcome>,
+    ) -> Step {
+        self.t += 0.01;
+        let fresh = silence == [0.0; 2] && ((self.t * 100.0).round() as u64).is_multiple_of(7);
+        let packets = fresh.then(|| {
+            self.sequence += 1;
+            states.map(|(major, altitude)| nav(self.sequence, major, altitude))
+        });
+        self.round.step(Sensed {
+            t: self.t,
+            directive,
+            forager: packets.as_ref().map(|p| &p[0]),
+            follower: packets.as_ref().map(|p| &p[1]),
+            silence,
+            verdict,
+        })
+    }
+
+    fn step(&mut self, directive: Directive, states: [(MajorState, f64); 2]) -> Step {
+        self.step_with(directive, states, [0.0; 2], None)
+    }
+
+    /// Steps for `seconds`, collecting every step.
+    fn run(
+        &mut self,
+        seconds: f64,
+        directive: Directive,
+        states: [(MajorState, f64); 2],
+    ) -> Vec<Step> {
+        let end = self.t + seconds;
+        let mut steps = Vec::new();
+        while self.t < end {
+            steps.push(self.step(directive, states));
+        }
+        steps
+    }
+
+    /// Flies both up: the forager positioning, the follower watching.
+    fn airborne(&mut self) {
+        self.run(0.5, Directive::Fly, [(MajorState::Landed, 0.0); 2]);
+        let steps = self.run(
+            3.0,
+            Directive::Fly,
+            [(MajorState::Hovering, 1.7), (MajorState::Hovering, 1.6)],
+        );
+        assert!(steps.iter().all(|s| s.end.is_none()));
+        assert_eq!(*self.round.follower().phase(), FollowerPhase::Watching);
+        assert_eq!(*self.round.forager().phase(), Phase::Positioning);
+    }
+}
+
+const DOWN: [(MajorState, f64); 2] = [(MajorState::Landed, 0.0); 2];
+const UP: [(MajorState, f64); 2] = [(MajorState::Hovering, 1.7), (MajorState::Hovering, 1.6)];
+
+fn commands(steps: &[Step]) -> (Vec<Command>, Vec<Command>) {
+    let mut both = (Vec::new(), Vec::new());
+    for s in steps {
+        both.0.extend(s.forager.iter().copied());
+        both.1.extend(s.follower.iter().copied());
+    }
+    both
+}
+
+fn events(steps: &[Step]) -> Vec<RoundEvent> {
+    steps.iter().flat_map(|s| s.events.clone()).collect()
+}
+
+#[test]
+fn both_take_off_and_the_follower_watches() {
+    let mut flight = Flight::new();
+    let first = flight.step(Directive::Fly, DOWN);
+    assert_eq!(first.forager, vec![Command::Takeoff]);
+    assert_eq!(first.follower, vec![Command::Takeoff]);
+    flight.airborne();
+}
+
+#[test]
+fn an_emergency_cuts_both_at_once_and_ends_the_round() {
+    let mut flight = Flight::new();
+    flight.airborne();
+    let cut = flight.step(Directive::Emergency, UP);
+    assert_eq!(cut.forager, vec![Command::Emergency]);
+    assert_eq!(cut.follower, vec![Command::Emergency]);
+    assert_eq!(cut.events, vec![RoundEvent::Emergency]);
+    assert_eq!(cut.end, Some(Ending::Landed(Some(RunState::Emergency))));
+    assert!(!cut.watch, "the recogniser stops");
+}
+
+#[test]
+fn the_operators_landing_ends_when_both_report_it() {
+    let mut flight = Flight::new();
+    flight.airborne();
+    let ordered = flight.step(Directive::Land, UP);
+    assert_eq!(ordered.forager, vec![Command::Land]);
+    assert_eq!(ordered.follower, vec![Command::Land]);
+    assert_eq!(ordered.events, vec![RoundEvent::LandAll { why: "land" }]);
+    // Told once, not every step.
+    let landing = flight.run(1.0, Directive::Land, [(MajorState::Landing, 0.8); 2]);
+    assert_eq!(commands(&landing), (vec![], vec![]));
+    assert!(landing.iter().all(|s| s.end.is_none()));
+    let down = flight.run(2.0, Directive::Land, DOWN);
+    assert_eq!(
+        down.last().unwrap().end,
+        Some(Ending::Landed(Some(RunState::Landed)))
+    );
+}
+
+#[test]
+fn a_shutdown_lands_both_and_says_so() {
+    let mut flight = Flight::new();
+    flight.airborne();
+    let ordered = flight.step(Directive::Shutdown, UP);
+    assert_eq!(
+        ordered.events,
+        vec![RoundEvent::LandAll { why: "shutdown" }]
+    );
+    let down = flight.run(2.0, Directive::Shutdown, DOWN);
+    assert_eq!(
+        down.last().unwrap().end,
+        Some(Ending::Landed(Some(RunState::Interrupted)))
+    );
+}
+
+#[test]
+fn a_landing_no_drone_reports_ends_at_the_landing_limit() {
+    let mut flight = Flight::new();
+    flight.airborne();
+    let since = flight.t + 0.01;
+    let steps = flight.run(LANDING_LIMIT + 1.0, Directive::Land, UP);
+    let (at, end) = steps
+        .iter()
+        .enumerate()
+        .find_map(|(i, s)| s.end.map(|e| (i, e)))
+        .unwrap();
+    assert_eq!(end, Ending::LandingLimit(RunState::Landed));
+    let t_end = since + at as f64 * 0.01;
+    assert!(
+        (t_end - since - LANDING_LIMIT).abs() < 0.05,
+        "ended {} s after the order",
+        t_end - since
+    );
+}
+
+#[test]
+fn silent_drones_end_a_landing_after_five_seconds_not_thirty() {
+    let mut flight = Flight::new();
+    flight.airborne();
+    flight.step(Directive::Land, UP);
+    // One drone still talking: keep waiting.
+    let one = flight.step_with(Directive::Land, UP, [SILENT_LANDING_LIMIT + 1.0, 0.5], None);
+    assert_eq!(one.end, None);
+    let both = flight.step_with(Directive::Land, UP, [SILENT_LANDING_LIMIT + 1.0; 2], None);
+    assert_eq!(both.end, Some(Ending::Silent(RunState::Landed)));
+    // Silence alone, with no landing ordered, is the safety policy's business.
+    let mut flying = Flight::new();
+    flying.airborne();
+    let quiet = flying.step_with(Directive::Fly, UP, [SILENT_LANDING_LIMIT + 1.0; 2], None);
+    assert_eq!(quiet.end, None);
+}
+
+#[test]
+fn the_round_limit_lands_both_once() {
+    let mut flight = Flight::new();
+    flight.airborne();
+    flight.t = ROUND_LIMIT - 0.005;
+    let steps = flight.run(0.5, Directive::Fly, UP);
+    assert_eq!(events(&steps), vec![RoundEvent::RoundTimeout]);
+    assert_eq!(commands(&steps), (vec![Command::Land], vec![Command::Land]));
+}
+
+#[test]
+fn verdicts_are_asked_each_interval_while_watching_and_the_last_is_kept() {
+    let mut flight = Flight::new();
+    flight.run(0.5, Directive::Fly, DOWN);
+    let before = flight.run(0.2, Directive::Fly, UP);
+    assert!(before.iter().all(|s| !s.ask), "not while settling");
+    flight.airborne();
+    let watching = flight.run(2.0, Directive::Fly, UP);
+    assert!(watching.iter().all(|s| s.watch));
+    let asked = watching.iter().filter(|s| s.ask).count();
+    assert!((4..=5).contains(&asked), "{asked} asks in 2 s at 0.5 s");
+    let seen = |pattern, confidence| Outcome {
+        pattern,
+        confidence,
+        ..Outcome::nothing(Method::Robust)
+    };
+    let step = flight.step_with(Directive::Fly, UP, [0.0; 2], Some(seen(Pattern::None, 0.8)));
+    assert!(matches!(
+        step.events.as_slice(),
+        [RoundEvent::Verdict {
+            pattern: Pattern::None,
+            ..
+        }]
+    ));
+    assert_eq!(flight.round.verdict().unwrap().confidence, 0.8);
+    // Two confident circles in a row: the follower concludes and lands.
+    for _ in 0..2 {
+        flight.step_with(
+            Directive::Fly,
+            UP,
+            [0.0; 2],
+            Some(seen(Pattern::Circle, 0.9)),
+        );
+    }
+    let report = flight.round.follower().report().unwrap();
+    assert_eq!(report.pattern, Pattern::Circle);
+    assert_eq!(*flight.round.follower().phase(), FollowerPhase::Landing);
+    let later = flight.step_with(Directive::Fly, UP, [0.0; 2], Some(seen(Pattern::None, 0.9)));
+    assert!(later.events.is_empty(), "no longer watching: ignored");
+    assert!(!later.watch);
+}
+
+#[test]
+fn a_forager_that_gives_up_stands_the_follower_down() {
+    let mut flight = Flight::new();
+    flight.airborne();
+    // Its estimate never reaches the circle's start (no velocity in this
+    // navdata): the positioning times out, and it lands.
+    let steps = flight.run(30.0, Directive::Fly, UP);
+    let (forager, _) = commands(&steps);
+    assert!(forager.contains(&Command::Land));
+    let down = flight.run(
+        2.0,
+        Directive::Fly,
+        [(MajorState::Landed, 0.0), (MajorState::Hovering, 1.6)],
+    );
+    assert_eq!(*flight.round.forager().phase(), Phase::Landed);
+    let (_, follower) = commands(&down);
+    assert!(follower.contains(&Command::Land), "{follower:?}");
+    let end = flight.run(2.0, Directive::Fly, DOWN);
+    assert_eq!(end.last().unwrap().end, Some(Ending::Landed(None)));
+}
+
+#[test]
+fn events_are_written_as_before() {
+    let line = |e: &RoundEvent| serde_json::to_string(e).unwrap();
+    assert_eq!(
+        line(&RoundEvent::LandAll { why: "shutdown" }),
+        r#"{"event":"land_all","why":"shutdown"}"#
+    );
+    assert_eq!(
+        line(&RoundEvent::RoundTimeout),
+        r#"{"event":"round_timeout"}"#
+    );
+    let verdict = RoundEvent::Verdict {
+        pattern: Pattern::Circle,
+        confidence: 0.5,
+        reason: None,
+        frames: 3,
+    };
+    assert_eq!(
+        line(&verdict),
+        r#"{"event":"verdict","pattern":"circle","confidence":0.5,"reason":null,"frames":3}"#
+    );
+}
