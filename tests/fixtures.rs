@@ -217,16 +217,13 @@ fn pave_capture_at_every_chunk_size() {
 #[test]
 fn pave_capture_at_random_splits() {
     let (reference, _) = frames_of([PAVE.to_vec()]);
-    // A small deterministic generator keeps the test reproducible.
-    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    // Seeded, so the test is reproducible.
+    let mut rng = vision::rng::Rng::new(1);
     for _ in 0..200 {
         let mut chunks = Vec::new();
         let mut rest = PAVE;
         while !rest.is_empty() {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            let n = (state % 4000) as usize + 1;
+            let n = (rng.next_u64() % 4000) as usize + 1;
             let (head, tail) = rest.split_at(n.min(rest.len()));
             chunks.push(head.to_vec());
             rest = tail;

@@ -22,6 +22,7 @@ pub mod paper;
 pub mod paths;
 pub mod recognizer;
 pub mod region;
+pub mod rng;
 pub mod robust;
 pub mod stabilise;
 pub mod synth;

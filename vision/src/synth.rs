@@ -143,18 +143,6 @@ fn stamp(m: &mut Mask, p: [f64; 2], r: f64) {
     }
 }
 
-/// A small deterministic generator for the videos' noise.
-struct Noise(u64);
-
-impl Noise {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        self.0
-    }
-}
-
 /// `frames` frames of a dark dot (radius ~3 % of the height) flying one lap of
 /// `shape` over a static textured background with sensor noise; the first 30
 /// frames show the background alone, as a drone's camera settles.
@@ -165,7 +153,7 @@ pub fn synthetic_video(
     frames: usize,
     seed: u64,
 ) -> Vec<RgbImage> {
-    let mut noise = Noise(seed | 1);
+    let mut noise = crate::rng::Rng::new(seed);
     let centre = [width as f64 / 2.0, height as f64 / 2.0];
     let size = height as f64 * 0.35;
     let warm_up = 30.min(frames);
@@ -179,7 +167,7 @@ pub fn synthetic_video(
                 if dot.is_some_and(|d| (xf - d[0]).hypot(yf - d[1]) <= r) {
                     return image::Rgb([30, 30, 35]);
                 }
-                let n = (noise.next() % 7) as u8;
+                let n = (noise.next_u64() % 7) as u8;
                 let texture = ((x / 8 + y / 8) % 2) as u8 * 40;
                 image::Rgb([150 + texture + n, 160 + n, 170 - texture + n])
             })

@@ -21,18 +21,8 @@ const H: u32 = 360;
 const FRAMES: usize = 300;
 
 fn frames() -> Vec<RgbImage> {
-    let mut state = 0x1234_5678_9ABC_DEF1u64;
-    let mut noise = move || {
-        // Sum of four uniforms: mean 0, σ ≈ 4.
-        let mut sum = 0.0;
-        for _ in 0..4 {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            sum += (state >> 11) as f64 / (1u64 << 53) as f64;
-        }
-        (sum - 2.0) * 4.0 * 3f64.sqrt()
-    };
+    let mut rng = vision::rng::Rng::new(0x1234_5678_9ABC_DEF1);
+    let mut noise = move || rng.gaussian(4.0);
     let texture = |x: u32, y: u32| {
         90.0 + 60.0 * (((x / 16) ^ (y / 16)) & 1) as f64
             + 20.0 * ((x as f64 * 0.05).sin() * (y as f64 * 0.07).cos())

@@ -3,20 +3,7 @@
 use super::*;
 use crate::synth::{Shape, along};
 
-/// A tiny deterministic generator.
-struct Rand(u64);
-
-impl Rand {
-    fn unit(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn gauss(&mut self, sigma: f64) -> f64 {
-        ((0..4).map(|_| self.unit()).sum::<f64>() - 2.0) * sigma * 3f64.sqrt()
-    }
-}
+use crate::rng::Rng;
 
 const CENTRE: [f64; 2] = [320.0, 180.0];
 
@@ -194,7 +181,7 @@ fn a_triangle_with_a_corner_cut_off_is_still_a_triangle() {
 
 #[test]
 fn jitter_and_drift() {
-    let mut rng = Rand(11);
+    let mut rng = Rng::new(11);
     for shape in Shape::ALL {
         for _ in 0..10 {
             let pts: Vec<[f64; 2]> = along(&outline(shape, 0.2), 300)
@@ -202,8 +189,8 @@ fn jitter_and_drift() {
                 .enumerate()
                 .map(|(i, p)| {
                     [
-                        p[0] + rng.gauss(2.0) + i as f64 * 0.01,
-                        p[1] + rng.gauss(2.0),
+                        p[0] + rng.gaussian(2.0) + i as f64 * 0.01,
+                        p[1] + rng.gaussian(2.0),
                     ]
                 })
                 .collect();
@@ -236,13 +223,13 @@ fn pauses_at_vertices() {
 
 #[test]
 fn tracker_noise_outliers() {
-    let mut rng = Rand(5);
+    let mut rng = Rng::new(5);
     for shape in Shape::ALL {
         let pts: Vec<[f64; 2]> = along(&outline(shape, 0.5), 300)
             .into_iter()
             .map(|p| {
                 if rng.unit() < 0.02 {
-                    [p[0] + rng.gauss(6.0), p[1] + rng.gauss(6.0)]
+                    [p[0] + rng.gaussian(6.0), p[1] + rng.gaussian(6.0)]
                 } else {
                     p
                 }
@@ -273,7 +260,7 @@ fn up_to_15_percent_occluded() {
 
 #[test]
 fn everything_at_once() {
-    let mut rng = Rand(99);
+    let mut rng = Rng::new(99);
     for shape in Shape::ALL {
         for k in 0..6 {
             let rot = k as f64 * 0.5;
@@ -284,7 +271,7 @@ fn everything_at_once() {
                 .enumerate()
                 .map(|(i, p)| TrackPoint {
                     visible: !(100..130).contains(&i),
-                    ..TrackPoint::seen(p[0] + rng.gauss(1.5), p[1] + rng.gauss(1.5))
+                    ..TrackPoint::seen(p[0] + rng.gaussian(1.5), p[1] + rng.gaussian(1.5))
                 })
                 .collect();
             check(shape, &t, &format!("all nuisances, k={k}"));
@@ -323,22 +310,25 @@ fn none_lines_and_back_and_forth() {
 
 #[test]
 fn none_hovering() {
-    let mut rng = Rand(3);
+    let mut rng = Rng::new(3);
     let pts: Vec<[f64; 2]> = (0..300)
-        .map(|_| [CENTRE[0] + rng.gauss(3.0), CENTRE[1] + rng.gauss(3.0)])
+        .map(|_| [CENTRE[0] + rng.gaussian(3.0), CENTRE[1] + rng.gaussian(3.0)])
         .collect();
     check_none(&track(&pts), "hovering");
 }
 
 #[test]
 fn none_random_motion_and_figure_eights() {
-    let mut rng = Rand(17);
+    let mut rng = Rng::new(17);
     for _ in 0..10 {
         let mut p = CENTRE;
         let mut v = [0.0, 0.0];
         let walk: Vec<[f64; 2]> = (0..300)
             .map(|_| {
-                v = [v[0] * 0.9 + rng.gauss(3.0), v[1] * 0.9 + rng.gauss(3.0)];
+                v = [
+                    v[0] * 0.9 + rng.gaussian(3.0),
+                    v[1] * 0.9 + rng.gaussian(3.0),
+                ];
                 p = [p[0] + v[0], p[1] + v[1]];
                 p
             })
@@ -431,8 +421,13 @@ fn the_dance_after_its_starting_pause_is_found_whatever_came_before() {
     let inside = [CENTRE[0] + 0.3 * r, CENTRE[1]];
     let mut pts = line([start[0] + 30.0, start[1] - 6.0], inside, 50);
     pts.extend(line(inside, start, 35));
-    let mut jitter = Rand(3);
-    pts.extend((0..30).map(|_| [start[0] + jitter.gauss(1.0), start[1] + jitter.gauss(1.0)]));
+    let mut jitter = Rng::new(3);
+    pts.extend((0..30).map(|_| {
+        [
+            start[0] + jitter.gaussian(1.0),
+            start[1] + jitter.gaussian(1.0),
+        ]
+    }));
     pts.extend((0..300).map(|i| {
         let a = i as f64 / 300.0 * 0.97 * std::f64::consts::TAU;
         [CENTRE[0] + r * a.cos(), CENTRE[1] + r * a.sin()]
@@ -456,10 +451,10 @@ fn the_dance_between_its_starting_pause_and_its_closing_hold_is_found() {
     let r = 100.0;
     let start = [CENTRE[0] + r, CENTRE[1]];
     let ground = [start[0], start[1] + 160.0];
-    let mut jitter = Rand(5);
+    let mut jitter = Rng::new(5);
     let mut still = |at: [f64; 2], n: usize| -> Vec<[f64; 2]> {
         (0..n)
-            .map(|_| [at[0] + jitter.gauss(1.0), at[1] + jitter.gauss(1.0)])
+            .map(|_| [at[0] + jitter.gaussian(1.0), at[1] + jitter.gaussian(1.0)])
             .collect()
     };
     let mut pts = line(ground, start, 60);
