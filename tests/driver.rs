@@ -29,17 +29,6 @@ async fn drone_and_client() -> (LoopbackDrone, Drone) {
     (fake, drone)
 }
 
-async fn until(limit: Duration, mut cond: impl FnMut() -> bool) {
-    let end = tokio::time::Instant::now() + limit;
-    while !cond() {
-        assert!(
-            tokio::time::Instant::now() < end,
-            "condition not met within {limit:?}"
-        );
-        tokio::time::sleep(Duration::from_millis(10)).await;
-    }
-}
-
 #[tokio::test]
 async fn handshake_brings_the_link_up_in_demo_mode() {
     let (fake, drone) = drone_and_client().await;
@@ -216,7 +205,7 @@ async fn reconnect_never_lands_a_flying_drone() {
     let (fake, drone) = drone_and_client().await;
     let mut events = drone.events();
     drone.takeoff().await.unwrap();
-    until(Duration::from_secs(2), || fake.firmware().flying).await;
+    common::until(Duration::from_secs(2), || fake.firmware().flying).await;
     let refs_before = fake.firmware().refs().count();
     {
         let mut k = fake.knobs();
@@ -275,7 +264,7 @@ async fn several_drones_at_once() {
         .collect();
     // Only the middle one takes off: commands reach exactly the drone addressed.
     drones[1].takeoff().await.unwrap();
-    until(Duration::from_secs(2), || fakes[1].firmware().flying).await;
+    common::until(Duration::from_secs(2), || fakes[1].firmware().flying).await;
     tokio::time::sleep(Duration::from_millis(200)).await;
     assert!(!fakes[0].firmware().flying);
     assert!(!fakes[2].firmware().flying);
@@ -302,13 +291,13 @@ where
 async fn emergency_and_reset() {
     let (fake, drone) = drone_and_client().await;
     drone.takeoff().await.unwrap();
-    until(Duration::from_secs(2), || fake.firmware().flying).await;
+    common::until(Duration::from_secs(2), || fake.firmware().flying).await;
     drone.emergency().await.unwrap();
     // A reset applies to an emergency the client has seen in its navdata.
     common::navdata_shows(&drone, DroneState::EMERGENCY, Duration::from_secs(2)).await;
     assert!(!fake.firmware().flying);
     drone.reset_emergency().await.unwrap();
-    until(Duration::from_secs(2), || {
+    common::until(Duration::from_secs(2), || {
         !fake.firmware().state.contains(DroneState::EMERGENCY)
     })
     .await;
@@ -377,13 +366,13 @@ async fn video_reconnects_when_the_stream_drops_or_stalls() {
         .unwrap()
         .unwrap();
     fake.knobs().drop_video_connection = true;
-    until(Duration::from_secs(5), || video.stats().connects >= 2).await;
+    common::until(Duration::from_secs(5), || video.stats().connects >= 2).await;
     fake.knobs().stall_video = true;
     tokio::time::sleep(Duration::from_millis(800)).await;
     fake.knobs().stall_video = false;
-    until(Duration::from_secs(5), || video.stats().connects >= 3).await;
+    common::until(Duration::from_secs(5), || video.stats().connects >= 3).await;
     let before = video.stats().frames_decoded;
-    until(Duration::from_secs(5), || {
+    common::until(Duration::from_secs(5), || {
         video.stats().frames_decoded > before + 5
     })
     .await;
@@ -426,7 +415,7 @@ async fn recording_writes_a_playable_mp4() {
     std::fs::create_dir_all(&dir).unwrap();
     let mp4 = dir.join("flight.mp4");
     video.start_recording(mp4.clone()).await.unwrap();
-    until(Duration::from_secs(5), || {
+    common::until(Duration::from_secs(5), || {
         video.stats().frames_received >= 30
     })
     .await;

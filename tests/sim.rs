@@ -33,24 +33,13 @@ async fn connect(sim: &Simulator, i: usize) -> Drone {
         .unwrap()
 }
 
-async fn until(limit: Duration, mut cond: impl FnMut() -> bool) {
-    let end = tokio::time::Instant::now() + limit;
-    while !cond() {
-        assert!(
-            tokio::time::Instant::now() < end,
-            "condition not met within {limit:?}"
-        );
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
-}
-
 fn phase(sim: &Simulator, i: usize) -> Phase {
     sim.with_world(|w| w.drones[i].firmware.phase())
 }
 
 async fn airborne(sim: &Simulator, drone: &Drone, i: usize) {
     drone.takeoff().await.unwrap();
-    until(Duration::from_secs(10), || phase(sim, i) == Phase::Hovering).await;
+    common::until(Duration::from_secs(10), || phase(sim, i) == Phase::Hovering).await;
 }
 
 #[tokio::test(flavor = "multi_thread")]
@@ -82,14 +71,14 @@ async fn the_driver_flies_the_simulator() {
     // it vary by a few tenths either way.
     let moved = sim.body(0).position[0] - start[0];
     assert!(moved > 0.5, "flew forward {moved} m");
-    until(Duration::from_secs(8), || {
+    common::until(Duration::from_secs(8), || {
         let v = sim.body(0).velocity;
         v[0].hypot(v[1]) < 0.15
     })
     .await;
 
     drone.land().await.unwrap();
-    until(Duration::from_secs(8), || phase(&sim, 0) == Phase::Landed).await;
+    common::until(Duration::from_secs(8), || phase(&sim, 0) == Phase::Landed).await;
     assert_eq!(sim.body(0).position[2], 0.0);
 }
 
@@ -120,14 +109,14 @@ async fn config_ack_dump_multiconfig_and_emergency() {
 
     airborne(&sim, &drone, 0).await;
     drone.emergency().await.unwrap();
-    until(Duration::from_secs(3), || {
+    common::until(Duration::from_secs(3), || {
         phase(&sim, 0) == Phase::Emergency
     })
     .await;
-    until(Duration::from_secs(3), || sim.body(0).position[2] == 0.0).await;
+    common::until(Duration::from_secs(3), || sim.body(0).position[2] == 0.0).await;
     common::navdata_shows(&drone, DroneState::EMERGENCY, Duration::from_secs(2)).await;
     drone.reset_emergency().await.unwrap();
-    until(Duration::from_secs(3), || phase(&sim, 0) == Phase::Landed).await;
+    common::until(Duration::from_secs(3), || phase(&sim, 0) == Phase::Landed).await;
 }
 
 #[tokio::test(flavor = "multi_thread")]
@@ -224,7 +213,7 @@ async fn lossy_duplicating_reordering_corrupting_links_are_survived() {
     assert_eq!(drone.telemetry().borrow().link, LinkState::Up);
     assert_eq!(phase(&sim, 0), Phase::Hovering);
     drone.land().await.unwrap();
-    until(Duration::from_secs(10), || phase(&sim, 0) == Phase::Landed).await;
+    common::until(Duration::from_secs(10), || phase(&sim, 0) == Phase::Landed).await;
 }
 
 #[tokio::test(flavor = "multi_thread")]
@@ -256,7 +245,7 @@ async fn a_long_cut_lands_the_drone_and_the_driver_does_not_take_off_again() {
     airborne(&sim, &drone, 0).await;
     // Longer than the firmware's 2 s com-lost plus its 3 s hover.
     sim.cut_link(0, Duration::from_secs(8));
-    until(Duration::from_secs(12), || phase(&sim, 0) == Phase::Landed).await;
+    common::until(Duration::from_secs(12), || phase(&sim, 0) == Phase::Landed).await;
     let mut telemetry = drone.telemetry();
     let back = telemetry.wait_for(|t| t.link == LinkState::Up);
     tokio::time::timeout(Duration::from_secs(8), back)
@@ -313,9 +302,9 @@ async fn a_video_stall_is_recovered_by_reconnecting() {
     );
     tokio::time::sleep(Duration::from_millis(1500)).await;
     sim.set_faults(0, Faults::default());
-    until(Duration::from_secs(6), || video.stats().connects >= 2).await;
+    common::until(Duration::from_secs(6), || video.stats().connects >= 2).await;
     let before = video.stats().frames_decoded;
-    until(Duration::from_secs(6), || {
+    common::until(Duration::from_secs(6), || {
         video.stats().frames_decoded > before + 10
     })
     .await;
@@ -327,12 +316,12 @@ async fn two_drones_flown_at_once() {
     let (a, b) = (connect(&sim, 0).await, connect(&sim, 1).await);
     a.takeoff().await.unwrap();
     b.takeoff().await.unwrap();
-    until(Duration::from_secs(10), || {
+    common::until(Duration::from_secs(10), || {
         phase(&sim, 0) == Phase::Hovering && phase(&sim, 1) == Phase::Hovering
     })
     .await;
     b.land().await.unwrap();
-    until(Duration::from_secs(10), || phase(&sim, 1) == Phase::Landed).await;
+    common::until(Duration::from_secs(10), || phase(&sim, 1) == Phase::Landed).await;
     assert_eq!(
         phase(&sim, 0),
         Phase::Hovering,

@@ -101,6 +101,18 @@ pub async fn navdata_shows(
         .unwrap();
 }
 
+/// Polls `cond` every 10 ms until it holds; fails the test after `limit`.
+pub async fn until(limit: std::time::Duration, mut cond: impl FnMut() -> bool) {
+    let end = tokio::time::Instant::now() + limit;
+    while !cond() {
+        assert!(
+            tokio::time::Instant::now() < end,
+            "condition not met within {limit:?}"
+        );
+        tokio::time::sleep(std::time::Duration::from_millis(10)).await;
+    }
+}
+
 /// Waits for the next `wanted` event of a drone (callers bound it with a timeout).
 pub async fn until_event(
     events: &mut tokio::sync::broadcast::Receiver<ardrone::proto::session::Event>,
