@@ -90,6 +90,17 @@ fn the_demo_refuses_a_fleet_past_loopback_an_unknown_world_method_and_wind() {
         let err = common::one_line_error(&out);
         assert!(err.contains("a duration is above 0"), "{seconds}: {err}");
     }
+    // Poses and faults are typed values: refused before anything starts
+    // (an infinite delay used to panic).
+    for (arg, says) in [
+        ("--fault=0=at-delay-ms:inf", "not a delay of 0 to 10000 ms"),
+        ("--fault=0=at-loss:2", "not a probability"),
+        ("--pose=0=1,2", "expected four numbers"),
+        ("--pose=0=0,0,-1,0", "below the ground"),
+    ] {
+        let err = common::one_line_error(&common::mrocs(&["sim", arg]));
+        assert!(err.contains(says), "{arg}: {err}");
+    }
     // A ground-truth log that cannot be written is an error, not a log line.
     let addr = common::fleet_base(66).to_string();
     let out = common::mrocs(&[

@@ -137,6 +137,14 @@ impl WindArgs {
 }
 
 /// A number on the command line (checked further by the caller).
+fn pose(text: &str) -> Result<(usize, sim::dynamics::Body), String> {
+    crate::commands::parse_pose(text).map_err(|e| format!("{e:#}"))
+}
+
+fn faults(text: &str) -> Result<(usize, sim::faults::Faults), String> {
+    crate::commands::parse_faults(text).map_err(|e| format!("{e:#}"))
+}
+
 /// `WIDTHxHEIGHT`, even, within what the renderer and the encoders take.
 fn frame_size(text: &str) -> Result<(u32, u32), String> {
     let (w, h) = text.split_once('x').ok_or("WIDTHxHEIGHT, e.g. 320x180")?;
@@ -321,14 +329,14 @@ pub struct SimArgs {
     pub seed: u64,
     /// A starting pose, `INDEX=x,y,z,yaw_degrees` (metres; x north, y east, z up;
     /// yaw clockwise from north). Repeat for several drones.
-    #[arg(long = "pose", value_name = "INDEX=X,Y,Z,YAW")]
-    pub poses: Vec<String>,
+    #[arg(long = "pose", value_name = "INDEX=X,Y,Z,YAW", value_parser = pose)]
+    pub poses: Vec<(usize, sim::dynamics::Body)>,
     /// Faults for one drone, `INDEX=KEY:VALUE,...` with keys navdata-loss,
     /// navdata-dup, navdata-reorder, navdata-delay-ms, at-loss, at-dup, at-reorder,
     /// at-delay-ms (probabilities 0..1, delays in ms), corrupt (checksum
     /// probability) and video-stall (true/false). Repeat for several drones.
-    #[arg(long = "fault", value_name = "INDEX=KEY:VALUE,...")]
-    pub faults: Vec<String>,
+    #[arg(long = "fault", value_name = "INDEX=KEY:VALUE,...", value_parser = faults)]
+    pub faults: Vec<(usize, sim::faults::Faults)>,
     /// Write every drone's true pose at 20 Hz to this CSV.
     #[arg(long)]
     pub truth: Option<PathBuf>,

@@ -7,6 +7,7 @@ pub mod eval;
 mod navdata;
 mod recognize;
 mod sim;
+pub(crate) use sim::{parse_faults, parse_pose};
 mod video;
 
 use crate::cli::{Cli, Command, MissionCommand, NavdataCommand, VideoCommand};

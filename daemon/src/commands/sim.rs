@@ -32,24 +32,18 @@ pub async fn run(args: SimArgs) -> anyhow::Result<()> {
     loopback_fleet(args.addr, args.drones)?;
     let env = args.env;
     let mut config = SimConfig::fleet(args.drones, args.addr, env, args.seed);
-    for pose in &args.poses {
-        let (index, body) = parse_pose(pose).with_context(|| format!("--pose {pose}"))?;
-        let drone = config
-            .drones
-            .get_mut(index)
-            .with_context(|| format!("--pose {pose}: there are only {} drones", args.drones))?;
+    for &(index, body) in &args.poses {
+        let drone = config.drones.get_mut(index).with_context(|| {
+            format!("--pose {index}=...: there are only {} drones", args.drones)
+        })?;
         drone.start = body;
     }
     config.truth_log = args.truth.clone();
     config.video = !args.no_video;
     config.weather = args.wind.weather();
-    let mut faults = Vec::new();
-    for spec in &args.faults {
-        let (index, f) = parse_faults(spec).with_context(|| format!("--fault {spec}"))?;
-        if index >= args.drones {
-            bail!("--fault {spec}: there are only {} drones", args.drones);
-        }
-        faults.push((index, f));
+    let faults = args.faults.clone();
+    if let Some((index, _)) = faults.iter().find(|(i, _)| *i >= args.drones) {
+        bail!("--fault {index}=...: there are only {} drones", args.drones);
     }
     let simulator = Simulator::start(config.clone()).await?;
     for (index, f) in faults {
@@ -103,8 +97,8 @@ pub async fn run(args: SimArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `INDEX=x,y,z,yaw_degrees`.
-fn parse_pose(text: &str) -> anyhow::Result<(usize, Body)> {
+/// `INDEX=x,y,z,yaw_degrees` (`--pose`).
+pub(crate) fn parse_pose(text: &str) -> anyhow::Result<(usize, Body)> {
     let (index, rest) = text.split_once('=').context("expected INDEX=x,y,z,yaw")?;
     let index: usize = index.trim().parse().context("the index is not a number")?;
     let values: Vec<f64> = rest
@@ -115,6 +109,9 @@ fn parse_pose(text: &str) -> anyhow::Result<(usize, Body)> {
     let [x, y, z, yaw] = values[..] else {
         bail!("expected four numbers, x,y,z,yaw");
     };
+    if !values.iter().all(|v| v.is_finite() && v.abs() <= 1000.0) {
+        bail!("x, y, z and yaw must be within 1000 (metres, degrees)");
+    }
     if z < 0.0 {
         bail!("z is below the ground");
     }
@@ -122,7 +119,7 @@ fn parse_pose(text: &str) -> anyhow::Result<(usize, Body)> {
 }
 
 /// `INDEX=key:value,...` (see `--fault`).
-fn parse_faults(text: &str) -> anyhow::Result<(usize, Faults)> {
+pub(crate) fn parse_faults(text: &str) -> anyhow::Result<(usize, Faults)> {
     let (index, rest) = text
         .split_once('=')
         .context("expected INDEX=key:value,...")?;
@@ -146,7 +143,16 @@ fn parse_faults(text: &str) -> anyhow::Result<(usize, Faults)> {
                 bail!("{key}: {p} is not a probability (0..1)")
             }
         };
-        let delay = || number().map(|ms| std::time::Duration::from_secs_f64(ms.max(0.0) / 1000.0));
+        // Up to 10 s: anything longer is a cut link (and a duration from an
+        // infinite or huge number would not exist).
+        let delay = || {
+            let ms = number()?;
+            if (0.0..=10_000.0).contains(&ms) {
+                Ok(std::time::Duration::from_secs_f64(ms / 1000.0))
+            } else {
+                bail!("{key}: {ms} ms is not a delay of 0 to 10000 ms")
+            }
+        };
         match key.trim() {
             "navdata-loss" => f.navdata.loss = probability()?,
             "navdata-dup" => f.navdata.duplicate = probability()?,
