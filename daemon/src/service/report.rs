@@ -148,10 +148,26 @@ pub struct ReportWriter {
     summary: Summary,
     rounds: Log,
     events: Log,
-    telemetry: BufWriter<File>,
+    telemetry: csv::Writer<File>,
     last_flush: Instant,
     t0: Instant,
 }
+
+const TELEMETRY_COLUMNS: [&str; 13] = [
+    "t",
+    "round",
+    "drone",
+    "phase",
+    "state",
+    "battery_percent",
+    "altitude_m",
+    "pitch_deg",
+    "roll_deg",
+    "yaw_deg",
+    "vx_mps",
+    "vy_mps",
+    "vz_mps",
+];
 
 /// The telemetry CSV is flushed at least this often (a crash loses less than this).
 const TELEMETRY_FLUSH: Duration = Duration::from_millis(250);
@@ -168,12 +184,8 @@ impl ReportWriter {
             dir = root.join(format!("{}-{stamp}-{n}", summary.mission));
         }
         std::fs::create_dir_all(&dir)?;
-        let telemetry = File::create(dir.join("telemetry.csv"))?;
-        let mut telemetry = BufWriter::new(telemetry);
-        writeln!(
-            telemetry,
-            "t,round,drone,phase,state,battery_percent,altitude_m,pitch_deg,roll_deg,yaw_deg,vx_mps,vy_mps,vz_mps"
-        )?;
+        let mut telemetry = csv::Writer::from_path(dir.join("telemetry.csv"))?;
+        telemetry.write_record(TELEMETRY_COLUMNS)?;
         telemetry.flush()?;
         let writer = Self {
             rounds: Log::open(&dir.join("rounds.jsonl"))?,
@@ -237,19 +249,21 @@ impl ReportWriter {
             .control_state()
             .map(|c| c.to_string())
             .unwrap_or_default();
-        writeln!(
-            self.telemetry,
-            "{:.3},{round},{drone},{phase},{state},{},{:.3},{:.2},{:.2},{:.2},{:.3},{:.3},{:.3}",
-            self.t(),
-            d.vbat_flying_percentage,
-            f64::from(d.altitude) / 1000.0,
-            d.theta / 1000.0,
-            d.phi / 1000.0,
-            d.psi / 1000.0,
-            d.vx / 1000.0,
-            d.vy / 1000.0,
-            d.vz / 1000.0,
-        )?;
+        self.telemetry.write_record([
+            format!("{:.3}", self.t()),
+            round.to_string(),
+            drone.to_owned(),
+            phase.to_owned(),
+            state,
+            d.vbat_flying_percentage.to_string(),
+            format!("{:.3}", f64::from(d.altitude) / 1000.0),
+            format!("{:.2}", d.theta / 1000.0),
+            format!("{:.2}", d.phi / 1000.0),
+            format!("{:.2}", d.psi / 1000.0),
+            format!("{:.3}", d.vx / 1000.0),
+            format!("{:.3}", d.vy / 1000.0),
+            format!("{:.3}", d.vz / 1000.0),
+        ])?;
         if self.last_flush.elapsed() >= TELEMETRY_FLUSH {
             self.telemetry.flush()?;
             self.last_flush = Instant::now();
