@@ -59,24 +59,35 @@ rounds = [{{ pattern = "triangle", message = "victim found" }}]
 
     // The passer-by takes off and sways left and right at its take-off height
     // (below the follower's eyes, so against the floor) for as long as the round
-    // lasts, each swing back toward its spot (commanded flight has no position
-    // hold: open-loop swings would let the airframe's sway and a busy machine's
-    // timing walk it away).
+    // lasts: half a metre either side of its spot, swapping every 2 s, steered
+    // ten times a second on its true position and speed (commanded flight has
+    // no position hold, and a busy machine's late, coarse commands walked an
+    // open-loop swing away).
     let passer = connect(2).await.unwrap();
     passer.takeoff().await.unwrap();
+    let swept = std::sync::Arc::new(std::sync::Mutex::new((f64::MAX, f64::MIN)));
     let sway = {
-        let (passer, sim) = (passer.clone(), sim.clone());
+        let (passer, sim, swept) = (passer.clone(), sim.clone(), swept.clone());
         tokio::spawn(async move {
             tokio::time::sleep(Duration::from_secs(3)).await;
+            let start = tokio::time::Instant::now();
             loop {
-                // It faces south (toward the follower): rolling right flies west.
-                let roll = if sim.body(2).position[1] > 1.7 {
-                    0.4
+                let side = if (start.elapsed().as_secs() / 2).is_multiple_of(2) {
+                    0.5
                 } else {
-                    -0.4
+                    -0.5
                 };
-                passer.move_by(roll, 0.0, 0.0, 0.0).await.unwrap();
-                tokio::time::sleep(Duration::from_millis(1000)).await;
+                let body = sim.body(2);
+                {
+                    let mut swept = swept.lock().unwrap();
+                    swept.0 = swept.0.min(body.position[1]);
+                    swept.1 = swept.1.max(body.position[1]);
+                }
+                // It faces south (toward the follower): rolling right flies west.
+                let error = body.position[1] - (1.7 + side);
+                let roll = (0.5 * error + 0.4 * body.velocity[1]).clamp(-0.4, 0.4);
+                passer.move_by(roll as f32, 0.0, 0.0, 0.0).await.unwrap();
+                tokio::time::sleep(Duration::from_millis(100)).await;
             }
         })
     };
@@ -97,6 +108,11 @@ rounds = [{{ pattern = "triangle", message = "victim found" }}]
     sway.abort();
     passer.land().await.unwrap();
 
+    let (west, east) = *swept.lock().unwrap();
+    assert!(
+        east - west > 0.6,
+        "the passer-by hardly swayed: {west} to {east}"
+    );
     let passer_moved = sim.body(2).position;
     assert!(
         passer_moved[2] > 0.5 && (passer_moved[1] - 1.7).abs() < 1.5,
