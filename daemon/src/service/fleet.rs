@@ -207,7 +207,7 @@ async fn confirm(
 fn unconfirmed_why(t: &Telemetry, since: tokio::time::Instant) -> String {
     let limit = CONFIRM_LIMIT.as_secs_f64();
     if t.link == LinkState::Lost {
-        return format!("the link is lost: no navdata for {limit} s");
+        return format!("the link is lost: no navdata within {limit} s of the command");
     }
     match (&t.navdata, t.received_at) {
         (Some(nav), Some(at)) if at >= since => format!(
