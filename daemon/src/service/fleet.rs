@@ -270,3 +270,52 @@ impl DroneStatus {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ardrone::proto::navdata::{ControlState, Demo};
+    use ardrone::proto::session::SessionStats;
+
+    fn nav(major: MajorState, state: DroneState) -> Navdata {
+        let mut nav = Navdata {
+            state,
+            ..Navdata::default()
+        };
+        nav.options.demo = Some(Demo {
+            ctrl_state: ControlState { major, minor: 0 }.raw(),
+            ..Demo::default()
+        });
+        nav
+    }
+
+    #[test]
+    fn landing_and_cut_motors_are_read_from_navdata() {
+        let flying = nav(MajorState::Hovering, DroneState::FLY);
+        assert!(!shows_landing(&flying) && !shows_motors_cut(&flying));
+        assert!(shows_landing(&nav(MajorState::Landing, DroneState::FLY)));
+        assert!(shows_landing(&nav(MajorState::Landed, DroneState::empty())));
+        let cut = nav(MajorState::Hovering, DroneState::EMERGENCY);
+        assert!(shows_landing(&cut) && shows_motors_cut(&cut));
+    }
+
+    #[test]
+    fn an_unconfirmed_command_says_what_was_seen() {
+        let since = tokio::time::Instant::now();
+        let telemetry = |link, nav: Option<Navdata>, received_at| Telemetry {
+            link,
+            ready: true,
+            navdata: nav,
+            received_at,
+            stats: SessionStats::default(),
+        };
+        let lost = telemetry(LinkState::Lost, None, None);
+        assert!(unconfirmed_why(&lost, since).starts_with("the link is lost"));
+        let stale = telemetry(LinkState::Up, None, None);
+        assert!(unconfirmed_why(&stale, since).starts_with("no navdata within 2 s"));
+        let hovering = nav(MajorState::Hovering, DroneState::FLY);
+        let still = telemetry(LinkState::Up, Some(hovering), Some(since));
+        let why = unconfirmed_why(&still, since);
+        assert!(why.contains("still shows HOVERING"), "{why}");
+    }
+}
