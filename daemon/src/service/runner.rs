@@ -431,7 +431,8 @@ impl Run {
             (&self.forager, &mut live.forager_phase),
             (&self.follower, &mut live.follower_phase),
         ] {
-            if member.drone.telemetry().borrow().link != LinkState::Up {
+            // Silent for a second, not a momentary flap of the link state.
+            if silent_for(&member.drone) > Duration::from_secs(1) {
                 *phase = format!("unknown (link lost; commanded {phase})");
                 tracing::error!(drone = %member.name, "round {index} ends with its link lost: {phase}");
                 self.report.event(&RunEvent::Unconfirmed {
