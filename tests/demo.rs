@@ -97,6 +97,9 @@ fn the_demo_refuses_a_fleet_past_loopback_an_unknown_world_method_and_wind() {
         ("--fault=0=at-loss:2", "not a probability"),
         ("--pose=0=1,2", "expected four numbers"),
         ("--pose=0=0,0,-1,0", "below the ground"),
+        // Raw input never reaches the message (the fuzzer's find: a line break
+        // inside a known key made a two-line error).
+        ("--fault=0=at-loss\n\n:x", "at-loss: \"x\" is not a number"),
     ] {
         let err = common::one_line_error(&common::mrocs(&["sim", arg]));
         assert!(err.contains(says), "{arg}: {err}");

@@ -137,16 +137,18 @@ impl WindArgs {
 }
 
 /// A number on the command line (checked further by the caller).
-fn pose(text: &str) -> Result<(usize, sim::dynamics::Body), String> {
+/// `--pose INDEX=x,y,z,yaw` (public for the fuzz target).
+pub fn pose(text: &str) -> Result<(usize, sim::dynamics::Body), String> {
     crate::commands::parse_pose(text).map_err(|e| format!("{e:#}"))
 }
 
-fn faults(text: &str) -> Result<(usize, sim::faults::Faults), String> {
+/// `--fault INDEX=key:value,...` (public for the fuzz target).
+pub fn faults(text: &str) -> Result<(usize, sim::faults::Faults), String> {
     crate::commands::parse_faults(text).map_err(|e| format!("{e:#}"))
 }
 
 /// `WIDTHxHEIGHT`, even, within what the renderer and the encoders take.
-fn frame_size(text: &str) -> Result<(u32, u32), String> {
+pub fn frame_size(text: &str) -> Result<(u32, u32), String> {
     let (w, h) = text.split_once('x').ok_or("WIDTHxHEIGHT, e.g. 320x180")?;
     let (Ok(w), Ok(h)) = (w.parse::<u32>(), h.parse::<u32>()) else {
         return Err("WIDTHxHEIGHT in whole pixels, e.g. 320x180".into());

@@ -20,7 +20,15 @@ fn main() -> ExitCode {
         }
         Err(e) => {
             // One line, like every other error; the usage is one --help away.
-            let text = e.render().to_string();
+            let mut text = e.render().to_string();
+            // A value holding line breaks or escapes is shown escaped, so the
+            // line stays whole and the terminal untouched.
+            if let Some(clap::error::ContextValue::String(value)) =
+                e.get(clap::error::ContextKind::InvalidValue)
+                && value.contains(char::is_control)
+            {
+                text = text.replace(value.as_str(), &value.escape_default().to_string());
+            }
             let first = text.lines().next().unwrap_or("bad arguments");
             let first = first.strip_prefix("error: ").unwrap_or(first);
             eprintln!("mrocs: {first} (see --help)");

@@ -24,6 +24,8 @@ fuzz_target!(|data: &[u8]| {
             assert!(line >= 1 && column >= 1);
             assert!(line <= text.lines().count().max(1) + 1);
         }
-        Err(ConfigError::Read { .. }) => unreachable!("no file is read"),
+        Err(ConfigError::Read { .. } | ConfigError::EmptyToken { .. } | ConfigError::TokenFile(_)) => {
+            unreachable!("no file is read")
+        }
     }
 });

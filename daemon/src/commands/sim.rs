@@ -129,6 +129,8 @@ pub(crate) fn parse_faults(text: &str) -> anyhow::Result<(usize, Faults)> {
         let (key, value) = item
             .split_once(':')
             .with_context(|| format!("{item:?} is not key:value"))?;
+        // Named in messages only once known (and trimmed): never raw input.
+        let key = key.trim();
         let number = || {
             value
                 .trim()
@@ -153,7 +155,7 @@ pub(crate) fn parse_faults(text: &str) -> anyhow::Result<(usize, Faults)> {
                 bail!("{key}: {ms} ms is not a delay of 0 to 10000 ms")
             }
         };
-        match key.trim() {
+        match key {
             "navdata-loss" => f.navdata.loss = probability()?,
             "navdata-dup" => f.navdata.duplicate = probability()?,
             "navdata-reorder" => f.navdata.reorder = probability()?,
