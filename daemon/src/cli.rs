@@ -81,6 +81,11 @@ pub enum Command {
         /// Write the fused mask, the filled shape and the track as PNGs here.
         #[arg(long)]
         debug_dir: Option<PathBuf>,
+        /// Where in the picture the dance is expected, as fractions of its width
+        /// and height (the daemon's `[vision] expect_at`; a follower's recording
+        /// is judged as it was live with `0.5,0.5`). Robust method only.
+        #[arg(long, value_name = "X,Y", value_parser = picture_point)]
+        expect_at: Option<[f64; 2]>,
     },
     /// The paper's experiment reproduced on rendered flights: confusion matrices
     /// and sensitivity / precision for both methods, beside the paper's.
@@ -157,6 +162,16 @@ pub fn frame_size(text: &str) -> Result<(u32, u32), String> {
         Ok((w, h))
     } else {
         Err("width 64..1280 and height 36..720, both even".into())
+    }
+}
+
+fn picture_point(text: &str) -> Result<[f64; 2], String> {
+    let (x, y) = text.split_once(',').ok_or("X,Y, e.g. 0.5,0.5")?;
+    let (x, y) = (number(x, "fraction")?, number(y, "fraction")?);
+    if (0.0..=1.0).contains(&x) && (0.0..=1.0).contains(&y) {
+        Ok([x, y])
+    } else {
+        Err("both fractions of the picture, 0 to 1".into())
     }
 }
 
@@ -466,6 +481,14 @@ mod tests {
         assert_eq!(frame_size("1280x720"), Ok((1280, 720)));
         for bad in ["321x180", "32x18", "4000x2000", "320", "axb", "-320x180"] {
             assert!(frame_size(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn a_picture_point_is_two_fractions() {
+        assert_eq!(picture_point("0.5,0.25"), Ok([0.5, 0.25]));
+        for bad in ["0.5", "1.5,0.5", "0.5,-0.1", "a,b", "NaN,0.5", ""] {
+            assert!(picture_point(bad).is_err(), "{bad}");
         }
     }
 

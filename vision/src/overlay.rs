@@ -109,6 +109,7 @@ mod tests {
                 centroid: [x, 30.0],
                 area: 20,
                 bounds: [x as usize - 2, 28, x as usize + 2, 32],
+                clipped: false,
             }]));
         }
         let id = tracker.tracks()[0].id;

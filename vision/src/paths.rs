@@ -10,7 +10,7 @@
 
 use crate::Pattern;
 use crate::tracking::Blob;
-use crate::trajectory::{Classification, ClassifierConfig, TrackPoint, classify_loop};
+use crate::trajectory::{Classification, ClassifierConfig, TrackPoint, calibrated, classify_loop};
 
 /// How paths are scored.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -67,6 +67,9 @@ struct Sighting {
     /// Its larger side, pixels: how big the object looks (see
     /// [`TrackPoint::span`]).
     span: f64,
+    /// See [`Blob::clipped`]: the path may go through it, but it does not say
+    /// where the object was, nor how big it is.
+    clipped: bool,
 }
 
 impl Sighting {
@@ -75,6 +78,7 @@ impl Sighting {
         Self {
             at: b.centroid,
             span: (x1 - x0).max(y1 - y0) as f64 + 1.0,
+            clipped: b.clipped,
         }
     }
 }
@@ -331,9 +335,12 @@ fn one_path(
 
 fn to_path(frames: &[Vec<Sighting>], nodes: &[(usize, usize)], rank: usize) -> Path {
     let at = |&(f, j): &(usize, usize)| frames[f][j];
-    let point = |s: Sighting| TrackPoint {
-        span: s.span,
-        ..TrackPoint::seen(s.at[0], s.at[1])
+    let point = |s: Sighting| match s.clipped {
+        true => TrackPoint::unseen(s.at[0], s.at[1]),
+        false => TrackPoint {
+            span: s.span,
+            ..TrackPoint::seen(s.at[0], s.at[1])
+        },
     };
     let mut points = Vec::new();
     for w in nodes.windows(2) {
@@ -384,10 +391,14 @@ pub struct Candidate {
 }
 
 /// Classifies every path and picks: one that forms a dance beats one that does
-/// not; among those, one whose centre lies within `expected.1` pixels of
-/// `expected.0` (when given) beats one farther away, then the one seen in more
-/// frames, then the more confident. With no dance anywhere, the verdict is the
-/// first path's `none`.
+/// not; among dances, the one seen in more frames, then the more confident.
+/// With no dance anywhere, the verdict is the first path's `none`.
+///
+/// `expected` (a point and a radius, pixels) is where a follower facing the
+/// forager sees its dance: a dance centred farther away is another drone's
+/// doing (one swaying at the edge of the view closed into a "rectangle"), and
+/// is not taken; if it is the only one, the verdict is `none`, "away from the
+/// expected place".
 pub fn decide(
     det: &Detections,
     paths: &PathConfig,
@@ -407,14 +418,16 @@ pub fn decide(
             (p, c)
         })
         .collect();
-    let near = |p: &Path| match expected {
+    // How far beyond the expected place a path's centre lies, as a share of the
+    // radius (0: within it).
+    let away = |p: &Path| match expected {
         Some((e, within)) => {
             let n = p.seen().max(1) as f64;
             let visible = p.points.iter().filter(|q| q.visible);
             let c = visible.fold([0.0; 2], |a, q| [a[0] + q.x / n, a[1] + q.y / n]);
-            (c[0] - e[0]).hypot(c[1] - e[1]) <= within
+            ((c[0] - e[0]).hypot(c[1] - e[1]) / within - 1.0).max(0.0)
         }
-        None => true,
+        None => 0.0,
     };
     let candidates = judged
         .iter()
@@ -432,16 +445,30 @@ pub fn decide(
     let best = judged
         .iter()
         .enumerate()
-        .filter(|(_, (_, c))| c.pattern != Pattern::None)
+        .filter(|(_, (p, c))| c.pattern != Pattern::None && away(p) == 0.0)
         .max_by(|(_, (pa, a)), (_, (pb, b))| {
-            near(pa)
-                .cmp(&near(pb))
-                .then(pa.seen().cmp(&pb.seen()))
+            pa.seen()
+                .cmp(&pb.seen())
                 .then(a.confidence.total_cmp(&b.confidence))
         })
-        .map(|(i, _)| i)
-        .unwrap_or(0);
-    match judged.into_iter().nth(best) {
+        .map(|(i, _)| i);
+    match judged.into_iter().nth(best.unwrap_or(0)) {
+        Some((path, classification))
+            if best.is_none() && classification.pattern != Pattern::None =>
+        {
+            let margin = away(&path).min(1.0);
+            Decision {
+                path: Some(path),
+                classification: Classification {
+                    pattern: Pattern::None,
+                    confidence: calibrated(Pattern::None, margin),
+                    margin,
+                    reason: Some("away from the expected place"),
+                    ..classification
+                },
+                candidates,
+            }
+        }
         Some((path, classification)) => Decision {
             path: Some(path),
             classification,
@@ -465,6 +492,7 @@ mod tests {
             centroid: p,
             area: 30,
             bounds: [x - 3, y - 2, x + 3, y + 2],
+            clipped: false,
         }
     }
 
@@ -489,6 +517,45 @@ mod tests {
         ];
         let (a, b) = (corners[side.min(3)], corners[side.min(3) + 1]);
         [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t]
+    }
+
+    #[test]
+    fn a_drone_cut_by_the_edge_of_the_picture_draws_no_shape() {
+        // The square's lap, but the object is half out of the picture for the
+        // second half of it: those sightings are clipped, so the lap is not
+        // seen to close.
+        let n = 240;
+        let lap = |clip_left: bool| {
+            let config = PathConfig::default();
+            let mut det = Detections::default();
+            for i in 0..n {
+                let mut b = blob(square(i, n));
+                b.clipped = clip_left && i >= n / 2;
+                det.push(Some(&[b]), &config);
+            }
+            det
+        };
+        decided(&lap(false), Pattern::Rectangle);
+        decided(&lap(true), Pattern::None);
+    }
+
+    #[test]
+    fn a_dance_far_from_where_the_follower_looks_is_not_taken() {
+        let config = (PathConfig::default(), ClassifierConfig::default());
+        let mut det = Detections::default();
+        let n = 240;
+        for i in 0..n {
+            det.push(Some(&[blob(square(i, n))]), &config.0);
+        }
+        // The square's centre is (160, 160).
+        let at = |e: [f64; 2]| decide(&det, &config.0, &config.1, Some((e, 100.0)));
+        assert_eq!(
+            at([200.0, 200.0]).classification.pattern,
+            Pattern::Rectangle
+        );
+        let far = at([400.0, 160.0]).classification;
+        assert_eq!(far.pattern, Pattern::None);
+        assert_eq!(far.reason, Some("away from the expected place"));
     }
 
     #[test]

@@ -13,7 +13,7 @@ use crate::filter::MajorityFilter;
 use crate::mask::Mask;
 use crate::paths::{Decision, Detections, PathConfig, decide};
 use crate::stabilise::{Attitude, Stabiliser, StabiliserConfig, warp::warp_into};
-use crate::tracking::{MultiTracker, Track, TrackerConfig, blobs};
+use crate::tracking::{MultiTracker, Track, TrackerConfig, blobs, mark_clipped};
 use crate::trajectory::{Classification, ClassifierConfig, TrackPoint};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -271,7 +271,9 @@ impl RobustPipeline {
         }
         self.fused.or_assign(&self.filtered);
         self.update_heat(&frozen);
-        let found = blobs(&self.filtered, &self.config.tracker);
+        let mut found = blobs(&self.filtered, &self.config.tracker);
+        let valid = self.current.valid.as_deref();
+        mark_clipped(&mut found, self.width, self.height, valid);
         let newest = |t: &MultiTracker| t.tracks().iter().map(|t| t.id).max().unwrap_or(0);
         let before = newest(&self.tracker);
         self.tracker.update(Some(&found));

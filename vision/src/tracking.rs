@@ -69,6 +69,9 @@ pub struct Blob {
     pub area: usize,
     /// Inclusive pixel bounds: min x, min y, max x, max y.
     pub bounds: [usize; 4],
+    /// It touches the edge of what the camera saw (see [`mark_clipped`]): part
+    /// of the object may lie beyond, so its centroid is not where the object is.
+    pub clipped: bool,
 }
 
 impl Blob {
@@ -77,6 +80,7 @@ impl Blob {
             centroid: r.centroid(),
             area: r.area,
             bounds: [r.min_x, r.min_y, r.max_x, r.max_y],
+            clipped: false,
         }
     }
 
@@ -111,7 +115,34 @@ impl Blob {
                 self.bounds[2].max(other.bounds[2]),
                 self.bounds[3].max(other.bounds[3]),
             ],
+            clipped: self.clipped || other.clipped,
         }
+    }
+}
+
+/// How close (pixels) a blob's box may come to the edge of what was seen
+/// before the blob counts as clipped.
+const EDGE_MARGIN: usize = 2;
+
+/// Marks the blobs that reach the edge of what the camera saw: the frame's
+/// border, or, in a stabilised canvas, the border of the warped picture
+/// (`valid`: 1 for each pixel seen). A drone half out of the picture has its
+/// centroid dragged along the edge as it moves in and out, and traces the
+/// frame's border instead of its flight: a drone swaying at the edge of the
+/// view closed into a "rectangle" that way.
+pub fn mark_clipped(blobs: &mut [Blob], width: usize, height: usize, valid: Option<&[u8]>) {
+    for b in blobs {
+        let [x0, y0, x1, y1] = b.bounds;
+        let m = EDGE_MARGIN;
+        if x0 < m || y0 < m || x1 + m >= width || y1 + m >= height {
+            b.clipped = true;
+            continue;
+        }
+        let Some(valid) = valid else { continue };
+        let (x0, y0, x1, y1) = (x0 - m, y0 - m, x1 + m, y1 + m);
+        let unseen = |x: usize, y: usize| valid[y * width + x] == 0;
+        b.clipped = (x0..=x1).any(|x| unseen(x, y0) || unseen(x, y1))
+            || (y0..=y1).any(|y| unseen(x0, y) || unseen(x1, y));
     }
 }
 
@@ -448,7 +479,28 @@ mod tests {
             centroid: [x, y],
             area: 30,
             bounds: [ix - 3, iy - 2, ix + 3, iy + 2],
+            clipped: false,
         }
+    }
+
+    #[test]
+    fn a_blob_at_the_edge_of_what_was_seen_is_clipped() {
+        let mut b = [
+            blob(10.0, 10.0),
+            blob(4.0, 50.0),
+            blob(96.0, 50.0),
+            blob(50.0, 50.0),
+        ];
+        mark_clipped(&mut b, 100, 100, None);
+        let clipped: Vec<bool> = b.iter().map(|b| b.clipped).collect();
+        assert_eq!(clipped, [false, true, true, false], "the frame's border");
+        // A warped picture that shows nothing left of x = 46: the blob at 50
+        // (47..=53) comes within 2 px of it, one at 70 does not.
+        let mut b = [blob(50.0, 50.0), blob(70.0, 50.0)];
+        let valid: Vec<u8> = (0..100 * 100).map(|i| u8::from(i % 100 >= 46)).collect();
+        mark_clipped(&mut b, 100, 100, Some(&valid));
+        assert!(b[0].clipped, "the warped picture's border");
+        assert!(!b[1].clipped);
     }
 
     #[test]

@@ -34,7 +34,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             method,
             json,
             debug_dir,
-        } => recognize::run(&file, method, json, debug_dir.as_deref()),
+            expect_at,
+        } => recognize::run(&file, method, json, debug_dir.as_deref(), expect_at),
         Command::Video {
             command: VideoCommand::Decode { file, out, json },
         } => video::decode(&file, &out, json),

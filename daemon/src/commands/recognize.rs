@@ -1,4 +1,5 @@
-//! `mrocs recognize FILE [--method paper|robust] [--json] [--debug-dir DIR]`.
+//! `mrocs recognize FILE [--method paper|robust] [--json] [--debug-dir DIR]
+//! [--expect-at X,Y]`.
 
 use crate::commands::say;
 use std::io::IsTerminal;
@@ -19,8 +20,12 @@ pub fn run(
     method: Method,
     as_json: bool,
     debug_dir: Option<&Path>,
+    expect_at: Option<[f64; 2]>,
 ) -> anyhow::Result<()> {
-    let mut recognizer = Recognizer::new(method);
+    let mut recognizer = match expect_at {
+        Some(at) => Recognizer::expecting(method, at),
+        None => Recognizer::new(method),
+    };
     let progress = std::io::stderr().is_terminal().then(|| {
         let bar = indicatif::ProgressBar::new_spinner();
         bar.set_style(
