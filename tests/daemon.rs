@@ -647,15 +647,12 @@ async fn the_emergency_stop_cuts_both_drones_mid_mission_and_a_new_mission_can_f
     tokio::task::block_in_place(|| {
         json(&daemon.cli(&["mission", "start", "paper", "--json"], Some("s3cret")))
     });
-    let end = Instant::now() + Duration::from_secs(20);
-    while phase(&sim, 0) != Phase::Hovering {
-        assert!(
-            Instant::now() < end,
-            "the forager did not fly again: {:?}",
-            phase(&sim, 0)
-        );
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
+    common::until_shown(
+        Duration::from_secs(20),
+        || phase(&sim, 0) == Phase::Hovering,
+        || format!("the forager did not fly again: {:?}", phase(&sim, 0)),
+    )
+    .await;
     daemon.signal("TERM");
     let (code, err) = tokio::task::block_in_place(|| daemon.wait(Duration::from_secs(120)));
     assert_eq!(code, Some(0), "{err}");
@@ -713,11 +710,12 @@ async fn a_killed_daemon_leaves_a_playable_stream_and_the_next_one_recovers_the_
         "telemetry was flushed as it came"
     );
     // Without its ground station, each drone's firmware lands it by itself.
-    let end = Instant::now() + Duration::from_secs(20);
-    while phase(&sim, 0) != Phase::Landed || phase(&sim, 1) != Phase::Landed {
-        assert!(Instant::now() < end, "the firmware did not land the drones");
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
+    common::until_shown(
+        Duration::from_secs(20),
+        || phase(&sim, 0) == Phase::Landed && phase(&sim, 1) == Phase::Landed,
+        || "the firmware did not land the drones".to_owned(),
+    )
+    .await;
 
     // The next daemon closes the run and remuxes the recording.
     let daemon = Daemon::start("daemon-kill", &file, api);

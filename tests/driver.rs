@@ -176,11 +176,10 @@ async fn a_control_port_that_never_answers_stalls_nothing_else() {
         let drone = drone.clone();
         tokio::spawn(async move { drone.config().await })
     };
+    // The driver keeps reading navdata (and sending AT) while the connect hangs.
     let before = sequence(&drone);
-    tokio::time::sleep(Duration::from_millis(1000)).await;
-    let during = sequence(&drone) - before;
-    // The driver kept reading navdata (and sending AT) while the connect hung.
-    assert!(during >= 5, "{during} navdata packets in a second");
+    common::until(Duration::from_secs(5), || sequence(&drone) >= before + 5).await;
+    assert!(!dumping.is_finished(), "the connect was still hanging");
     let err = dumping.await.unwrap().unwrap_err().to_string();
     assert!(
         err.contains(&format!("connecting to {}:{port}", fake.addr.ip)),
@@ -230,7 +229,10 @@ async fn reconnect_never_lands_a_flying_drone() {
     )
     .await
     .unwrap();
-    tokio::time::sleep(Duration::from_millis(300)).await;
+    common::until(Duration::from_secs(2), || {
+        fake.firmware().refs().count() > refs_before
+    })
+    .await;
     let fw = fake.firmware();
     assert!(fw.flying);
     assert!(
@@ -389,9 +391,12 @@ async fn a_slow_consumer_gets_the_newest_frame() {
         .await
         .unwrap()
         .unwrap();
-    tokio::time::sleep(Duration::from_millis(600)).await;
+    common::until(Duration::from_secs(5), || {
+        video.stats().frames_decoded > first.index + 10
+    })
+    .await;
     let next = video.next_frame().await.unwrap();
-    // ~18 frames were decoded meanwhile; only the newest is handed over.
+    // Frames were decoded meanwhile; only the newest is handed over.
     assert!(
         next.index > first.index + 5,
         "{} then {}",

@@ -278,14 +278,12 @@ async fn a_killed_recording_stays_playable() {
         .spawn()
         .unwrap();
     let raw = ardrone::video::recorder::raw_path(&file);
-    let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
-    while std::fs::metadata(&raw).map(|m| m.len()).unwrap_or(0) < 100_000 {
-        assert!(
-            tokio::time::Instant::now() < deadline,
-            "recording did not grow"
-        );
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    common::until_shown(
+        Duration::from_secs(10),
+        || std::fs::metadata(&raw).map(|m| m.len()).unwrap_or(0) >= 100_000,
+        || "the recording did not grow".to_owned(),
+    )
+    .await;
     child.kill().unwrap();
     child.wait().unwrap();
     // The raw stream written so far decodes, with FFmpeg's own demuxer.

@@ -68,6 +68,16 @@ fn both_methods_recognise_a_rendered_flight() {
     ]));
     assert_eq!(v["pattern"], "circle", "{v}");
     assert_eq!(v["method"], "paper");
+    // Judged as a follower looking elsewhere would: that dance is not its forager's.
+    let v = json(&mrocs(&[
+        "recognize",
+        video.to_str().unwrap(),
+        "--expect-at",
+        "0.02,0.02",
+        "--json",
+    ]));
+    assert_eq!(v["pattern"], "none", "{v}");
+    assert_eq!(v["reason"], "away from the expected place", "{v}");
 }
 
 #[test]
@@ -133,14 +143,14 @@ fn eval_writes_its_tables_and_figures() {
     }
 
     // The saved field videos replay through `--videos` with the same labels and
-    // the same verdicts: a folder of footage is evaluated exactly like a condition.
+    // the same verdicts: a folder of footage is evaluated exactly like a condition
+    // (with both methods, as it was: one method alone reads the decoder's luma
+    // plane rather than grey from its RGB, and a borderline verdict can differ).
     let replay_dir = scratch("eval-replay");
     let out = mrocs(&[
         "eval",
         "--videos",
         saved.to_str().unwrap(),
-        "--method",
-        "robust",
         "--out",
         replay_dir.to_str().unwrap(),
     ]);

@@ -200,7 +200,11 @@ async fn lossy_duplicating_reordering_corrupting_links_are_survived() {
         .await
         .unwrap();
     airborne(&sim, &drone, 0).await;
-    tokio::time::sleep(Duration::from_secs(2)).await;
+    common::until(Duration::from_secs(10), || {
+        let stats = drone.telemetry().borrow().stats;
+        stats.navdata_malformed > 0 && stats.navdata_stale > 0
+    })
+    .await;
     let stats = drone.telemetry().borrow().stats;
     assert!(
         stats.navdata_malformed > 0,

@@ -13,6 +13,8 @@
 
 #[cfg(feature = "io")]
 pub mod drone;
+#[cfg(feature = "io")]
+pub mod drone_side;
 pub mod proto;
 #[cfg(feature = "io")]
 pub mod video;

@@ -203,9 +203,12 @@ fn a_drone_lagging_its_plan_closes_the_figure_before_it_lands() {
         }
     });
     assert_eq!(forager.aborted(), None);
+    // It holds the end until its own estimate is within 0.15 m; dead reckoning
+    // drifts a few tenths of a metre in this wind. Without the hold it begins
+    // to land about 0.9 m away.
     let landing_from = landing_from.unwrap();
     assert!(
-        landing_from < 0.3,
+        landing_from < 0.45,
         "it began to land {landing_from:.2} m from the figure's end"
     );
     assert!(lag > 1.0, "the test's drone never left the end: {lag:.2} m");

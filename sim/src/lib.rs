@@ -11,6 +11,8 @@
 //! - [`server`]: the I/O shell, every drone on its own loopback address with the
 //!   real ports, stepped in real time.
 //! - [`rng`]: a seeded random source, so every run is reproducible.
+//! - [`virtual_drone`]: the real client session flying the firmware in virtual
+//!   time, without sockets, for tests.
 
 pub mod camera;
 pub mod dance;
@@ -21,5 +23,6 @@ pub mod firmware;
 pub mod render;
 pub mod rng;
 pub mod server;
+pub mod virtual_drone;
 
 pub use server::{DroneSpec, SimConfig, Simulator};

@@ -7,11 +7,12 @@
 use std::io::Write;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use ardrone::DroneAddr;
+use ardrone::drone_side::serve_control;
 use image::RgbImage;
 use tokio::io::AsyncWriteExt;
 use tokio::net::{TcpListener, UdpSocket};
@@ -247,7 +248,10 @@ impl Simulator {
         for (i, (navdata, at, video, control)) in sockets.into_iter().enumerate() {
             tasks.push(tokio::spawn(serve_navdata(world.clone(), i, navdata)));
             tasks.push(tokio::spawn(serve_at(world.clone(), i, at)));
-            tasks.push(tokio::spawn(serve_control(world.clone(), i, control)));
+            let dumps = world.clone();
+            tasks.push(tokio::spawn(serve_control(control, move || {
+                lock(&dumps).drones[i].firmware.take_dump()
+            })));
             if config.video {
                 let (frames_tx, frames_rx) = mpsc::channel(8);
                 let flags = {
@@ -406,32 +410,6 @@ async fn serve_at(world: Arc<Mutex<World>>, i: usize, socket: UdpSocket) {
         let d = &mut w.drones[i];
         let faults = d.faults.at;
         d.at_link.push(now, &faults, buf[..n].to_vec());
-    }
-}
-
-async fn serve_control(world: Arc<Mutex<World>>, i: usize, listener: TcpListener) {
-    // The newest connection is the one served, as a drone serves one client.
-    let newest = Arc::new(AtomicU32::new(0));
-    while let Ok((mut stream, _)) = listener.accept().await {
-        let generation = newest.fetch_add(1, Ordering::SeqCst) + 1;
-        let (world, newest) = (world.clone(), newest.clone());
-        tokio::spawn(async move {
-            let mut probe = [0u8; 64];
-            while newest.load(Ordering::SeqCst) == generation {
-                if matches!(stream.try_read(&mut probe), Ok(0)) {
-                    return;
-                }
-                let dump = lock(&world).drones[i].firmware.take_dump();
-                match dump {
-                    Some(bytes) => {
-                        if stream.write_all(&bytes).await.is_err() {
-                            return;
-                        }
-                    }
-                    None => tokio::time::sleep(Duration::from_millis(10)).await,
-                }
-            }
-        });
     }
 }
 

@@ -102,12 +102,22 @@ pub async fn navdata_shows(
 }
 
 /// Polls `cond` every 10 ms until it holds; fails the test after `limit`.
-pub async fn until(limit: std::time::Duration, mut cond: impl FnMut() -> bool) {
+pub async fn until(limit: std::time::Duration, cond: impl FnMut() -> bool) {
+    until_shown(limit, cond, || "condition not met".to_owned()).await;
+}
+
+/// [`until`], failing with what `show` says of the state it got stuck in.
+pub async fn until_shown(
+    limit: std::time::Duration,
+    mut cond: impl FnMut() -> bool,
+    show: impl Fn() -> String,
+) {
     let end = tokio::time::Instant::now() + limit;
     while !cond() {
         assert!(
             tokio::time::Instant::now() < end,
-            "condition not met within {limit:?}"
+            "{} within {limit:?}",
+            show()
         );
         tokio::time::sleep(std::time::Duration::from_millis(10)).await;
     }

@@ -12,6 +12,7 @@ use tokio::net::{TcpListener, TcpStream, UdpSocket};
 use tokio::task::JoinHandle;
 
 use crate::drone::DroneAddr;
+use crate::drone_side::serve_control;
 use crate::proto::pave::{PaveDecoder, PaveFrame};
 use crate::testing::ScriptedDrone;
 
@@ -86,7 +87,10 @@ impl LoopbackDrone {
         let tasks = vec![
             tokio::spawn(serve_navdata(navdata, firmware.clone(), knobs.clone())),
             tokio::spawn(serve_at(at, firmware.clone(), knobs.clone())),
-            tokio::spawn(serve_control(control, firmware.clone())),
+            tokio::spawn(serve_control(control, {
+                let firmware = firmware.clone();
+                move || lock(&firmware).take_dump()
+            })),
             tokio::spawn(serve_video(video_listener, video, knobs.clone())),
         ];
         Ok(Self {
@@ -162,34 +166,6 @@ async fn serve_at(
         if !lock(&knobs).drop_at {
             lock(&firmware).handle_at(Instant::now(), &buf[..n]);
         }
-    }
-}
-
-async fn serve_control(listener: TcpListener, firmware: Arc<Mutex<ScriptedDrone>>) {
-    // Only the newest connection is served, as the drone serves one client: an
-    // older one (whose client may be gone) must not swallow a dump.
-    let newest = Arc::new(AtomicU32::new(0));
-    while let Ok((mut stream, _)) = listener.accept().await {
-        let generation = newest.fetch_add(1, Ordering::SeqCst) + 1;
-        let (firmware, newest) = (firmware.clone(), newest.clone());
-        tokio::spawn(async move {
-            let mut probe = [0u8; 64];
-            while newest.load(Ordering::SeqCst) == generation {
-                // A client that has gone away must not swallow a dump either.
-                if matches!(stream.try_read(&mut probe), Ok(0)) {
-                    return;
-                }
-                let dump = lock(&firmware).take_dump();
-                match dump {
-                    Some(bytes) => {
-                        if stream.write_all(&bytes).await.is_err() {
-                            return;
-                        }
-                    }
-                    None => tokio::time::sleep(Duration::from_millis(10)).await,
-                }
-            }
-        });
     }
 }
 

@@ -14,7 +14,7 @@
 use std::fs::{File, OpenOptions};
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant, SystemTime};
+use std::time::SystemTime;
 
 use ardrone::proto::navdata::Navdata;
 use image::{GrayImage, Luma};
@@ -142,15 +142,16 @@ impl Log {
     }
 }
 
-/// Writes one run's report directory.
+/// Writes one run's report directory. Times (`t`, seconds since the run
+/// started) come from the caller's clock.
 #[derive(Debug)]
 pub struct ReportWriter {
     summary: Summary,
     rounds: Log,
     events: Log,
     telemetry: csv::Writer<File>,
-    last_flush: Instant,
-    t0: Instant,
+    /// When the telemetry was last flushed (the run's seconds).
+    last_flush: f64,
 }
 
 const TELEMETRY_COLUMNS: [&str; 13] = [
@@ -169,8 +170,9 @@ const TELEMETRY_COLUMNS: [&str; 13] = [
     "vz_mps",
 ];
 
-/// The telemetry CSV is flushed at least this often (a crash loses less than this).
-const TELEMETRY_FLUSH: Duration = Duration::from_millis(250);
+/// The telemetry CSV is flushed at least this often (seconds; a crash loses less
+/// than this).
+const TELEMETRY_FLUSH: f64 = 0.25;
 
 impl ReportWriter {
     /// Creates `<root>/<mission>-<time>` (with a suffix if that exists already).
@@ -192,8 +194,7 @@ impl ReportWriter {
             events: Log::open(&dir.join("events.jsonl"))?,
             summary: Summary { dir, ..summary },
             telemetry,
-            last_flush: Instant::now(),
-            t0: Instant::now(),
+            last_flush: 0.0,
         };
         writer.write_summary()?;
         Ok(writer)
@@ -207,11 +208,6 @@ impl ReportWriter {
         &self.summary
     }
 
-    /// Seconds since the run started.
-    pub fn t(&self) -> f64 {
-        self.t0.elapsed().as_secs_f64()
-    }
-
     /// The folder for round `round` (1-based), created.
     pub fn round_dir(&self, round: usize, pattern: Pattern) -> io::Result<PathBuf> {
         let dir = self.summary.dir.join(format!("round-{round}-{pattern}"));
@@ -220,8 +216,8 @@ impl ReportWriter {
     }
 
     /// Appends an event: `{"t": .., "utc": .., <fields>}`.
-    pub fn event(&mut self, event: &impl Serialize) {
-        let mut line = serde_json::json!({ "t": round3(self.t()), "utc": utc_now() });
+    pub fn event(&mut self, t: f64, event: &impl Serialize) {
+        let mut line = serde_json::json!({ "t": round3(t), "utc": utc_now() });
         if let (Some(line), Ok(serde_json::Value::Object(fields))) =
             (line.as_object_mut(), serde_json::to_value(event))
         {
@@ -231,14 +227,15 @@ impl ReportWriter {
         self.keep("events.jsonl", written);
     }
 
-    /// Appends one navdata packet of `drone`.
-    pub fn telemetry(&mut self, round: usize, drone: &str, phase: &str, nav: &Navdata) {
-        let written = self.telemetry_row(round, drone, phase, nav);
+    /// Appends one navdata packet of `drone`, taken in at `t`.
+    pub fn telemetry(&mut self, t: f64, round: usize, drone: &str, phase: &str, nav: &Navdata) {
+        let written = self.telemetry_row(t, round, drone, phase, nav);
         self.keep("telemetry.csv", written);
     }
 
     fn telemetry_row(
         &mut self,
+        t: f64,
         round: usize,
         drone: &str,
         phase: &str,
@@ -250,7 +247,7 @@ impl ReportWriter {
             .map(|c| c.to_string())
             .unwrap_or_default();
         self.telemetry.write_record([
-            format!("{:.3}", self.t()),
+            format!("{t:.3}"),
             round.to_string(),
             drone.to_owned(),
             phase.to_owned(),
@@ -264,9 +261,9 @@ impl ReportWriter {
             format!("{:.3}", d.vy / 1000.0),
             format!("{:.3}", d.vz / 1000.0),
         ])?;
-        if self.last_flush.elapsed() >= TELEMETRY_FLUSH {
+        if t - self.last_flush >= TELEMETRY_FLUSH {
             self.telemetry.flush()?;
-            self.last_flush = Instant::now();
+            self.last_flush = t;
         }
         Ok(())
     }
@@ -500,8 +497,11 @@ mod tests {
         let dir = w.dir().to_owned();
         assert_eq!(dir, root.join("survey-2026-12-13T070000Z"));
         assert_eq!(read(&dir.join("summary.json"))["state"], "running");
-        w.event(&serde_json::json!({ "event": "takeoff", "drone": "a" }));
-        w.telemetry(1, "a", "TakingOff", &Navdata::default());
+        w.event(
+            0.5,
+            &serde_json::json!({ "event": "takeoff", "drone": "a" }),
+        );
+        w.telemetry(0.6, 1, "a", "TakingOff", &Navdata::default());
         let round_dir = w.round_dir(1, Pattern::Circle).unwrap();
         w.finish_round(RoundReport {
             recognized: Some(Pattern::Circle),
@@ -544,7 +544,7 @@ mod tests {
         let root = scratch("failing");
         let mut w = ReportWriter::create(&root, summary("gone")).unwrap();
         std::fs::remove_dir_all(w.dir()).unwrap();
-        w.event(&serde_json::json!({ "event": "still flying" }));
+        w.event(1.0, &serde_json::json!({ "event": "still flying" }));
         w.finish(RunState::Complete);
         assert!(w.summary().report_errors >= 1);
         assert_eq!(w.summary().state, RunState::Complete);

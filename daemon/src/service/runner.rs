@@ -6,7 +6,7 @@
 //! tells the follower what the forager flies.
 
 use std::path::{Path, PathBuf};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use ardrone::Drone;
 use ardrone::proto::navdata::{DroneState, Navdata};
@@ -176,7 +176,7 @@ pub async fn run(
             Ok(video) => video,
             Err(e) => {
                 tracing::error!("no video decoder for {}: {e}", follower.name);
-                report.event(&RunEvent::MissionFailed { why: e.to_string() });
+                report.event(0.0, &RunEvent::MissionFailed { why: e.to_string() });
                 report.finish(RunState::Failed);
                 progress.send_replace(Some(MissionStatus {
                     summary: report.summary().clone(),
@@ -191,6 +191,7 @@ pub async fn run(
         forager,
         follower,
         report,
+        started: Instant::now(),
         video,
         progress,
         forager_home: [0.0; 2],
@@ -214,7 +215,7 @@ pub async fn run(
         }
     }
     run.report.finish(state);
-    run.report.event(&RunEvent::MissionEnd { state });
+    run.report.event(run.t(), &RunEvent::MissionEnd { state });
     run.publish(run.report.summary().rounds.len(), None);
     tracing::info!(mission = %run.spec.name, ?state, correct = run.report.summary().correct(), "mission ended");
     Ok(run.report.summary().clone())
@@ -225,6 +226,8 @@ struct Run {
     forager: Member,
     follower: Member,
     report: ReportWriter,
+    /// The run's clock: the report's times and the rounds' are seconds since.
+    started: Instant,
     video: VideoClient,
     progress: watch::Sender<Option<MissionStatus>>,
     /// Each drone's take-off point in the frame of its first: a round starts where
@@ -377,6 +380,11 @@ fn phase_name(phase: &Phase) -> String {
 }
 
 impl Run {
+    /// Seconds since the run started.
+    fn t(&self) -> f64 {
+        self.started.elapsed().as_secs_f64()
+    }
+
     fn publish(&self, round: usize, current: Option<RoundReport>) {
         self.progress.send_replace(Some(MissionStatus {
             summary: self.report.summary().clone(),
@@ -402,16 +410,20 @@ impl Run {
             }
         };
         let mut live = RoundReport::new(index, round.pattern, &round.message, dir.clone());
-        self.report.event(&RunEvent::RoundStart {
-            round: index,
-            pattern: round.pattern,
-            message: &round.message,
-        });
+        self.report.event(
+            self.t(),
+            &RunEvent::RoundStart {
+                round: index,
+                pattern: round.pattern,
+                message: &round.message,
+            },
+        );
         let mut crew = match self.prepare(round).await {
             Ok(crew) => crew,
             Err(why) => {
                 tracing::error!("round {index} cannot start: {why}");
-                self.report.event(&RunEvent::RoundFailed { why: &why });
+                self.report
+                    .event(self.t(), &RunEvent::RoundFailed { why: &why });
                 live.forager_phase = "Landed".into();
                 live.follower_phase = "Landed".into();
                 return RoundOutcome {
@@ -421,7 +433,7 @@ impl Run {
             }
         };
         let not_recording = self.start_recording(index, &dir).await;
-        let start = self.report.t();
+        let start = self.t();
         let mut ended = self
             .fly(index, &mut crew, &mut live, directives, start)
             .await;
@@ -435,10 +447,13 @@ impl Run {
             if silent_for(&member.drone) > Duration::from_secs(1) {
                 *phase = format!("unknown (link lost; commanded {phase})");
                 tracing::error!(drone = %member.name, "round {index} ends with its link lost: {phase}");
-                self.report.event(&RunEvent::Unconfirmed {
-                    drone: &member.name,
-                    phase,
-                });
+                self.report.event(
+                    self.t(),
+                    &RunEvent::Unconfirmed {
+                        drone: &member.name,
+                        phase,
+                    },
+                );
             }
         }
         let recorded = self.stop_recording(index).await;
@@ -453,7 +468,7 @@ impl Run {
             }
             Err(why) => live.recording_error = Some(not_recording.unwrap_or(why)),
         }
-        live.seconds = self.report.t() - start;
+        live.seconds = self.t() - start;
         live.forager_abort = abort_name(forager.aborted());
         live.follower_abort = abort_name(follower.aborted());
         // The next round takes off where this one landed.
@@ -471,13 +486,16 @@ impl Run {
         {
             ended = Some(RunState::Failed);
         }
-        self.report.event(&RunEvent::RoundEnd {
-            round: index,
-            sent: live.sent,
-            recognized: live.recognized,
-            message: live.message.as_deref(),
-            correct: live.correct,
-        });
+        self.report.event(
+            self.t(),
+            &RunEvent::RoundEnd {
+                round: index,
+                sent: live.sent,
+                recognized: live.recognized,
+                message: live.message.as_deref(),
+                correct: live.correct,
+            },
+        );
         RoundOutcome {
             report: live,
             ended,
@@ -555,8 +573,9 @@ impl Run {
             tick.tick().await;
             let nav_f = fresh(&self.forager.drone, &mut last_f);
             let nav_w = fresh(&self.follower.drone, &mut last_w);
+            let now = self.t();
             let step = crew.round.step(Sensed {
-                t: self.report.t() - start,
+                t: now - start,
                 directive: *directives.borrow_and_update(),
                 forager: nav_f.as_ref(),
                 follower: nav_w.as_ref(),
@@ -565,7 +584,7 @@ impl Run {
                 verdict: watching.then(|| crew.sight.take()).flatten(),
             });
             for event in &step.events {
-                self.report.event(event);
+                self.report.event(now, event);
             }
             match step.end {
                 Some(Ending::LandingLimit(state)) => {
@@ -638,27 +657,35 @@ impl Run {
         let phase_f = phase_name(forager.phase());
         let phase_w = format!("{:?}", follower.phase());
         if let Some(nav) = nav_f {
+            let t = self.t();
             self.report
-                .telemetry(index, &self.forager.name, &phase_f, nav);
+                .telemetry(t, index, &self.forager.name, &phase_f, nav);
         }
         if let Some(nav) = nav_w {
+            let t = self.t();
             self.report
-                .telemetry(index, &self.follower.name, &phase_w, nav);
+                .telemetry(t, index, &self.follower.name, &phase_w, nav);
         }
         let mut changed = false;
         if live.forager_phase != phase_f {
-            self.report.event(&RunEvent::Phase {
-                drone: &self.forager.name,
-                phase: &phase_f,
-            });
+            self.report.event(
+                self.t(),
+                &RunEvent::Phase {
+                    drone: &self.forager.name,
+                    phase: &phase_f,
+                },
+            );
             live.forager_phase = phase_f;
             changed = true;
         }
         if live.follower_phase != phase_w {
-            self.report.event(&RunEvent::Phase {
-                drone: &self.follower.name,
-                phase: &phase_w,
-            });
+            self.report.event(
+                self.t(),
+                &RunEvent::Phase {
+                    drone: &self.follower.name,
+                    phase: &phase_w,
+                },
+            );
             live.follower_phase = phase_w;
             changed = true;
         }
@@ -669,14 +696,18 @@ impl Run {
         ] {
             if let (None, Some(why)) = (noted.as_ref(), abort_name(abort)) {
                 tracing::warn!(drone = %member.name, "round {index}: {why}");
-                self.report.event(&RunEvent::Abort {
-                    drone: &member.name,
-                    why: &why,
-                });
+                self.report.event(
+                    self.t(),
+                    &RunEvent::Abort {
+                        drone: &member.name,
+                        why: &why,
+                    },
+                );
                 *noted = Some(why);
                 changed = true;
             }
         }
+        let t = self.t();
         for (member, last) in [&self.forager, &self.follower]
             .into_iter()
             .zip(&mut self.links)
@@ -686,10 +717,13 @@ impl Run {
                 if last.is_some() {
                     tracing::warn!(drone = %member.name, "link {}", link_name(link));
                 }
-                self.report.event(&RunEvent::Link {
-                    drone: &member.name,
-                    link: link_name(link),
-                });
+                self.report.event(
+                    t,
+                    &RunEvent::Link {
+                        drone: &member.name,
+                        link: link_name(link),
+                    },
+                );
                 *last = Some(link);
             }
         }
@@ -699,11 +733,14 @@ impl Run {
             live.message = r.message.clone();
             live.correct = Some(r.pattern == live.sent);
             live.seconds_watched = Some(r.watched);
-            self.report.event(&RunEvent::Recognized {
-                pattern: r.pattern,
-                confidence: r.confidence,
-                message: r.message.as_deref(),
-            });
+            self.report.event(
+                self.t(),
+                &RunEvent::Recognized {
+                    pattern: r.pattern,
+                    confidence: r.confidence,
+                    message: r.message.as_deref(),
+                },
+            );
             changed = true;
         }
         if changed {

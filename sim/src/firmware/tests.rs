@@ -5,96 +5,27 @@ use std::time::{Duration, Instant};
 use ardrone::proto::at::{AtCommand, Pcmd, parse_datagram};
 use ardrone::proto::config::{ConfigDump, ConfigIds, ConfigValue};
 use ardrone::proto::navdata::{DroneState, MajorState, Navdata};
-use ardrone::proto::session::{Event, Port, Session, SessionConfig};
+use ardrone::proto::session::{Event, SessionConfig};
 
 use super::*;
 use crate::dynamics::Weather;
+use crate::virtual_drone::VirtualDrone as Rig;
 
-const STEP: Duration = Duration::from_millis(5);
-
-struct Rig {
-    now: Instant,
-    session: Session,
-    firmware: Firmware,
-    body: Body,
-    events: Vec<Event>,
-    /// Drop everything the client sends while set.
-    mute_client: bool,
-    weather: Weather,
-    weather_rng: Rng,
+/// The shared rig, with the firmware tests' own shortcuts.
+trait Shortcuts {
+    fn connected() -> Self;
+    fn nav(&self) -> &Navdata;
+    fn airborne(&mut self);
+    fn config_acked(&mut self, key: &str, value: &str);
 }
 
-impl Rig {
-    fn new() -> Self {
-        Self::with(FirmwareConfig::default(), SessionConfig::default(), 1)
-    }
-
-    fn with(fw: FirmwareConfig, session: SessionConfig, seed: u64) -> Self {
-        let now = Instant::now();
-        Self {
-            now,
-            session: Session::new(session, now),
-            firmware: Firmware::new(fw, now, seed),
-            body: Body::default(),
-            events: Vec::new(),
-            mute_client: false,
-            weather: Weather::calm(),
-            weather_rng: Rng::new(seed ^ 0xA1),
-        }
-    }
-
+impl Shortcuts for Rig {
     fn connected() -> Self {
-        let mut rig = Self::new();
+        let mut rig = Self::default();
         rig.run_until(Duration::from_secs(3), |r| {
             r.events.contains(&Event::Connected)
         });
         rig
-    }
-
-    fn step(&mut self) {
-        self.now += STEP;
-        let now = self.now;
-        while let Some(t) = self.session.poll_transmit(now) {
-            if self.mute_client {
-                continue;
-            }
-            match t.port {
-                Port::Navdata => self.firmware.wake_up(now),
-                Port::At => self.firmware.handle_at(now, &t.payload, &self.body),
-            }
-        }
-        let wind = self.weather.step(STEP.as_secs_f64(), &mut self.weather_rng);
-        self.firmware
-            .update_in(now, STEP.as_secs_f64(), &mut self.body, wind);
-        while let Some(packet) = self.firmware.poll_navdata(now, &self.body) {
-            let _ = self.session.handle_navdata(now, &packet);
-        }
-        if self.session.poll_timeout().is_some_and(|t| t <= now) {
-            self.session.handle_timeout(now);
-        }
-        while let Some(e) = self.session.poll_event() {
-            self.events.push(e);
-        }
-    }
-
-    fn run(&mut self, d: Duration) {
-        let end = self.now + d;
-        while self.now < end {
-            self.step();
-        }
-    }
-
-    fn run_until(&mut self, limit: Duration, cond: impl Fn(&Self) -> bool) {
-        let end = self.now + limit;
-        while !cond(self) {
-            assert!(
-                self.now < end,
-                "not reached: phase {:?}, body {:?}",
-                self.firmware.phase(),
-                self.body
-            );
-            self.step();
-        }
     }
 
     fn nav(&self) -> &Navdata {
@@ -118,7 +49,7 @@ impl Rig {
 
 #[test]
 fn bootstrap_until_navdata_demo_then_demo_at_15_hz() {
-    let mut rig = Rig::new();
+    let mut rig = Rig::default();
     rig.firmware.wake_up(rig.now);
     let first = rig.firmware.poll_navdata(rig.now, &rig.body).unwrap();
     let nav = Navdata::decode(&first).unwrap();
@@ -141,7 +72,7 @@ fn full_navdata_at_200_hz_with_every_option() {
         navdata_demo: false,
         ..SessionConfig::default()
     };
-    let mut rig = Rig::with(FirmwareConfig::default(), session, 1);
+    let mut rig = Rig::new(FirmwareConfig::default(), session, 1);
     rig.run_until(Duration::from_secs(3), |r| {
         r.events.contains(&Event::Connected)
     });
@@ -197,7 +128,7 @@ fn a_hovering_drone_sways_by_about_a_degree() {
     assert!((0.5..1.5).contains(&sd), "sway {sd:.2}°");
     assert!(mean[0].abs() < 0.5 && mean[1].abs() < 0.5, "{mean:?}");
     assert!(drift < 1.0, "drifted {drift:.2} m");
-    let mut still = Rig::with(
+    let mut still = Rig::new(
         FirmwareConfig {
             attitude_noise: 0.0,
             ..FirmwareConfig::default()
@@ -475,7 +406,7 @@ fn battery_drains_while_flying() {
 #[test]
 fn deterministic_under_a_seed() {
     let trace = |seed| {
-        let mut rig = Rig::with(FirmwareConfig::default(), SessionConfig::default(), seed);
+        let mut rig = Rig::new(FirmwareConfig::default(), SessionConfig::default(), seed);
         rig.run_until(Duration::from_secs(3), |r| {
             r.events.contains(&Event::Connected)
         });
