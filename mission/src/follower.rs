@@ -28,9 +28,9 @@ pub struct FollowerConfig {
     pub landing_timeout: f64,
     /// The longest it watches before giving up with `none`.
     pub watch_timeout: f64,
-    /// Verdicts before this much watching are not counted: for a recogniser that
-    /// names a shape for any silhouette, the shortest dance's duration (agreed
-    /// beforehand, like the vocabulary). 0 for one that says `none` until sure.
+    /// Verdicts before this much watching are not counted: the shortest dance's
+    /// duration (agreed beforehand, like the vocabulary), as no dance can have
+    /// been seen whole sooner. 0 trusts the recogniser to say `none` until sure.
     pub min_watch: f64,
     /// A recognition counts once it reaches this confidence...
     pub min_confidence: f64,

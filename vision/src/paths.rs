@@ -525,12 +525,12 @@ mod tests {
         // second half of it: those sightings are clipped, so the lap is not
         // seen to close.
         let n = 240;
-        let lap = |clip_left: bool| {
+        let lap = |clip_half: bool| {
             let config = PathConfig::default();
             let mut det = Detections::default();
             for i in 0..n {
                 let mut b = blob(square(i, n));
-                b.clipped = clip_left && i >= n / 2;
+                b.clipped = clip_half && i >= n / 2;
                 det.push(Some(&[b]), &config);
             }
             det

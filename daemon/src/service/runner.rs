@@ -19,7 +19,7 @@ use mission::vocabulary::Vocabulary;
 use serde::Serialize;
 use tokio::sync::watch;
 use vision::stabilise::Attitude;
-use vision::{Method, Outcome, Pattern, Recognizer};
+use vision::{Outcome, Pattern, Recognizer};
 
 use crate::config::{Config, DanceConfig, MissionConfig, RoundConfig, VisionConfig};
 use crate::service::fleet::link_name;
@@ -533,12 +533,12 @@ impl Run {
             watch_timeout: vision.watch_timeout,
             min_confidence: vision.min_confidence,
             confirmations: vision.confirmations,
-            // The paper's classifier names a shape for any silhouette; the robust
-            // one says `none` until the path closes.
-            min_watch: match vision.method {
-                Method::Paper => self.spec.shortest_dance,
-                Method::Robust => 0.0,
-            },
+            // No dance of the mission can have been seen whole before the
+            // shortest one could end. The paper's classifier names a shape for
+            // any silhouette; the robust one closed a loop out of the forager's
+            // wobbly approach 6 s into a watch (CI, under load), before its
+            // dance began.
+            min_watch: self.spec.shortest_dance,
             ..FollowerConfig::default()
         });
         let drone = self.follower.drone.clone();
