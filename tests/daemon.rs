@@ -398,10 +398,6 @@ async fn mid_mission(daemon: &Daemon) -> serde_json::Value {
     .await
 }
 
-fn phase(sim: &Simulator, i: usize) -> Phase {
-    sim.with_world(|w| w.drones[i].firmware.phase())
-}
-
 #[tokio::test(flavor = "multi_thread")]
 async fn sigterm_mid_mission_lands_the_drones_and_keeps_the_report() {
     let (Setup { sim, reports, .. }, daemon) = ready_daemon("daemon-term", 180).await;
@@ -426,14 +422,14 @@ async fn sigterm_mid_mission_lands_the_drones_and_keeps_the_report() {
             .next(),
         Some("FLYING")
     );
-    assert!(phase(&sim, 0) != Phase::Landed && phase(&sim, 1) != Phase::Landed);
+    assert!(sim.phase(0) != Phase::Landed && sim.phase(1) != Phase::Landed);
     tokio::time::sleep(Duration::from_secs(2)).await;
 
     daemon.signal("TERM");
     let (code, err) = tokio::task::block_in_place(|| daemon.wait(Duration::from_secs(120)));
     assert_eq!(code, Some(0), "{err}");
-    assert_eq!(phase(&sim, 0), Phase::Landed, "the forager landed");
-    assert_eq!(phase(&sim, 1), Phase::Landed, "the follower landed");
+    assert_eq!(sim.phase(0), Phase::Landed, "the forager landed");
+    assert_eq!(sim.phase(1), Phase::Landed, "the follower landed");
 
     // The report is complete: summary, the round, its recording and images.
     let run = run_dir(&reports, "paper");
@@ -530,7 +526,7 @@ async fn a_flood_of_idle_connections_neither_locks_out_land_nor_costs_the_record
     })
     .await;
     assert_eq!(status["mission"]["state"], "landed", "{status:#}");
-    assert_eq!(phase(&sim, 0), Phase::Landed);
+    assert_eq!(sim.phase(0), Phase::Landed);
     let summary = read_json(&run_dir(&reports, "paper").join("summary.json"));
     let mp4 = PathBuf::from(summary["rounds"][0]["recording"].as_str().unwrap());
     assert!(
@@ -579,7 +575,7 @@ async fn landing_drones_that_are_gone_is_reported_unconfirmed_not_done() {
     assert_eq!(code, Some(0), "{err}");
     assert!(err.contains("NOT CONFIRMED"), "{err}");
     // Once the links came back, the drivers' repeated landing brought them down.
-    assert_eq!(phase(&sim, 0), Phase::Landed, "{err}");
+    assert_eq!(sim.phase(0), Phase::Landed, "{err}");
 }
 
 #[tokio::test(flavor = "multi_thread")]
@@ -636,8 +632,8 @@ async fn the_emergency_stop_cuts_both_drones_mid_mission_and_a_new_mission_can_f
     );
     let human = common::stdout(&daemon.cli(&["status"], Some("s3cret")));
     assert_eq!(human.matches("EMERGENCY").count(), 2, "{human}");
-    assert_eq!(phase(&sim, 0), Phase::Emergency);
-    assert_eq!(phase(&sim, 1), Phase::Emergency);
+    assert_eq!(sim.phase(0), Phase::Emergency);
+    assert_eq!(sim.phase(1), Phase::Emergency);
     let run = run_dir(&reports, "paper");
     let summary = read_json(&run.join("summary.json"));
     assert_eq!(summary["state"], "emergency");
@@ -649,8 +645,8 @@ async fn the_emergency_stop_cuts_both_drones_mid_mission_and_a_new_mission_can_f
     });
     common::until_shown(
         Duration::from_secs(20),
-        || phase(&sim, 0) == Phase::Hovering,
-        || format!("the forager did not fly again: {:?}", phase(&sim, 0)),
+        || sim.phase(0) == Phase::Hovering,
+        || format!("the forager did not fly again: {:?}", sim.phase(0)),
     )
     .await;
     daemon.signal("TERM");
@@ -663,7 +659,7 @@ async fn the_emergency_stop_cuts_both_drones_mid_mission_and_a_new_mission_can_f
         .find(|p| p.is_dir() && *p != run)
         .unwrap();
     let events = std::fs::read_to_string(second.join("events.jsonl")).unwrap();
-    assert_eq!(phase(&sim, 0), Phase::Landed, "{err}\n{events}");
+    assert_eq!(sim.phase(0), Phase::Landed, "{err}\n{events}");
 }
 
 #[tokio::test(flavor = "multi_thread")]
@@ -712,7 +708,7 @@ async fn a_killed_daemon_leaves_a_playable_stream_and_the_next_one_recovers_the_
     // Without its ground station, each drone's firmware lands it by itself.
     common::until_shown(
         Duration::from_secs(20),
-        || phase(&sim, 0) == Phase::Landed && phase(&sim, 1) == Phase::Landed,
+        || sim.phase(0) == Phase::Landed && sim.phase(1) == Phase::Landed,
         || "the firmware did not land the drones".to_owned(),
     )
     .await;
@@ -752,7 +748,7 @@ async fn a_mission_that_cannot_keep_its_report_does_not_take_off() {
         "{err}"
     );
     tokio::time::sleep(Duration::from_millis(500)).await;
-    assert_eq!(phase(&sim, 0), Phase::Landed, "nothing took off");
+    assert_eq!(sim.phase(0), Phase::Landed, "nothing took off");
     daemon.signal("TERM");
     let (code, err) = tokio::task::block_in_place(|| daemon.wait(Duration::from_secs(30)));
     assert_eq!(code, Some(0), "{err}");

@@ -33,16 +33,15 @@ async fn connect(sim: &Simulator, i: usize) -> Drone {
         .unwrap()
 }
 
-fn phase(sim: &Simulator, i: usize) -> Phase {
-    sim.with_world(|w| w.drones[i].firmware.phase())
-}
-
 async fn airborne(sim: &Simulator, drone: &Drone, i: usize) {
     drone.takeoff().await.unwrap();
-    common::until(Duration::from_secs(10), || phase(sim, i) == Phase::Hovering).await;
+    common::until(Duration::from_secs(10), || sim.phase(i) == Phase::Hovering).await;
 }
 
-#[tokio::test(flavor = "multi_thread")]
+// In virtual time (tokio's paused clock, which the simulator and the driver both
+// keep): the 1.5 s of commanded flight are 1.5 simulated seconds however busy
+// the machine is.
+#[tokio::test(start_paused = true)]
 async fn the_driver_flies_the_simulator() {
     let sim = fleet(1, false).await;
     let drone = connect(&sim, 0).await;
@@ -67,10 +66,10 @@ async fn the_driver_flies_the_simulator() {
     drone.move_by(0.0, -0.6, 0.0, 0.0).await.unwrap();
     tokio::time::sleep(Duration::from_millis(1500)).await;
     drone.hover().await.unwrap();
-    // About a metre in still air; the airframe's turbulence (≈1° of sway) makes
-    // it vary by a few tenths either way.
+    // 0.7 m in still air, the same to a centimetre or two from run to run (the
+    // 5 ms step the command lands in), with the other core busy or not.
     let moved = sim.body(0).position[0] - start[0];
-    assert!(moved > 0.5, "flew forward {moved} m");
+    assert!((0.6..0.8).contains(&moved), "flew forward {moved} m");
     common::until(Duration::from_secs(8), || {
         let v = sim.body(0).velocity;
         v[0].hypot(v[1]) < 0.15
@@ -78,11 +77,11 @@ async fn the_driver_flies_the_simulator() {
     .await;
 
     drone.land().await.unwrap();
-    common::until(Duration::from_secs(8), || phase(&sim, 0) == Phase::Landed).await;
+    common::until(Duration::from_secs(8), || sim.phase(0) == Phase::Landed).await;
     assert_eq!(sim.body(0).position[2], 0.0);
 }
 
-#[tokio::test(flavor = "multi_thread")]
+#[tokio::test(start_paused = true)]
 async fn config_ack_dump_multiconfig_and_emergency() {
     let sim = fleet(1, false).await;
     let drone = connect(&sim, 0).await;
@@ -109,14 +108,11 @@ async fn config_ack_dump_multiconfig_and_emergency() {
 
     airborne(&sim, &drone, 0).await;
     drone.emergency().await.unwrap();
-    common::until(Duration::from_secs(3), || {
-        phase(&sim, 0) == Phase::Emergency
-    })
-    .await;
+    common::until(Duration::from_secs(3), || sim.phase(0) == Phase::Emergency).await;
     common::until(Duration::from_secs(3), || sim.body(0).position[2] == 0.0).await;
     common::navdata_shows(&drone, DroneState::EMERGENCY, Duration::from_secs(2)).await;
     drone.reset_emergency().await.unwrap();
-    common::until(Duration::from_secs(3), || phase(&sim, 0) == Phase::Landed).await;
+    common::until(Duration::from_secs(3), || sim.phase(0) == Phase::Landed).await;
 }
 
 #[tokio::test(flavor = "multi_thread")]
@@ -176,7 +172,7 @@ async fn the_follower_sees_the_forager_where_it_really_is() {
     );
 }
 
-#[tokio::test(flavor = "multi_thread")]
+#[tokio::test(start_paused = true)]
 async fn lossy_duplicating_reordering_corrupting_links_are_survived() {
     let sim = fleet(1, false).await;
     let impaired = LinkFaults {
@@ -215,12 +211,12 @@ async fn lossy_duplicating_reordering_corrupting_links_are_survived() {
         "duplicates and reordering were seen and dropped"
     );
     assert_eq!(drone.telemetry().borrow().link, LinkState::Up);
-    assert_eq!(phase(&sim, 0), Phase::Hovering);
+    assert_eq!(sim.phase(0), Phase::Hovering);
     drone.land().await.unwrap();
-    common::until(Duration::from_secs(10), || phase(&sim, 0) == Phase::Landed).await;
+    common::until(Duration::from_secs(10), || sim.phase(0) == Phase::Landed).await;
 }
 
-#[tokio::test(flavor = "multi_thread")]
+#[tokio::test(start_paused = true)]
 async fn a_cut_link_loses_and_regains_without_landing() {
     let sim = fleet(1, false).await;
     let drone = connect(&sim, 0).await;
@@ -235,21 +231,17 @@ async fn a_cut_link_loses_and_regains_without_landing() {
         .await
         .unwrap();
     tokio::time::sleep(Duration::from_millis(500)).await;
-    assert!(
-        phase(&sim, 0).airborne(),
-        "still flying: {:?}",
-        phase(&sim, 0)
-    );
+    assert!(sim.phase(0).airborne(), "still flying: {:?}", sim.phase(0));
 }
 
-#[tokio::test(flavor = "multi_thread")]
+#[tokio::test(start_paused = true)]
 async fn a_long_cut_lands_the_drone_and_the_driver_does_not_take_off_again() {
     let sim = fleet(1, false).await;
     let drone = connect(&sim, 0).await;
     airborne(&sim, &drone, 0).await;
     // Longer than the firmware's 2 s com-lost plus its 3 s hover.
     sim.cut_link(0, Duration::from_secs(8));
-    common::until(Duration::from_secs(12), || phase(&sim, 0) == Phase::Landed).await;
+    common::until(Duration::from_secs(12), || sim.phase(0) == Phase::Landed).await;
     let mut telemetry = drone.telemetry();
     let back = telemetry.wait_for(|t| t.link == LinkState::Up);
     tokio::time::timeout(Duration::from_secs(8), back)
@@ -258,13 +250,13 @@ async fn a_long_cut_lands_the_drone_and_the_driver_does_not_take_off_again() {
         .unwrap();
     tokio::time::sleep(Duration::from_secs(1)).await;
     assert_eq!(
-        phase(&sim, 0),
+        sim.phase(0),
         Phase::Landed,
         "no surprise take-off after the link came back"
     );
 }
 
-#[tokio::test(flavor = "multi_thread")]
+#[tokio::test(start_paused = true)]
 async fn a_reboot_is_noticed_and_the_handshake_runs_again() {
     let sim = fleet(1, false).await;
     let drone = connect(&sim, 0).await;
@@ -314,20 +306,20 @@ async fn a_video_stall_is_recovered_by_reconnecting() {
     .await;
 }
 
-#[tokio::test(flavor = "multi_thread")]
+#[tokio::test(start_paused = true)]
 async fn two_drones_flown_at_once() {
     let sim = fleet(2, false).await;
     let (a, b) = (connect(&sim, 0).await, connect(&sim, 1).await);
     a.takeoff().await.unwrap();
     b.takeoff().await.unwrap();
     common::until(Duration::from_secs(10), || {
-        phase(&sim, 0) == Phase::Hovering && phase(&sim, 1) == Phase::Hovering
+        sim.phase(0) == Phase::Hovering && sim.phase(1) == Phase::Hovering
     })
     .await;
     b.land().await.unwrap();
-    common::until(Duration::from_secs(10), || phase(&sim, 1) == Phase::Landed).await;
+    common::until(Duration::from_secs(10), || sim.phase(1) == Phase::Landed).await;
     assert_eq!(
-        phase(&sim, 0),
+        sim.phase(0),
         Phase::Hovering,
         "commands reach only the drone addressed"
     );

@@ -3,6 +3,13 @@
 //! control), one shared world stepped in real time, a video thread per drone that
 //! renders and encodes only while a client watches, fault injection and a
 //! ground-truth log.
+//!
+//! The world keeps tokio's time, as the driver does. In a runtime whose clock is
+//! paused (`#[tokio::test(start_paused = true)]`, or `tokio::time::pause`) the
+//! simulation and a driver in the same runtime then run in virtual time: the
+//! clock moves on only when every task waits (or by `tokio::time::advance`), so
+//! a flight lasts as long in simulated seconds however loaded the machine is.
+//! Only the video threads keep the wall clock for their pacing.
 
 use std::io::Write;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
@@ -26,6 +33,11 @@ use crate::faults::{Faults, FaultyLink};
 use crate::firmware::{Firmware, FirmwareConfig, Phase};
 use crate::render::{DroneLook, Environment, Imaging, Scene, render};
 use crate::rng::Rng;
+
+/// Now, on the world's clock (tokio's; see the module notes).
+fn clock_now() -> Instant {
+    tokio::time::Instant::now().into_std()
+}
 
 /// One simulated drone: where it listens and where it starts.
 #[derive(Debug, Clone, PartialEq)]
@@ -139,6 +151,8 @@ pub struct World {
     pub wind: [f64; 2],
     weather_rng: Rng,
     started: Instant,
+    /// The time of the last physics step.
+    now: Instant,
 }
 
 impl World {
@@ -175,7 +189,7 @@ fn lock(world: &Mutex<World>) -> MutexGuard<'_, World> {
 impl Simulator {
     /// Binds every drone's ports and starts the world.
     pub async fn start(config: SimConfig) -> std::io::Result<Self> {
-        let now = Instant::now();
+        let now = clock_now();
         let mut seeds = Rng::new(config.seed);
         let mut sockets = Vec::new();
         // Opened before anything runs: a log that cannot be written is an
@@ -240,6 +254,7 @@ impl Simulator {
             wind: [0.0; 2],
             weather_rng: seeds.fork(0xA1),
             started: now,
+            now,
         }));
         let stop = Arc::new(AtomicBool::new(false));
         let mut tasks = Vec::new();
@@ -297,20 +312,25 @@ impl Simulator {
         self.with_world(|w| w.drones[i].body)
     }
 
+    /// What drone `i`'s firmware is doing (on the ground, flying, landing...).
+    pub fn phase(&self, i: usize) -> Phase {
+        self.with_world(|w| w.drones[i].firmware.phase())
+    }
+
     pub fn set_faults(&self, i: usize, faults: Faults) {
         self.with_world(|w| w.drones[i].faults = faults);
     }
 
     /// Cuts drone `i`'s link (navdata, AT, video) for `duration`.
     pub fn cut_link(&self, i: usize, duration: Duration) {
-        self.with_world(|w| w.drones[i].cut_until = Some(Instant::now() + duration));
+        self.with_world(|w| w.drones[i].cut_until = Some(clock_now() + duration));
     }
 
     /// Power-cycles drone `i`'s firmware (the airframe drops if it was flying).
     pub fn reboot(&self, i: usize) {
         self.with_world(|w| {
             let d = &mut w.drones[i];
-            d.firmware.reboot(Instant::now());
+            d.firmware.reboot(clock_now());
             d.nav_peer = None;
         });
     }
@@ -324,18 +344,19 @@ async fn physics(
 ) {
     let mut tick = tokio::time::interval(Duration::from_millis(5));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-    let mut last = Instant::now();
+    let mut last = clock_now();
     let mut next_truth = 0.0;
     let mut outgoing = Vec::new();
     loop {
         tick.tick().await;
-        let now = Instant::now();
+        let now = clock_now();
         // Real time; a stall (a loaded machine) is absorbed in a few bounded steps.
         let dt = now.duration_since(last).as_secs_f64().min(0.05);
         last = now;
         {
             let mut w = lock(&world);
             let t = w.time(now);
+            w.now = now;
             let w = &mut *w;
             w.wind = w.weather.step(dt, &mut w.weather_rng);
             let wind = w.wind;
@@ -391,7 +412,7 @@ async fn physics(
 async fn serve_navdata(world: Arc<Mutex<World>>, i: usize, socket: Arc<UdpSocket>) {
     let mut buf = [0u8; 1500];
     while let Ok((_, from)) = socket.recv_from(&mut buf).await {
-        let now = Instant::now();
+        let now = clock_now();
         let mut w = lock(&world);
         let d = &mut w.drones[i];
         if !d.cut(now) {
@@ -405,7 +426,7 @@ async fn serve_navdata(world: Arc<Mutex<World>>, i: usize, socket: Arc<UdpSocket
 async fn serve_at(world: Arc<Mutex<World>>, i: usize, socket: UdpSocket) {
     let mut buf = [0u8; 4096];
     while let Ok((n, _)) = socket.recv_from(&mut buf).await {
-        let now = Instant::now();
+        let now = clock_now();
         let mut w = lock(&world);
         let d = &mut w.drones[i];
         let faults = d.faults.at;
@@ -430,7 +451,7 @@ async fn serve_video(
             let (stalled, cut) = {
                 let w = lock(&world);
                 let d = &w.drones[i];
-                (d.faults.video_stall, d.cut(Instant::now()))
+                (d.faults.video_stall, d.cut(clock_now()))
             };
             if stalled || cut {
                 continue;
@@ -485,7 +506,7 @@ fn video_thread(world: &Mutex<World>, i: usize, frames: &mpsc::Sender<Vec<u8>>, 
         }
         let (pose, others, t) = {
             let w = lock(world);
-            let t = w.time(Instant::now());
+            let t = w.time(w.now);
             let pose = Pose::front_camera(&w.drones[i].body);
             let others: Vec<DroneLook> = w
                 .drones
