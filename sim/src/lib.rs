@@ -9,7 +9,8 @@
 //! - [`encoder`]: libx264 through ffmpeg-next, framed as PaVE.
 //! - [`faults`]: seeded packet loss, duplication, reordering, delay.
 //! - [`server`]: the I/O shell, every drone on its own loopback address with the
-//!   real ports, stepped in real time.
+//!   real ports, stepped on tokio's clock (real time, or virtual time under a
+//!   paused runtime).
 //! - [`rng`]: a seeded random source, so every run is reproducible.
 //! - [`virtual_drone`]: the real client session flying the firmware in virtual
 //!   time, without sockets, for tests.

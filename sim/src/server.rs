@@ -1,6 +1,6 @@
 //! The simulator's I/O shell: every simulated drone on its own loopback address
 //! with the real ports (UDP 5554 navdata, UDP 5556 AT, TCP 5555 video, TCP 5559
-//! control), one shared world stepped in real time, a video thread per drone that
+//! control), one shared world stepped at 200 Hz, a video thread per drone that
 //! renders and encodes only while a client watches, fault injection and a
 //! ground-truth log.
 //!
