@@ -26,5 +26,9 @@ if cargo tree -e normal -p ardrone --no-default-features --locked | grep -E " (t
   exit 1
 fi
 cargo check -p ardrone --no-default-features --all-targets --locked
+echo "== the fuzz targets build (running them needs nightly: docs/fuzzing.md)" >&2
+# Outside the workspace, but sharing its target folder so that only the fuzzing
+# crates compile again; libfuzzer-sys builds its C++ with the clang installed above.
+CXX="${CXX:-clang++}" cargo check --manifest-path fuzz/Cargo.toml --bins --locked --target-dir target
 echo "== cargo test" >&2
 cargo test --workspace --locked
