@@ -477,24 +477,29 @@ async fn sigterm_mid_mission_lands_the_drones_and_keeps_the_report() {
 /// Keeps opening connections to `addr` until `stop`, holding the newest `n`
 /// open: half of them send nothing, the others half a request head (a
 /// "slowloris"). Returns how many it opened.
-fn flood(addr: String, n: usize, stop: Arc<std::sync::atomic::AtomicBool>) -> usize {
+/// Opens connections to `addr` until `stop`, holding the newest `n` (every other
+/// one with half a request head sent), counting them in `opened`.
+fn flood(
+    addr: String,
+    n: usize,
+    stop: Arc<std::sync::atomic::AtomicBool>,
+    opened: Arc<std::sync::atomic::AtomicUsize>,
+) {
     use std::io::Write;
+    use std::sync::atomic::Ordering::Relaxed;
     let mut held = std::collections::VecDeque::new();
-    let mut opened = 0;
-    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+    while !stop.load(Relaxed) {
         let Ok(mut stream) = std::net::TcpStream::connect(&addr) else {
             continue;
         };
-        if opened % 2 == 1 {
+        if opened.fetch_add(1, Relaxed) % 2 == 1 {
             let _ = stream.write_all(b"GET /v1/status HTTP/1.1\r\nHost: ");
         }
-        opened += 1;
         held.push_back(stream);
         if held.len() > n {
             held.pop_front();
         }
     }
-    opened
 }
 
 #[tokio::test(flavor = "multi_thread")]
@@ -511,15 +516,22 @@ async fn a_flood_of_idle_connections_neither_locks_out_land_nor_costs_the_record
     daemon.expect("READY=1", Duration::from_secs(20));
     mid_mission(&daemon).await;
     let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let opened = Arc::new(std::sync::atomic::AtomicUsize::new(0));
     let flooding = {
-        let (addr, stop) = (daemon.api.clone(), stop.clone());
-        std::thread::spawn(move || flood(addr, 700, stop))
+        let (addr, stop, opened) = (daemon.api.clone(), stop.clone(), opened.clone());
+        std::thread::spawn(move || flood(addr, 700, stop, opened))
     };
-    tokio::time::sleep(Duration::from_secs(2)).await;
+    // Land once the flood holds more connections than the daemon has files.
+    let count = || opened.load(std::sync::atomic::Ordering::Relaxed);
+    common::until_shown(
+        Duration::from_secs(60),
+        || count() > 700,
+        || format!("the flood opened only {}", count()),
+    )
+    .await;
     let landed = tokio::task::block_in_place(|| daemon.cli(&["land", "--json"], Some("s3cret")));
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
-    let opened = flooding.join().unwrap();
-    assert!(opened > 700, "the flood opened only {opened}");
+    flooding.join().unwrap();
     assert!(landed.status.success(), "{}", one_line_error(&landed));
     let status = until_status(&daemon, Duration::from_secs(40), |s| {
         s["mission_running"] == false
