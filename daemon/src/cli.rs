@@ -141,7 +141,6 @@ impl WindArgs {
     }
 }
 
-/// A number on the command line (checked further by the caller).
 /// `--pose INDEX=x,y,z,yaw` (public for the fuzz target).
 pub fn pose(text: &str) -> Result<(usize, sim::dynamics::Body), String> {
     crate::commands::parse_pose(text).map_err(|e| format!("{e:#}"))
@@ -175,6 +174,7 @@ fn picture_point(text: &str) -> Result<[f64; 2], String> {
     }
 }
 
+/// A number on the command line (checked further by the caller).
 fn number(text: &str, what: &str) -> Result<f64, String> {
     text.parse()
         .map_err(|_| format!("{text:?} is not a {what}"))

@@ -344,17 +344,16 @@ async fn physics(
 ) {
     let mut tick = tokio::time::interval(Duration::from_millis(5));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-    let mut last = clock_now();
     let mut next_truth = 0.0;
     let mut outgoing = Vec::new();
     loop {
         tick.tick().await;
         let now = clock_now();
-        // Real time; a stall (a loaded machine) is absorbed in a few bounded steps.
-        let dt = now.duration_since(last).as_secs_f64().min(0.05);
-        last = now;
         {
             let mut w = lock(&world);
+            // Since the last step; a stall (a loaded machine) is absorbed in a
+            // few bounded steps.
+            let dt = now.duration_since(w.now).as_secs_f64().min(0.05);
             let t = w.time(now);
             w.now = now;
             let w = &mut *w;

@@ -169,6 +169,7 @@ pub async fn run(
         dir: PathBuf::new(),
         report_errors: 0,
     };
+    let started = Instant::now();
     let mut report = ReportWriter::create(&spec.reports, summary)?;
     tracing::info!(mission = %spec.name, report = %report.dir().display(), "mission started");
     let video =
@@ -176,7 +177,8 @@ pub async fn run(
             Ok(video) => video,
             Err(e) => {
                 tracing::error!("no video decoder for {}: {e}", follower.name);
-                report.event(0.0, &RunEvent::MissionFailed { why: e.to_string() });
+                let t = started.elapsed().as_secs_f64();
+                report.event(t, &RunEvent::MissionFailed { why: e.to_string() });
                 report.finish(RunState::Failed);
                 progress.send_replace(Some(MissionStatus {
                     summary: report.summary().clone(),
@@ -191,7 +193,7 @@ pub async fn run(
         forager,
         follower,
         report,
-        started: Instant::now(),
+        started,
         video,
         progress,
         forager_home: [0.0; 2],
@@ -607,12 +609,12 @@ impl Run {
             apply(&self.forager.drone, step.forager).await;
             apply(&self.follower.drone, step.follower).await;
             self.note(
+                now,
                 live,
                 index,
                 crew.round.forager(),
                 crew.round.follower(),
-                nav_f.as_ref(),
-                nav_w.as_ref(),
+                [nav_f.as_ref(), nav_w.as_ref()],
             );
             if let Some(Ending::Landed(state)) = step.end {
                 return state;
@@ -644,32 +646,31 @@ impl Run {
         Err(why)
     }
 
-    /// Logs what changed this tick: telemetry rows, phase changes, the verdict.
+    /// Logs what changed this tick (at `t`, the run's seconds): telemetry rows,
+    /// phase changes, the verdict.
     fn note(
         &mut self,
+        t: f64,
         live: &mut RoundReport,
         index: usize,
         forager: &Forager,
         follower: &Follower,
-        nav_f: Option<&Navdata>,
-        nav_w: Option<&Navdata>,
+        [nav_f, nav_w]: [Option<&Navdata>; 2],
     ) {
         let phase_f = phase_name(forager.phase());
         let phase_w = format!("{:?}", follower.phase());
         if let Some(nav) = nav_f {
-            let t = self.t();
             self.report
                 .telemetry(t, index, &self.forager.name, &phase_f, nav);
         }
         if let Some(nav) = nav_w {
-            let t = self.t();
             self.report
                 .telemetry(t, index, &self.follower.name, &phase_w, nav);
         }
         let mut changed = false;
         if live.forager_phase != phase_f {
             self.report.event(
-                self.t(),
+                t,
                 &RunEvent::Phase {
                     drone: &self.forager.name,
                     phase: &phase_f,
@@ -680,7 +681,7 @@ impl Run {
         }
         if live.follower_phase != phase_w {
             self.report.event(
-                self.t(),
+                t,
                 &RunEvent::Phase {
                     drone: &self.follower.name,
                     phase: &phase_w,
@@ -697,7 +698,7 @@ impl Run {
             if let (None, Some(why)) = (noted.as_ref(), abort_name(abort)) {
                 tracing::warn!(drone = %member.name, "round {index}: {why}");
                 self.report.event(
-                    self.t(),
+                    t,
                     &RunEvent::Abort {
                         drone: &member.name,
                         why: &why,
@@ -707,7 +708,6 @@ impl Run {
                 changed = true;
             }
         }
-        let t = self.t();
         for (member, last) in [&self.forager, &self.follower]
             .into_iter()
             .zip(&mut self.links)
@@ -734,7 +734,7 @@ impl Run {
             live.correct = Some(r.pattern == live.sent);
             live.seconds_watched = Some(r.watched);
             self.report.event(
-                self.t(),
+                t,
                 &RunEvent::Recognized {
                     pattern: r.pattern,
                     confidence: r.confidence,
