@@ -416,9 +416,7 @@ async fn recording_writes_a_playable_mp4() {
         ..VideoOptions::default()
     };
     let video = VideoClient::connect(fake.addr.video_addr(), options).unwrap();
-    let dir = std::env::temp_dir().join(format!("mrocs-driver-rec-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let mp4 = dir.join("flight.mp4");
+    let mp4 = common::scratch("driver-rec", "flight.mp4");
     video.start_recording(mp4.clone()).await.unwrap();
     common::until(Duration::from_secs(5), || {
         video.stats().frames_received >= 30

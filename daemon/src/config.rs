@@ -954,6 +954,7 @@ rounds = [
             .unwrap_err()
             .to_string();
         assert!(missing.contains("nope.toml"), "{missing}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -21,11 +21,42 @@ pub fn fixture(name: &str) -> PathBuf {
 }
 
 /// `name` inside a scratch folder of this test process (created), so parallel and
-/// repeated runs never share files.
+/// repeated runs never share files. The folders live in Cargo's target folder, not
+/// in `/tmp`; a folder is kept after its run (to inspect a failure) until a later
+/// run of the same tag finds its process gone and removes it, so a suite run many
+/// times does not fill the disk with recordings.
 pub fn scratch(tag: &str, name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("mrocs-{tag}-{}", std::process::id()));
+    static PRUNED: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
+    let root = Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let mut pruned = PRUNED.lock().unwrap_or_else(|e| e.into_inner());
+    if !pruned.iter().any(|t| t == tag) {
+        prune_dead_runs(root, tag);
+        pruned.push(tag.to_owned());
+    }
+    let dir = root.join(format!("mrocs-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     dir.join(name)
+}
+
+/// Removes `mrocs-{tag}-{pid}` folders under `root` whose process no longer runs.
+fn prune_dead_runs(root: &Path, tag: &str) {
+    let prefix = format!("mrocs-{tag}-");
+    let Ok(entries) = std::fs::read_dir(root) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(pid) = name
+            .to_str()
+            .and_then(|n| n.strip_prefix(&prefix))
+            .and_then(|pid| pid.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = std::fs::remove_dir_all(entry.path());
+        }
+    }
 }
 
 /// The command's stdout, after asserting it succeeded (showing its stderr if not).

@@ -537,6 +537,7 @@ mod tests {
         // A second run in the same second gets its own folder.
         let again = ReportWriter::create(&root, summary("survey")).unwrap();
         assert_ne!(again.dir(), dir);
+        std::fs::remove_dir_all(&root).unwrap();
     }
 
     #[test]
@@ -548,6 +549,7 @@ mod tests {
         w.finish(RunState::Complete);
         assert!(w.summary().report_errors >= 1);
         assert_eq!(w.summary().state, RunState::Complete);
+        std::fs::remove_dir_all(&root).unwrap();
     }
 
     #[test]
@@ -568,5 +570,6 @@ mod tests {
             recover(&root.join("missing")).unwrap(),
             Recovered::default()
         );
+        std::fs::remove_dir_all(&root).unwrap();
     }
 }
