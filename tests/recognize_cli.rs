@@ -18,6 +18,10 @@ fn scratch(name: &str) -> PathBuf {
 
 /// A dance rendered at 320×180, encoded as the drone's H.264 and framed as PaVE.
 fn pave_video(dance: Dance, name: &str) -> PathBuf {
+    pave_video_of(&DanceSpec::simulation_like(dance, 21), name)
+}
+
+fn pave_video_of(spec: &DanceSpec, name: &str) -> PathBuf {
     let path = scratch(name);
     let config = EncoderConfig {
         width: 320,
@@ -27,7 +31,7 @@ fn pave_video(dance: Dance, name: &str) -> PathBuf {
     let mut encoder = VideoEncoder::new(config).unwrap();
     let mut bytes = Vec::new();
     let mut t = 0;
-    render_dance(&DanceSpec::simulation_like(dance, 21), 320, 180, |frame| {
+    render_dance(spec, 320, 180, |frame| {
         for f in encoder.encode(frame, t, false).unwrap() {
             f.encode(&mut bytes);
         }
@@ -35,6 +39,29 @@ fn pave_video(dance: Dance, name: &str) -> PathBuf {
     });
     std::fs::write(&path, bytes).unwrap();
     path
+}
+
+#[test]
+fn a_waggle_dance_is_read_as_its_place() {
+    let spec = DanceSpec {
+        waggle: Some(mission::waggle::Message {
+            bearing_deg: 120.0,
+            distance_m: 7.0,
+        }),
+        ..DanceSpec::simulation_like(Dance::Waggle, 21)
+    };
+    let video = pave_video_of(&spec, "waggle.pave");
+    let v = json(&mrocs(&["recognize", video.to_str().unwrap(), "--json"]));
+    assert_eq!(v["pattern"], "waggle", "{v}");
+    let w = &v["waggle"];
+    let bearing = w["bearing_deg"].as_f64().unwrap();
+    assert!((bearing - 120.0).abs() < 3.0, "{w}");
+    let protocol = mission::waggle::Protocol::default();
+    let distance = protocol.distance_for(w["run_seconds"].as_f64().unwrap());
+    assert!((distance - 7.0).abs() < 0.7, "{w}");
+    assert!(w["runs_seen"].as_u64().unwrap() >= 3, "{w}");
+    let line = common::stdout(&mrocs(&["recognize", video.to_str().unwrap()]));
+    assert!(line.contains("waggle") && line.contains("m away"), "{line}");
 }
 
 #[test]
@@ -110,6 +137,8 @@ fn eval_writes_its_tables_and_figures() {
         "eval",
         "--per-class",
         "1",
+        "--waggles",
+        "1",
         "--size",
         "160x90",
         "--split",
@@ -126,12 +155,22 @@ fn eval_writes_its_tables_and_figures() {
         "field",
         "paper sensitivity",
         "| circle |",
+        "| waggle |",
+        "Waggle dances:",
         "expected calibration error",
     ] {
         assert!(text.contains(needle), "{needle} missing from:\n{text}");
     }
     let trials = trials_of(&out_dir);
-    assert_eq!(trials.len(), 12, "4 classes × 3 conditions × 1");
+    assert_eq!(trials.len(), 15, "5 classes × 3 conditions × 1");
+    let waggles: Vec<_> = trials.iter().filter(|t| t["actual"] == "waggle").collect();
+    assert_eq!(waggles.len(), 3);
+    assert!(
+        waggles
+            .iter()
+            .all(|t| t["waggle"]["true_distance_m"].is_number()),
+        "each waggle carries its message"
+    );
     for f in [
         "results.md",
         "extent.png",

@@ -99,9 +99,18 @@ pub enum Command {
 
 #[derive(Debug, Args)]
 pub struct DemoArgs {
-    /// One pattern, or `all` (one round each).
-    #[arg(long, default_value = "all", value_parser = ["all", "triangle", "circle", "rectangle"])]
+    /// One pattern, or `all` (one round of each shape); `waggle` flies a waggle
+    /// dance naming a place.
+    #[arg(long, default_value = "all", value_parser = ["all", "triangle", "circle", "rectangle", "waggle"])]
     pub pattern: String,
+    /// The waggle dance's bearing, degrees clockwise from the follower's line of
+    /// sight to the forager (default: random).
+    #[arg(long, value_name = "DEG", value_parser = bearing)]
+    pub bearing: Option<f64>,
+    /// The waggle dance's distance from the dance, metres, 3 to 15 in the demo's
+    /// field (default: random, 8 to 15).
+    #[arg(long, value_name = "M", value_parser = demo_distance)]
+    pub distance: Option<f64>,
     /// Print one JSON summary instead of the human lines.
     #[arg(long)]
     pub json: bool,
@@ -120,6 +129,15 @@ pub struct DemoArgs {
     pub method: vision::Method,
     #[command(flatten)]
     pub wind: WindArgs,
+}
+
+fn demo_distance(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(d) if (3.0..=15.0).contains(&d) => Ok(d),
+        _ => Err(format!(
+            "{text:?}: a distance of 3 to 15 m (the simulated field's geofence)"
+        )),
+    }
 }
 
 /// The simulated weather.
@@ -256,6 +274,10 @@ pub struct EvalArgs {
     /// Sequences per class and condition (the paper flew 12).
     #[arg(long, default_value_t = 12, value_parser = clap::value_parser!(u16).range(1..=1000))]
     pub per_class: u16,
+    /// Waggle dances per condition, with random bearings and distances of 3 to
+    /// 30 m (0: none).
+    #[arg(long, default_value_t = 24, value_parser = clap::value_parser!(u16).range(0..=1000))]
+    pub waggles: u16,
     /// Rendered frame size, WIDTHxHEIGHT (default: 320x180 for the paper's
     /// conditions, the drone's 640x360 for the field).
     #[arg(long, value_parser = frame_size)]
@@ -269,7 +291,7 @@ pub struct EvalArgs {
     pub save_videos: Option<PathBuf>,
     /// Evaluate the labelled videos listed in DIR/manifest.json instead of
     /// rendering (e.g. videos made by another renderer, or your own flights).
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["condition", "size", "seed", "per_class"])]
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["condition", "size", "seed", "per_class", "waggles"])]
     pub videos: Option<PathBuf>,
     /// Run one method only (default: both, the robust one and the paper's).
     #[arg(long, value_enum)]

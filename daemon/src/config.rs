@@ -15,6 +15,7 @@ use ardrone::DroneAddr;
 use mission::plan::{FlightPlan, Plane, Shape};
 use mission::safety::SafetyPolicy;
 use mission::vocabulary::Vocabulary;
+use mission::waggle::Message;
 use serde::{Deserialize, Serialize};
 use vision::{Method, Pattern};
 
@@ -138,7 +139,7 @@ const MAX_DANCE_SPEED: f64 = 2.0;
 const MAX_DANCE_SIZE: f64 = 10.0;
 
 /// How the forager dances and where the follower watches from. The forager takes
-/// off facing the follower, `distance` metres in front of it.
+/// off facing the follower, `standoff` metres in front of it.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DanceConfig {
@@ -154,6 +155,9 @@ pub struct DanceConfig {
     pub rectangle: [f64; 2],
     /// The follower's hover height, metres.
     pub follower_altitude: f64,
+    /// How far in front of the follower the forager takes off (and dances),
+    /// metres: where a waggle dance's target is measured from.
+    pub standoff: f64,
 }
 
 impl Default for DanceConfig {
@@ -167,6 +171,7 @@ impl Default for DanceConfig {
             circle_radius: 0.8,
             rectangle: [2.0, 1.4],
             follower_altitude: 1.6,
+            standoff: 5.0,
         }
     }
 }
@@ -188,7 +193,8 @@ impl DanceConfig {
                 width: self.rectangle[0],
                 height: self.rectangle[1],
             },
-            Pattern::None => return None,
+            // A waggle dance needs its message: see `waggle_plan`.
+            Pattern::None | Pattern::Waggle => return None,
         };
         Some(FlightPlan {
             shape,
@@ -201,6 +207,27 @@ impl DanceConfig {
                 facing_yaw_deg: 180.0,
             },
         })
+    }
+}
+
+impl DanceConfig {
+    /// The forager's plan for a waggle dance saying `message`, centred like
+    /// [`DanceConfig::plan`]'s.
+    pub fn waggle_plan(&self, message: &Message, centre: [f64; 2]) -> FlightPlan {
+        FlightPlan {
+            shape: Shape::Waggle {
+                bearing_deg: message.bearing_deg,
+                distance_m: message.distance_m,
+            },
+            centre,
+            altitude: self.altitude,
+            speed: self.speed,
+            laps: 1,
+            vertex_hover: 0.0,
+            plane: Plane::Vertical {
+                facing_yaw_deg: 180.0,
+            },
+        }
     }
 }
 
@@ -273,12 +300,75 @@ pub struct MissionConfig {
     pub rounds: Vec<RoundConfig>,
 }
 
-/// One dance: the pattern flown and the message it carries.
+/// One dance: the pattern flown and the message it carries; or a waggle dance
+/// (`{ dance = "waggle", bearing = 40, distance = 12 }`, or `target = [x, y]` in
+/// the forager's frame: x towards the follower, y to the forager's right), whose
+/// message is a place.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct RoundConfig {
+    #[serde(alias = "dance")]
     pub pattern: Pattern,
+    #[serde(default)]
     pub message: String,
+    /// A waggle dance's bearing, degrees clockwise from the follower's line of
+    /// sight to the forager...
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bearing: Option<f64>,
+    /// ...and distance from the dance, metres.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distance: Option<f64>,
+    /// Or its target, metres in the forager's take-off frame.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target: Option<[f64; 2]>,
+}
+
+impl RoundConfig {
+    /// A shape's round.
+    pub fn shape(pattern: Pattern, message: &str) -> Self {
+        Self {
+            pattern,
+            message: message.to_owned(),
+            bearing: None,
+            distance: None,
+            target: None,
+        }
+    }
+
+    /// A waggle dance's round saying `message`.
+    pub fn waggle(message: Message) -> Self {
+        Self {
+            pattern: Pattern::Waggle,
+            message: String::new(),
+            bearing: Some(message.bearing_deg),
+            distance: Some(message.distance_m),
+            target: None,
+        }
+    }
+
+    /// What a waggle round says (`None` for a shape's, or one not yet valid).
+    pub fn place(&self) -> Option<Message> {
+        if self.pattern != Pattern::Waggle {
+            return None;
+        }
+        match (self.bearing, self.distance, self.target) {
+            (Some(bearing), Some(distance), None) => Some(Message {
+                bearing_deg: bearing.rem_euclid(360.0),
+                distance_m: distance,
+            }),
+            // The follower looks at the forager along the forager's -x (180°).
+            (None, None, Some(target)) => Some(Message::towards([0.0; 2], target, 180.0)),
+            _ => None,
+        }
+    }
+
+    /// The message as the report states it: a shape's meaning, or a place.
+    pub fn message(&self) -> String {
+        match self.place() {
+            Some(m) if self.message.trim().is_empty() => m.to_string(),
+            _ => self.message.clone(),
+        }
+    }
 }
 
 /// A configuration error, located.
@@ -468,8 +558,24 @@ impl Config {
                 if r.pattern == Pattern::None {
                     return Err(problem(
                         round("pattern"),
-                        "`none` cannot be danced: triangle, circle or rectangle",
+                        "`none` cannot be danced: triangle, circle, rectangle or waggle",
                     ));
+                }
+                if r.pattern == Pattern::Waggle {
+                    self.validate_waggle(r, &round)?;
+                    continue;
+                }
+                for (field, given) in [
+                    ("bearing", r.bearing.is_some()),
+                    ("distance", r.distance.is_some()),
+                    ("target", r.target.is_some()),
+                ] {
+                    if given {
+                        return Err(problem(
+                            round(field),
+                            format!("only a waggle dance carries a {field}"),
+                        ));
+                    }
                 }
                 if r.message.trim().is_empty() {
                     return Err(problem(round("message"), "a round needs a message"));
@@ -536,6 +642,91 @@ impl Config {
         Ok(())
     }
 
+    /// A waggle round names its place once (bearing and distance, or a target),
+    /// within the distances a dance can carry, and its dance fits under the
+    /// ceiling.
+    fn validate_waggle(
+        &self,
+        r: &RoundConfig,
+        round: &dyn Fn(&'static str) -> Vec<Key>,
+    ) -> Result<(), Problem> {
+        let place = match (r.bearing, r.distance, r.target) {
+            (Some(b), Some(_), None) if !b.is_finite() => {
+                return Err(problem(round("bearing"), "must be a number of degrees"));
+            }
+            (Some(_), Some(_), None) | (None, None, Some(_)) => r.place(),
+            (_, _, Some(_)) => {
+                return Err(problem(
+                    round("target"),
+                    "give a target, or a bearing and a distance, not both",
+                ));
+            }
+            (None, _, None) => {
+                return Err(problem(
+                    round("bearing"),
+                    "a waggle dance needs a bearing and a distance, or a target",
+                ));
+            }
+            (Some(_), None, None) => {
+                return Err(problem(
+                    round("distance"),
+                    "a waggle dance needs a distance with its bearing",
+                ));
+            }
+        };
+        let Some(place) = place else {
+            return Err(problem(round("target"), "not a place"));
+        };
+        // A place given as a target is wrong in the target; else in the distance.
+        let place_field = if r.target.is_some() {
+            "target"
+        } else {
+            "distance"
+        };
+        let range = mission::waggle::DISTANCES;
+        if !range.contains(&place.distance_m) {
+            return Err(problem(
+                round(place_field),
+                format!(
+                    "{:.1} m is out of a dance's range ({} to {} m)",
+                    place.distance_m,
+                    range.start(),
+                    range.end()
+                ),
+            ));
+        }
+        // The follower must be allowed to fly there.
+        let at = place.target([self.dance.standoff, 0.0], 0.0);
+        let fenced_out = self
+            .safety
+            .geofence
+            .is_some_and(|fence| !fence.contains([at[0], at[1], self.dance.follower_altitude]));
+        if fenced_out {
+            return Err(problem(
+                round(place_field),
+                format!(
+                    "the place ({:.1}, {:.1}) m from the follower lies outside the geofence",
+                    at[0], at[1]
+                ),
+            ));
+        }
+        let plan = self.dance.waggle_plan(&place, [0.0; 2]);
+        if let Err(e) = plan.validate() {
+            return Err(problem(round("pattern"), format!("the waggle dance: {e}")));
+        }
+        if plan.highest() >= self.safety.ceiling {
+            return Err(problem(
+                vec![name("dance"), name("altitude")],
+                format!(
+                    "the waggle dance reaches {:.2} m, above the safety ceiling ({} m)",
+                    plan.highest(),
+                    self.safety.ceiling
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     fn validate_dance(&self) -> Result<(), Problem> {
         let d = &self.dance;
         let dance = |field| vec![name("dance"), name(field)];
@@ -580,6 +771,9 @@ impl Config {
                     ),
                 ));
             }
+        }
+        if !(d.standoff >= 1.0 && d.standoff <= 30.0) {
+            return Err(problem(dance("standoff"), "must be 1 to 30 m"));
         }
         if !(self.dance.follower_altitude >= 0.5
             && self.dance.follower_altitude < self.safety.ceiling)
@@ -675,7 +869,13 @@ impl MissionConfig {
 
     /// What the follower will read each pattern as.
     pub fn vocabulary(&self) -> Vocabulary {
-        Vocabulary::new(self.rounds.iter().map(|r| (r.pattern, r.message.clone())))
+        // A waggle dance's message is its place, read from the dance itself.
+        Vocabulary::new(
+            self.rounds
+                .iter()
+                .filter(|r| r.pattern != Pattern::Waggle)
+                .map(|r| (r.pattern, r.message.clone())),
+        )
     }
 }
 
@@ -826,6 +1026,76 @@ rounds = [
     }
 
     #[test]
+    fn waggle_rounds_name_a_place_once() {
+        let with = |round: &str| {
+            GOOD.replace(
+                "{ pattern = \"circle\", message = \"area clear\" },",
+                &format!("{{ pattern = \"circle\", message = \"area clear\" }},\n  {round},"),
+            )
+        };
+        let c = Config::parse(
+            &with("{ dance = \"waggle\", bearing = 400, distance = 12 }"),
+            Path::new("f.toml"),
+        )
+        .unwrap();
+        let survey = &c.missions["survey"];
+        let place = survey.rounds[2].place().unwrap();
+        assert_eq!((place.bearing_deg, place.distance_m), (40.0, 12.0));
+        assert!(
+            survey.rounds[2].message().contains("40°"),
+            "{}",
+            survey.rounds[2].message()
+        );
+        assert_eq!(survey.vocabulary().message(Pattern::Waggle), None);
+        // A target 10 m behind the forager, seen from the follower: straight on.
+        let c = Config::parse(
+            &with("{ dance = \"waggle\", target = [-10.0, 0.0] }"),
+            Path::new("f.toml"),
+        )
+        .unwrap();
+        let place = c.missions["survey"].rounds[2].place().unwrap();
+        assert!(place.bearing_deg.abs() < 1e-9 && (place.distance_m - 10.0).abs() < 1e-9);
+        for (round, needle) in [
+            (
+                "{ dance = \"waggle\", bearing = 40 }",
+                "rounds[2].distance: a waggle dance needs a distance",
+            ),
+            (
+                "{ dance = \"waggle\", distance = 4 }",
+                "rounds[2].bearing: a waggle dance needs a bearing",
+            ),
+            (
+                "{ dance = \"waggle\", bearing = 1, distance = 4, target = [1.0, 2.0] }",
+                "not both",
+            ),
+            (
+                "{ dance = \"waggle\", bearing = 1, distance = 400 }",
+                "400.0 m is out of a dance's range",
+            ),
+            (
+                "{ dance = \"waggle\", target = [0.1, 0.0] }",
+                "rounds[2].target: 0.1 m is out",
+            ),
+            (
+                "{ pattern = \"rectangle\", message = \"x\", bearing = 3 }",
+                "only a waggle dance carries a bearing",
+            ),
+        ] {
+            let e = err(&with(round));
+            assert!(e.contains(needle), "{round}: {e}");
+        }
+        let fenced = format!(
+            "{}\n[safety]\ngeofence = {{ min = [-6.0, -6.0, 0.0], max = [6.0, 6.0, 3.0] }}\n",
+            with("{ dance = \"waggle\", bearing = 0, distance = 12 }")
+        );
+        let e = err(&fenced);
+        assert!(
+            e.contains("(17.0, 0.0) m from the follower lies outside the geofence"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn there_is_no_default_drone() {
         let c = Config::parse("", Path::new("f.toml")).unwrap();
         assert!(c.drones.is_empty() && c.missions.is_empty());
@@ -885,10 +1155,7 @@ rounds = [
                         .map(|(i, (patterns, word))| {
                             let rounds = patterns
                                 .into_iter()
-                                .map(|p| RoundConfig {
-                                    pattern: p,
-                                    message: format!("{p}: {word}"),
-                                })
+                                .map(|p| RoundConfig::shape(p, &format!("{p}: {word}")))
                                 .collect();
                             let mission = MissionConfig {
                                 forager: (foragers > 1).then(|| "forager0".to_owned()),

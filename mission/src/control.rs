@@ -53,6 +53,11 @@ pub struct Gains {
     /// vertically (gaz: 1 / control_vz_max).
     pub feed_forward: f64,
     pub vertical_feed_forward: f64,
+    /// PCMD per m/s² of set-point acceleration, horizontally: the tilt that
+    /// gives it (about 10 m/s² per radian in the tum_ardrone model, over the
+    /// 12° limit); and vertically, the climb-rate lag (0.7 s) it must lead.
+    pub acceleration_feed_forward: f64,
+    pub vertical_lead: f64,
 }
 
 impl Default for Gains {
@@ -63,9 +68,14 @@ impl Default for Gains {
             yaw: Pid::new(1.0, 0.0, 0.0, 0.0),
             feed_forward: 0.28,
             vertical_feed_forward: 1.4,
+            acceleration_feed_forward: 1.0 / (10.15 * DEFAULT_TILT),
+            vertical_lead: 0.7,
         }
     }
 }
+
+/// The firmware's default tilt limit, radians (12°).
+const DEFAULT_TILT: f64 = 0.2094;
 
 /// Position and heading control for one drone.
 #[derive(Debug, Clone)]
@@ -98,10 +108,16 @@ impl Controller {
     pub fn command(&mut self, pose: &Pose, target: &SetPoint, heading: f64, dt: f64) -> Pcmd {
         let e: [f64; 3] = std::array::from_fn(|i| target.position[i] - pose.position[i]);
         let de: [f64; 3] = std::array::from_fn(|i| target.velocity[i] - pose.velocity[i]);
-        let ux = self.x.update(e[0], de[0], dt) + self.gains.feed_forward * target.velocity[0];
-        let uy = self.y.update(e[1], de[1], dt) + self.gains.feed_forward * target.velocity[1];
-        let uz =
-            self.z.update(e[2], de[2], dt) + self.gains.vertical_feed_forward * target.velocity[2];
+        let g = &self.gains;
+        let (v, a) = (target.velocity, target.acceleration);
+        let ux = self.x.update(e[0], de[0], dt)
+            + g.feed_forward * v[0]
+            + g.acceleration_feed_forward * a[0];
+        let uy = self.y.update(e[1], de[1], dt)
+            + g.feed_forward * v[1]
+            + g.acceleration_feed_forward * a[1];
+        let uz = self.z.update(e[2], de[2], dt)
+            + g.vertical_feed_forward * (v[2] + g.vertical_lead * a[2]);
         let uyaw = self.yaw.update(wrap(heading - pose.yaw), 0.0, dt);
         // World (north, east) to body (forward, right).
         let (s, c) = pose.yaw.sin_cos();
@@ -197,6 +213,7 @@ mod tests {
         let target = SetPoint {
             position: [1.0, 0.0, 1.0],
             velocity: [0.0; 3],
+            acceleration: [0.0; 3],
         };
         // Facing north, a target to the north: pitch forward (negative), no roll.
         let north = c.command(

@@ -11,6 +11,7 @@ use crate::forager::{Abort, Command};
 use crate::plan::SetPoint;
 use crate::safety::{SafetyPolicy, Verdict};
 use crate::vocabulary::Vocabulary;
+use crate::waggle::{Message, Protocol};
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct FollowerConfig {
@@ -40,6 +41,40 @@ pub struct FollowerConfig {
     pub settle_time: f64,
     /// Heading from the magnetometer rather than psi (see `ForagerConfig`).
     pub magnetometer: bool,
+    /// Where a waggle dance's place is measured from, to fly there; `None`: a
+    /// waggle is reported and the follower lands where it watched.
+    pub recruitment: Option<Recruitment>,
+}
+
+/// What the follower needs to fly to the place a waggle dance names.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Recruitment {
+    /// The dance's centre, metres in the follower's take-off frame.
+    pub dance_at: [f64; 2],
+    /// The follower's line of sight to the dance, degrees clockwise from its
+    /// heading at take-off.
+    pub line_of_sight_deg: f64,
+    pub protocol: Protocol,
+    /// Speed on the way there, m/s.
+    pub speed: f64,
+    /// Runs a reading must have averaged before the follower acts on it.
+    pub min_runs: usize,
+    /// The longest the flight there may take, seconds.
+    pub timeout: f64,
+}
+
+impl Recruitment {
+    /// Facing the dance `standoff` metres straight ahead.
+    pub fn ahead(standoff: f64) -> Self {
+        Self {
+            dance_at: [standoff, 0.0],
+            line_of_sight_deg: 0.0,
+            protocol: Protocol::default(),
+            speed: 1.0,
+            min_runs: 3,
+            timeout: 90.0,
+        }
+    }
 }
 
 impl Default for FollowerConfig {
@@ -62,6 +97,7 @@ impl Default for FollowerConfig {
             settle_distance: 0.25,
             settle_time: 1.0,
             magnetometer: false,
+            recruitment: None,
         }
     }
 }
@@ -74,6 +110,8 @@ pub enum FollowerPhase {
     Settling,
     /// Hovering still while the recogniser watches.
     Watching,
+    /// Flying to the place a waggle dance named, and settling over it.
+    Recruiting,
     Landing,
     Landed,
 }
@@ -87,6 +125,36 @@ pub struct Report {
     pub message: Option<String>,
     /// Seconds spent watching.
     pub watched: f64,
+    /// A waggle dance's reading, and where the follower flew.
+    pub waggle: Option<Decoded>,
+}
+
+/// A waggle dance as the follower read it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Decoded {
+    pub message: Message,
+    pub runs_seen: usize,
+    /// The place, metres in the follower's take-off frame (where it flies, if
+    /// recruited).
+    pub target: [f64; 2],
+}
+
+/// The verdict the follower concludes on.
+#[derive(Debug, Clone, Copy)]
+struct Conclusion<'a> {
+    pattern: Pattern,
+    confidence: f64,
+    waggle: Option<&'a vision::waggle::Reading>,
+}
+
+impl<'a> Conclusion<'a> {
+    fn of(o: &'a Outcome) -> Self {
+        Self {
+            pattern: o.pattern,
+            confidence: o.confidence,
+            waggle: o.waggle.as_ref().filter(|_| o.pattern == Pattern::Waggle),
+        }
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -101,6 +169,8 @@ pub struct Follower {
     last: Option<(Pattern, f64)>,
     report: Option<Report>,
     abort: Option<Abort>,
+    /// Where the flight to a waggle's place began.
+    outbound: Option<[f64; 3]>,
 }
 
 impl Follower {
@@ -115,6 +185,7 @@ impl Follower {
             last: None,
             report: None,
             abort: None,
+            outbound: None,
         }
     }
 
@@ -183,16 +254,107 @@ impl Follower {
         self.steering.retarget();
     }
 
-    fn conclude(&mut self, now: f64, pattern: Pattern, confidence: f64, out: &mut Vec<Command>) {
-        let message = self.config.vocabulary.message(pattern).map(str::to_owned);
+    fn conclude(&mut self, now: f64, outcome: Conclusion<'_>, out: &mut Vec<Command>) {
+        let (pattern, confidence) = (outcome.pattern, outcome.confidence);
+        let decoded = self.decode(outcome.waggle);
+        let message = match &decoded {
+            Some(d) => Some(d.message.to_string()),
+            None => self.config.vocabulary.message(pattern).map(str::to_owned),
+        };
+        let recruited = decoded.is_some() && self.config.recruitment.is_some();
         self.report = Some(Report {
             pattern,
             confidence,
             message,
             watched: now - self.phase_since,
+            waggle: decoded,
         });
-        self.enter(FollowerPhase::Landing, now);
-        out.push(Command::Land);
+        if recruited {
+            self.outbound = Some(self.position());
+            self.enter(FollowerPhase::Recruiting, now);
+        } else {
+            self.enter(FollowerPhase::Landing, now);
+            out.push(Command::Land);
+        }
+    }
+
+    /// A waggle reading as a place in the follower's frame.
+    fn decode(&self, reading: Option<&vision::waggle::Reading>) -> Option<Decoded> {
+        let reading = reading?;
+        let recruitment = self.config.recruitment.unwrap_or(Recruitment::ahead(0.0));
+        let message = Message {
+            bearing_deg: reading.bearing_deg,
+            distance_m: recruitment.protocol.distance_for(reading.run_seconds),
+        };
+        Some(Decoded {
+            target: message.target(recruitment.dance_at, recruitment.line_of_sight_deg),
+            message,
+            runs_seen: reading.runs_seen,
+        })
+    }
+
+    /// Whether `o` is ready to be counted: a waggle once it has averaged enough
+    /// runs (an early reading's period rests on one gap).
+    fn countable(&self, o: &Outcome) -> bool {
+        if o.pattern == Pattern::None || o.confidence < self.config.min_confidence {
+            return false;
+        }
+        match (o.pattern, &o.waggle) {
+            (Pattern::Waggle, Some(r)) => {
+                r.runs_seen >= self.config.recruitment.map_or(2, |rc| rc.min_runs)
+            }
+            (Pattern::Waggle, None) => false,
+            _ => true,
+        }
+    }
+
+    /// Flies straight to the waggle's place at the watching height and settles
+    /// over it; whether it has.
+    fn recruit(&mut self, now: f64, in_phase: f64, fresh: bool, out: &mut Vec<Command>) -> bool {
+        let (Some(recruitment), Some(from), Some(target)) = (
+            self.config.recruitment,
+            self.outbound,
+            self.report
+                .as_ref()
+                .and_then(|r| r.waggle.as_ref())
+                .map(|d| d.target),
+        ) else {
+            return true;
+        };
+        let to = [target[0], target[1], self.config.standoff[2]];
+        let leg: [f64; 3] = std::array::from_fn(|i| to[i] - from[i]);
+        let length = leg.iter().map(|d| d * d).sum::<f64>().sqrt().max(1e-6);
+        let along = (in_phase * recruitment.speed).min(length);
+        let moving = along < length;
+        let target = SetPoint {
+            position: std::array::from_fn(|i| from[i] + leg[i] * along / length),
+            velocity: std::array::from_fn(|i| {
+                if moving {
+                    leg[i] / length * recruitment.speed
+                } else {
+                    0.0
+                }
+            }),
+            acceleration: [0.0; 3],
+        };
+        !moving && self.steer_to(now, &target, fresh, out)
+    }
+
+    /// Steers towards `target` facing the dance (commands on fresh navdata);
+    /// whether it has settled there.
+    fn steer_to(
+        &mut self,
+        now: f64,
+        target: &SetPoint,
+        fresh: bool,
+        out: &mut Vec<Command>,
+    ) -> bool {
+        let heading = self.config.heading_deg.to_radians();
+        let (command, settled) =
+            self.steering
+                .steer(now, &self.seen.estimate.pose(), target, heading, fresh);
+        out.extend(command.map(Command::Move));
+        settled
     }
 
     /// Advances to `now`; `navdata` arrived since the last tick, `outcome` is the
@@ -215,7 +377,7 @@ impl Follower {
         }
         let airborne = matches!(
             self.phase,
-            FollowerPhase::Settling | FollowerPhase::Watching
+            FollowerPhase::Settling | FollowerPhase::Watching | FollowerPhase::Recruiting
         );
         if airborne {
             match self.config.safety.assess(
@@ -270,15 +432,14 @@ impl Follower {
                 self.hold(now, navdata.is_some(), &mut out);
                 if let Some(o) = outcome.filter(|_| in_phase >= self.config.min_watch) {
                     self.last = Some((o.pattern, o.confidence));
-                    let counts =
-                        o.pattern != Pattern::None && o.confidence >= self.config.min_confidence;
+                    let counts = self.countable(o);
                     self.streak = match (counts, self.streak) {
                         (true, (p, n)) if p == o.pattern => (p, n + 1),
                         (true, _) => (o.pattern, 1),
                         (false, _) => (Pattern::None, 0),
                     };
                     if self.streak.1 >= self.config.confirmations {
-                        self.conclude(now, o.pattern, o.confidence, &mut out);
+                        self.conclude(now, Conclusion::of(o), &mut out);
                         return out;
                     }
                 }
@@ -291,7 +452,26 @@ impl Follower {
                         Some((_, c)) => 1.0 - c,
                         None => 0.0,
                     };
-                    self.conclude(now, Pattern::None, confidence, &mut out);
+                    let none = Conclusion {
+                        pattern: Pattern::None,
+                        confidence,
+                        waggle: None,
+                    };
+                    self.conclude(now, none, &mut out);
+                }
+            }
+            FollowerPhase::Recruiting => {
+                if self.recruit(now, in_phase, navdata.is_some(), &mut out) {
+                    self.enter(FollowerPhase::Landing, now);
+                    out.push(Command::Land);
+                } else if self
+                    .config
+                    .recruitment
+                    .is_some_and(|r| in_phase > r.timeout)
+                {
+                    self.abort = Some(Abort::Timeout("flying to the waggle's place"));
+                    self.enter(FollowerPhase::Landing, now);
+                    out.push(Command::Land);
                 }
             }
             FollowerPhase::Landing => {
@@ -313,13 +493,9 @@ impl Follower {
         let target = SetPoint {
             position: self.config.standoff,
             velocity: [0.0; 3],
+            acceleration: [0.0; 3],
         };
-        let heading = self.config.heading_deg.to_radians();
-        let (command, settled) =
-            self.steering
-                .steer(now, &self.seen.estimate.pose(), &target, heading, fresh);
-        out.extend(command.map(Command::Move));
-        settled
+        self.steer_to(now, &target, fresh, out)
     }
 }
 

@@ -236,6 +236,7 @@ impl Forager {
                 let start = SetPoint {
                     position: self.trajectory.start(),
                     velocity: [0.0; 3],
+                    acceleration: [0.0; 3],
                 };
                 if self.steer(now, &start, navdata.is_some(), &mut out) {
                     self.danced = 0.0;
@@ -268,6 +269,7 @@ impl Forager {
                 let start = SetPoint {
                     position: self.trajectory.start(),
                     velocity: [0.0; 3],
+                    acceleration: [0.0; 3],
                 };
                 if self.steer(now, &start, navdata.is_some(), &mut out)
                     || in_phase > self.config.positioning_timeout

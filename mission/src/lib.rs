@@ -8,7 +8,8 @@
 //! - [`forager`]: the dancer's state machine, with a timeout on every step;
 //! - [`follower`]: the watcher's state machine: stand-off hover, recognition,
 //!   the decoded message;
-//! - [`vocabulary`]: what each pattern means.
+//! - [`vocabulary`]: what each pattern means;
+//! - [`waggle`]: the waggle dance, a message that carries a place.
 
 pub mod control;
 pub mod estimate;
@@ -17,3 +18,4 @@ pub mod forager;
 pub mod plan;
 pub mod safety;
 pub mod vocabulary;
+pub mod waggle;

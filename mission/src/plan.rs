@@ -24,6 +24,11 @@ pub enum Shape {
     Square {
         side: f64,
     },
+    /// The waggle dance of [`crate::waggle`], with the protocol's defaults.
+    Waggle {
+        bearing_deg: f64,
+        distance_m: f64,
+    },
 }
 
 /// The plane the pattern is flown in.
@@ -69,20 +74,27 @@ pub enum PlanError {
     NotPositive(&'static str),
     #[error("altitude {0} m leaves the pattern below 0.5 m")]
     TooLow(String),
+    #[error("{0} {1} is out of range")]
+    OutOfRange(&'static str, String),
 }
 
 /// Where to be, and how fast to be going, at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SetPoint {
     pub position: [f64; 3],
-    /// Feed-forward velocity, m/s.
+    /// Feed-forward velocity, m/s...
     pub velocity: [f64; 3],
+    /// ...and acceleration, m/s² (a waggle's quick swings need it; straight
+    /// legs have none).
+    pub acceleration: [f64; 3],
 }
 
 /// A timed path: hold or move segments.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trajectory {
     segments: Vec<Segment>,
+    /// For a finely sampled path, the step its acceleration is taken over.
+    smooth: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -123,6 +135,17 @@ impl FlightPlan {
                 positive(width, "width")?;
                 positive(height, "height")?;
             }
+            Shape::Waggle {
+                bearing_deg,
+                distance_m,
+            } => {
+                if !bearing_deg.is_finite() {
+                    return Err(PlanError::NotPositive("bearing"));
+                }
+                if !crate::waggle::DISTANCES.contains(&distance_m) {
+                    return Err(PlanError::OutOfRange("distance", distance_m.to_string()));
+                }
+            }
         }
         if self.laps == 0 {
             return Err(PlanError::NotPositive("laps"));
@@ -156,7 +179,30 @@ impl FlightPlan {
             Shape::Triangle { side } => side / 3f64.sqrt(),
             Shape::Square { side } => side / 2.0,
             Shape::Rectangle { height, .. } => height / 2.0,
+            // Its own path's highest (or lowest) point, for its bearing.
+            Shape::Waggle { .. } => self.outline().iter().fold(0.0, |m, p| m.max(p[1].abs())),
         }
+    }
+
+    /// A waggle dance's message and the times its path is sampled at.
+    fn waggle(&self) -> Option<(crate::waggle::Message, Vec<f64>)> {
+        let Shape::Waggle {
+            bearing_deg,
+            distance_m,
+        } = self.shape
+        else {
+            return None;
+        };
+        let message = crate::waggle::Message {
+            bearing_deg,
+            distance_m,
+        };
+        let duration = crate::waggle::Protocol::default().duration(&message);
+        let steps = (duration / WAGGLE_STEP).ceil() as usize;
+        let times = (0..=steps)
+            .map(|i| (i as f64 * WAGGLE_STEP).min(duration))
+            .collect();
+        Some((message, times))
     }
 
     /// The outline in the plane (u across, v up or north), starting at a vertex.
@@ -181,6 +227,16 @@ impl FlightPlan {
             }
             Shape::Square { side } => rectangle(side, side),
             Shape::Rectangle { width, height } => rectangle(width, height),
+            Shape::Waggle { .. } => {
+                let protocol = crate::waggle::Protocol::default();
+                match self.waggle() {
+                    Some((message, times)) => times
+                        .into_iter()
+                        .map(|t| protocol.position(&message, t))
+                        .collect(),
+                    None => Vec::new(),
+                }
+            }
         }
     }
 
@@ -201,8 +257,30 @@ impl FlightPlan {
     }
 
     /// The whole timed path: from the first vertex around `laps` times, back to it.
+    /// A waggle dance is timed by its protocol (its timing is its message): its
+    /// path sampled every 0.1 s, flown point to point.
     pub fn trajectory(&self) -> Trajectory {
         let corners = self.vertices();
+        if let Some((_, times)) = self.waggle() {
+            let mut segments: Vec<Segment> = corners
+                .windows(2)
+                .zip(times.windows(2))
+                .map(|(p, t)| Segment::Move {
+                    from: p[0],
+                    to: p[1],
+                    seconds: t[1] - t[0],
+                })
+                .filter(|s| s.seconds() > 0.0)
+                .collect();
+            segments.push(Segment::Hold {
+                at: corners[0],
+                seconds: 0.5,
+            });
+            return Trajectory {
+                segments,
+                smooth: Some(WAGGLE_STEP),
+            };
+        }
         let sharp = !matches!(self.shape, Shape::Circle { .. });
         let mut segments = Vec::new();
         for _ in 0..self.laps {
@@ -225,9 +303,15 @@ impl FlightPlan {
             at: corners[0],
             seconds: self.vertex_hover.max(0.5),
         });
-        Trajectory { segments }
+        Trajectory {
+            segments,
+            smooth: None,
+        }
     }
 }
+
+/// How finely a waggle dance's path is sampled for the controller, seconds.
+const WAGGLE_STEP: f64 = 0.1;
 
 fn rectangle(width: f64, height: f64) -> Vec<[f64; 2]> {
     let (w, h) = (width / 2.0, height / 2.0);
@@ -249,35 +333,47 @@ impl Trajectory {
 
     /// The set-point `t` seconds in (held at the end after the path is done).
     pub fn at(&self, t: f64) -> SetPoint {
+        let (position, velocity) = self.position_and_velocity(t);
+        // A finely sampled path (a waggle) carries its acceleration, from the
+        // velocities a step either side; a polygon's corners would make that
+        // an impulse, so straight legs carry none.
+        let acceleration = match self.smooth {
+            Some(h) => {
+                let (before, after) = (
+                    self.position_and_velocity(t - h).1,
+                    self.position_and_velocity(t + h).1,
+                );
+                std::array::from_fn(|i| (after[i] - before[i]) / (2.0 * h))
+            }
+            None => [0.0; 3],
+        };
+        SetPoint {
+            position,
+            velocity,
+            acceleration,
+        }
+    }
+
+    fn position_and_velocity(&self, t: f64) -> ([f64; 3], [f64; 3]) {
         let mut rest = t.max(0.0);
         for s in &self.segments {
             if rest <= s.seconds() {
                 return match *s {
-                    Segment::Hold { at, .. } => SetPoint {
-                        position: at,
-                        velocity: [0.0; 3],
-                    },
+                    Segment::Hold { at, .. } => (at, [0.0; 3]),
                     Segment::Move { from, to, seconds } => {
                         let k = rest / seconds;
-                        let v = std::array::from_fn(|i| (to[i] - from[i]) / seconds);
-                        SetPoint {
-                            position: std::array::from_fn(|i| from[i] + (to[i] - from[i]) * k),
-                            velocity: v,
-                        }
+                        (
+                            std::array::from_fn(|i| from[i] + (to[i] - from[i]) * k),
+                            std::array::from_fn(|i| (to[i] - from[i]) / seconds),
+                        )
                     }
                 };
             }
             rest -= s.seconds();
         }
         match self.segments.last() {
-            Some(Segment::Hold { at, .. }) | Some(Segment::Move { to: at, .. }) => SetPoint {
-                position: *at,
-                velocity: [0.0; 3],
-            },
-            None => SetPoint {
-                position: [0.0; 3],
-                velocity: [0.0; 3],
-            },
+            Some(Segment::Hold { at, .. }) | Some(Segment::Move { to: at, .. }) => (*at, [0.0; 3]),
+            None => ([0.0; 3], [0.0; 3]),
         }
     }
 

@@ -13,10 +13,21 @@ use mission::control::{Controller, Gains};
 use mission::plan::{FlightPlan, SetPoint, Shape};
 use sim::dynamics::Weather;
 
-/// Flies `plan` and returns the RMS and maximum distance of the true path from the
-/// plan, and the plan's worst coverage: the largest distance from a point of the
-/// plan to the nearest point flown (so staying put cannot score well).
-fn fly(plan: &FlightPlan, weather: Weather) -> (f64, f64, f64) {
+/// A flight against its plan.
+struct Flight {
+    /// RMS and maximum distance of the true path from the plan...
+    rms: f64,
+    max: f64,
+    /// ...and the plan's worst coverage: the largest distance from a point of the
+    /// plan to the nearest point flown (so staying put cannot score well).
+    coverage: f64,
+    /// The true positions while flying the plan, one per navdata packet, with
+    /// seconds since the plan began.
+    flown: Vec<(f64, [f64; 3])>,
+}
+
+/// Flies `plan` and scores the flight.
+fn fly(plan: &FlightPlan, weather: Weather) -> Flight {
     plan.validate().unwrap();
     let mut rig = Rig::new();
     rig.weather = weather;
@@ -34,6 +45,7 @@ fn fly(plan: &FlightPlan, weather: Weather) -> (f64, f64, f64) {
     let start = SetPoint {
         position: trajectory.start(),
         velocity: [0.0; 3],
+        acceleration: [0.0; 3],
     };
     let mut settled_since = None;
     rig.run_until(20.0, |r| {
@@ -68,7 +80,7 @@ fn fly(plan: &FlightPlan, weather: Weather) -> (f64, f64, f64) {
             rig.session
                 .set_pcmd(controller.command(&pose, &target, 0.0, dt));
             errors.push(trajectory.distance_to_path(rig.body.position));
-            flown.push(rig.body.position);
+            flown.push((rig.t() - begin, rig.body.position));
         }
     }
     rig.session.land();
@@ -80,11 +92,16 @@ fn fly(plan: &FlightPlan, weather: Weather) -> (f64, f64, f64) {
             let p = trajectory.at(k as f64 / 4.0).position;
             flown
                 .iter()
-                .map(|q| (0..3).map(|i| (p[i] - q[i]).powi(2)).sum::<f64>().sqrt())
+                .map(|(_, q)| (0..3).map(|i| (p[i] - q[i]).powi(2)).sum::<f64>().sqrt())
                 .fold(f64::INFINITY, f64::min)
         })
         .fold(0.0, f64::max);
-    (rms, max, coverage)
+    Flight {
+        rms,
+        max,
+        coverage,
+        flown,
+    }
 }
 
 const SHAPES: [Shape; 4] = [
@@ -102,7 +119,9 @@ const SHAPES: [Shape; 4] = [
 
 fn check(weather: Weather, rms_limit: f64, max_limit: f64) {
     for shape in SHAPES {
-        let (rms, max, coverage) = fly(&common::facing_follower(shape), weather.clone());
+        let Flight {
+            rms, max, coverage, ..
+        } = fly(&common::facing_follower(shape), weather.clone());
         eprintln!("{shape:?}: RMS {rms:.3} m, max {max:.3} m, coverage {coverage:.3} m");
         assert!(rms < rms_limit, "{shape:?}: RMS {rms:.3} m");
         assert!(max < max_limit, "{shape:?}: max {max:.3} m");
@@ -123,4 +142,71 @@ fn each_pattern_is_flown_within_tolerance() {
 fn each_pattern_is_flown_in_a_gusting_4_m_per_s_crosswind() {
     // From the west, across the follower's line of sight (the demo's default).
     check(Weather::blowing(4.0, 270f64.to_radians()), 0.25, 0.5);
+}
+
+/// The follower's view of a flight: the true positions at 30 frames a second
+/// (interpolated between navdata packets), projected on the plane it faces
+/// (looking south, as `facing_follower` has it) at `scale` pixels per metre, as a
+/// tracker would report them.
+fn seen_from_follower(
+    flown: &[(f64, [f64; 3])],
+    scale: f64,
+) -> Vec<vision::trajectory::TrackPoint> {
+    let end = flown.last().map_or(0.0, |f| f.0);
+    let mut frames = Vec::new();
+    let mut k = 0;
+    for i in 0..(end * 30.0) as usize {
+        let t = i as f64 / 30.0;
+        while k + 2 < flown.len() && flown[k + 1].0 < t {
+            k += 1;
+        }
+        let ((t0, a), (t1, b)) = (flown[k], flown[k + 1]);
+        let w = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+        let p: [f64; 3] = std::array::from_fn(|j| a[j] + (b[j] - a[j]) * w);
+        // Looking south, the follower's right is west (-y).
+        frames.push(vision::trajectory::TrackPoint::seen(
+            320.0 - scale * p[1],
+            180.0 - scale * (p[2] - 1.9),
+        ));
+    }
+    frames
+}
+
+#[test]
+fn a_flown_waggle_dance_reads_back_as_its_message() {
+    let protocol = mission::waggle::Protocol::default();
+    for (bearing_deg, distance_m, weather) in [
+        (40.0, 12.0, Weather::calm()),
+        (250.0, 5.0, Weather::calm()),
+        (135.0, 25.0, Weather::calm()),
+        (300.0, 10.0, Weather::blowing(4.0, 270f64.to_radians())),
+    ] {
+        let plan = common::facing_follower(Shape::Waggle {
+            bearing_deg,
+            distance_m,
+        });
+        let flight = fly(&plan, weather);
+        // 5 m away at the drone's 640 px: about 60 px per metre.
+        let track = seen_from_follower(&flight.flown, 60.0);
+        let reading = vision::waggle::decode(&track, 0.0, &protocol.decoder())
+            .unwrap_or_else(|| panic!("{bearing_deg}° {distance_m} m: no waggle read"));
+        let decoded = protocol.distance_for(reading.run_seconds);
+        eprintln!(
+            "{bearing_deg}° {distance_m} m: read {:.1}° {decoded:.2} m from {} runs; RMS {:.3} m",
+            reading.bearing_deg, reading.runs_seen, flight.rms
+        );
+        let off = (reading.bearing_deg - bearing_deg + 540.0).rem_euclid(360.0) - 180.0;
+        // The flight, not the reading, sets these bounds: read off the rendered
+        // protocol path, the same dances come within a degree and 1 %.
+        assert!(
+            off.abs() < 10.0,
+            "{bearing_deg}°: read {:.1}°",
+            reading.bearing_deg
+        );
+        assert!(
+            (decoded - distance_m).abs() < 0.08 * distance_m,
+            "{distance_m} m: read {decoded:.2} m"
+        );
+        assert!(reading.runs_seen >= 2, "{reading:?}");
+    }
 }

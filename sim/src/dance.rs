@@ -14,6 +14,7 @@ use crate::dynamics::Body;
 use crate::render::{DroneLook, Environment, Imaging, Pillar, Scene, render};
 use crate::rng::Rng;
 use ardrone::video::writer::{Codec, VideoWriter, WriteError};
+use mission::waggle::{Message, Protocol};
 
 /// What the forager does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -34,6 +35,8 @@ pub enum Dance {
     FigureEight,
     /// Flying straight across the picture, in at one side and out at the other.
     Cross,
+    /// The waggle dance of [`mission::waggle`], saying [`DanceSpec::waggle`].
+    Waggle,
 }
 
 impl Dance {
@@ -98,6 +101,9 @@ pub struct DanceSpec {
     pub speed: f64,
     /// How the sequence is compressed when written to a file (`None`: raw frames).
     pub codec: Option<Codec>,
+    /// What a waggle dance says (the other dances say nothing).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub waggle: Option<Message>,
     pub seed: u64,
 }
 
@@ -124,6 +130,7 @@ impl DanceSpec {
             pillars: 0,
             speed: 1.0,
             codec: None,
+            waggle: waggle_message(dance, seed),
             seed,
         }
     }
@@ -163,14 +170,18 @@ impl DanceSpec {
     /// flicker, a pillar in front of part of the path in half the sequences,
     /// another drone hovering or crossing in two thirds, and the stream compressed
     /// as H.264 at 0.5 to 1.5 Mbit/s or MPEG-4 at q 4 to 8.
+    ///
+    /// A waggle dance is flown facing the follower (its bearing is read from the
+    /// run's angle, which a slanted view would skew), within 10° of face-on.
     pub fn field(dance: Dance, seed: u64) -> Self {
         let mut rng = Rng::new(seed ^ 0xF1E1D);
         let deg = f64::to_radians;
+        let slant = if dance == Dance::Waggle { 10.0 } else { 55.0 };
         Self {
             dance,
             size: 1.6 + 0.8 * rng.unit(),
             distance: 4.0 + 7.0 * rng.unit(),
-            plane_yaw: rng.symmetric(deg(55.0)),
+            plane_yaw: rng.symmetric(deg(slant)),
             rotation: rng.unit() * std::f64::consts::TAU,
             rounding: 0.02 + 0.08 * rng.unit(),
             pause: 0.2 + 0.8 * rng.unit(),
@@ -202,9 +213,20 @@ impl DanceSpec {
                     q: 4 + (rng.unit() * 5.0) as u32,
                 }
             }),
+            waggle: waggle_message(dance, seed),
             seed,
         }
     }
+}
+
+/// A waggle dance's message, drawn from its own stream of the seed: a bearing
+/// anywhere on the circle, a target 3 to 30 m away.
+fn waggle_message(dance: Dance, seed: u64) -> Option<Message> {
+    let mut rng = Rng::new(seed ^ 0x3A661E);
+    (dance == Dance::Waggle).then(|| Message {
+        bearing_deg: 360.0 * rng.unit(),
+        distance_m: 3.0 + 27.0 * rng.unit(),
+    })
 }
 
 /// Seconds of empty scene before the forager appears (the follower settling).
@@ -284,6 +306,17 @@ fn plane_path(spec: &DanceSpec, rng: &mut Rng) -> Vec<[f64; 2]> {
                 })
                 .collect(),
         ),
+        Dance::Waggle => {
+            let protocol = Protocol::default();
+            let message = spec.waggle.unwrap_or(Message {
+                bearing_deg: 0.0,
+                distance_m: 10.0,
+            });
+            let n = (protocol.duration(&message) * FPS).round() as usize;
+            return (0..=n)
+                .map(|i| protocol.position(&message, i as f64 / FPS))
+                .collect();
+        }
         Dance::Wander => {
             let (mut p, mut v) = ([0.0f64, 0.0f64], [0.0f64, 0.0f64]);
             return (0..(8.0 * FPS) as usize)

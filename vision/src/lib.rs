@@ -28,6 +28,7 @@ pub mod stabilise;
 pub mod synth;
 pub mod tracking;
 pub mod trajectory;
+pub mod waggle;
 
 pub use mask::Mask;
 pub use recognizer::{Method, Outcome, Recognizer};
@@ -43,10 +44,22 @@ pub enum Pattern {
     Rectangle,
     /// No pattern: hovering, an open arc, a line, random motion.
     None,
+    /// A waggle dance ([`waggle`]): a figure-eight whose runs carry a bearing
+    /// and a distance. (Last, so the others keep their numbers.)
+    Waggle,
 }
 
 impl Pattern {
-    pub const ALL: [Pattern; 4] = [
+    pub const ALL: [Pattern; 5] = [
+        Pattern::Triangle,
+        Pattern::Circle,
+        Pattern::Rectangle,
+        Pattern::None,
+        Pattern::Waggle,
+    ];
+
+    /// The shapes and `none`: the classes of the paper's experiment.
+    pub const SHAPES_AND_NONE: [Pattern; 4] = [
         Pattern::Triangle,
         Pattern::Circle,
         Pattern::Rectangle,
@@ -59,6 +72,7 @@ impl Pattern {
             Self::Circle => "circle",
             Self::Rectangle => "rectangle",
             Self::None => "none",
+            Self::Waggle => "waggle",
         }
     }
 }

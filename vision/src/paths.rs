@@ -371,6 +371,8 @@ fn to_path(frames: &[Vec<Sighting>], nodes: &[(usize, usize)], rank: usize) -> P
 pub struct Decision {
     pub path: Option<Path>,
     pub classification: Classification,
+    /// The decided path's waggle dance, when it is one.
+    pub waggle: Option<crate::waggle::Reading>,
     /// Every candidate considered, for the record.
     pub candidates: Vec<Candidate>,
 }
@@ -391,7 +393,8 @@ pub struct Candidate {
 }
 
 /// Classifies every path and picks: one that forms a dance beats one that does
-/// not; among dances, the one seen in more frames, then the more confident.
+/// not; a waggle dance beats a shape; among the rest, the one seen in more
+/// frames, then the more confident.
 /// With no dance anywhere, the verdict is the first path's `none`.
 ///
 /// `expected` (a point and a radius, pixels) is where a follower facing the
@@ -399,11 +402,16 @@ pub struct Candidate {
 /// doing (one swaying at the edge of the view closed into a "rectangle"), and
 /// is not taken; if it is the only one, the verdict is `none`, "away from the
 /// expected place".
+///
+/// `waggle` (the decoder's settings and the canvas's tilt, radians) reads each
+/// path as a waggle dance too: a path with waggle runs is a waggle, whatever its
+/// outline (a figure-eight's is no simple loop).
 pub fn decide(
     det: &Detections,
     paths: &PathConfig,
     config: &ClassifierConfig,
     expected: Option<([f64; 2], f64)>,
+    waggle: Option<(&crate::waggle::WaggleConfig, f64)>,
 ) -> Decision {
     let mut found = best_paths(det, paths);
     let spliced = swaps(&found, 2.0 * paths.tolerance, paths.max_swaps);
@@ -411,10 +419,33 @@ pub fn decide(
     // A splice is an extra guess, held to the higher standard (two paths
     // joined can make a figure-eight look closed).
     let strict = config.strict();
+    let mut readings = Vec::with_capacity(found.len());
     let judged: Vec<(Path, Classification)> = found
         .into_iter()
         .map(|p| {
             let c = classify_loop(&p.points, if p.swap.is_some() { &strict } else { config });
+            // A splice is held to the higher standard here too: three runs.
+            let reading = waggle.and_then(|(w, tilt)| {
+                let w = match p.swap {
+                    Some(_) => crate::waggle::WaggleConfig {
+                        min_runs: w.min_runs.max(3),
+                        ..*w
+                    },
+                    None => *w,
+                };
+                crate::waggle::decode(&p.points, tilt, &w)
+            });
+            let c = match &reading {
+                Some(r) => Classification {
+                    pattern: Pattern::Waggle,
+                    confidence: r.confidence,
+                    margin: r.confidence,
+                    reason: None,
+                    ..c
+                },
+                None => c,
+            };
+            readings.push(reading);
             (p, c)
         })
         .collect();
@@ -447,12 +478,19 @@ pub fn decide(
         .enumerate()
         .filter(|(_, (p, c))| c.pattern != Pattern::None && away(p) == 0.0)
         .max_by(|(_, (pa, a)), (_, (pb, b))| {
-            pa.seen()
-                .cmp(&pb.seen())
+            // A waggle's runs are the most specific evidence there is (a swing
+            // at its rate, runs repeating in one direction): a figure-eight's
+            // outline can pass for a polygon, its runs cannot happen by chance.
+            let waggle = |c: &Classification| c.pattern == Pattern::Waggle;
+            waggle(a)
+                .cmp(&waggle(b))
+                .then(pa.seen().cmp(&pb.seen()))
                 .then(a.confidence.total_cmp(&b.confidence))
         })
         .map(|(i, _)| i);
-    match judged.into_iter().nth(best.unwrap_or(0)) {
+    let chosen = best.unwrap_or(0);
+    let waggle = readings.into_iter().nth(chosen).flatten();
+    match judged.into_iter().nth(chosen) {
         Some((path, classification))
             if best.is_none() && classification.pattern != Pattern::None =>
         {
@@ -466,17 +504,20 @@ pub fn decide(
                     reason: Some("away from the expected place"),
                     ..classification
                 },
+                waggle: None,
                 candidates,
             }
         }
         Some((path, classification)) => Decision {
             path: Some(path),
             classification,
+            waggle,
             candidates,
         },
         None => Decision {
             path: None,
             classification: classify_loop(&[], config),
+            waggle: None,
             candidates,
         },
     }
@@ -499,7 +540,7 @@ mod tests {
     /// The decision on `det`, which must be `pattern`.
     fn decided(det: &Detections, pattern: Pattern) -> Decision {
         let config = (PathConfig::default(), ClassifierConfig::default());
-        let d = decide(det, &config.0, &config.1, None);
+        let d = decide(det, &config.0, &config.1, None, None);
         assert_eq!(d.classification.pattern, pattern, "{:#?}", d.candidates);
         d
     }
@@ -548,7 +589,7 @@ mod tests {
             det.push(Some(&[blob(square(i, n))]), &config.0);
         }
         // The square's centre is (160, 160).
-        let at = |e: [f64; 2]| decide(&det, &config.0, &config.1, Some((e, 100.0)));
+        let at = |e: [f64; 2]| decide(&det, &config.0, &config.1, Some((e, 100.0)), None);
         assert_eq!(
             at([200.0, 200.0]).classification.pattern,
             Pattern::Rectangle
@@ -636,7 +677,7 @@ mod tests {
         }
         let paths = best_paths(&det, &config);
         assert!(paths.len() >= 2);
-        let d = decide(&det, &config, &ClassifierConfig::default(), None);
+        let d = decide(&det, &config, &ClassifierConfig::default(), None, None);
         assert_eq!(
             d.classification.pattern,
             Pattern::Circle,
@@ -742,7 +783,7 @@ mod tests {
         for _ in 0..50 {
             det.push(None, &config);
         }
-        let d = decide(&det, &config, &ClassifierConfig::default(), None);
+        let d = decide(&det, &config, &ClassifierConfig::default(), None, None);
         assert_eq!(d.classification.pattern, Pattern::None);
         assert!(d.path.is_none());
     }

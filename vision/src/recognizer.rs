@@ -68,6 +68,8 @@ pub struct Outcome {
     /// The paths the robust method weighed (the decision is about the best).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub candidates: Vec<crate::paths::Candidate>,
+    /// A waggle dance's reading (robust method).
+    pub waggle: Option<crate::waggle::Reading>,
 }
 
 impl Outcome {
@@ -84,6 +86,7 @@ impl Outcome {
             frames: 0,
             pipeline: None,
             candidates: Vec::new(),
+            waggle: None,
         }
     }
 }
@@ -272,6 +275,7 @@ impl Recognizer {
                     frames: r.frames(),
                     pipeline: Some(r.stats()),
                     candidates: decision.candidates,
+                    waggle: decision.waggle,
                     ..none
                 }
             }

@@ -15,6 +15,7 @@ use crate::paths::{Decision, Detections, PathConfig, decide};
 use crate::stabilise::{Attitude, Stabiliser, StabiliserConfig, warp::warp_into};
 use crate::tracking::{MultiTracker, Track, TrackerConfig, blobs, mark_clipped};
 use crate::trajectory::{Classification, ClassifierConfig, TrackPoint};
+use crate::waggle::WaggleConfig;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobustConfig {
@@ -34,6 +35,8 @@ pub struct RobustConfig {
     /// A frame whose foreground covers more than this share of the pixels seen
     /// is not believed (an exposure jump, a failed alignment): tracks coast.
     pub max_foreground: f64,
+    /// Reading waggle dances; `None`: shapes only.
+    pub waggle: Option<WaggleConfig>,
 }
 
 impl Default for RobustConfig {
@@ -43,6 +46,7 @@ impl Default for RobustConfig {
             tracker: TrackerConfig::default(),
             paths: PathConfig::default(),
             stabiliser: Some(StabiliserConfig::default()),
+            waggle: Some(WaggleConfig::default()),
             filter_radius: 2,
             classifier: ClassifierConfig::default(),
             expect_at: None,
@@ -85,6 +89,24 @@ pub struct Stabilised {
     pub aligned: bool,
     /// The frame became a keyframe.
     pub rekeyed: bool,
+    /// How far the frame's view is turned clockwise from the canvas's, radians.
+    pub turn: f64,
+    /// The camera's roll (right side down) when the frame was taken, if known.
+    pub camera_roll: Option<f64>,
+}
+
+impl Stabilised {
+    /// An empty frame, to fill with [`FrontEnd::process_into`].
+    pub fn blank(width: u32, height: u32) -> Self {
+        Self {
+            canvas: GrayImage::new(width, height),
+            valid: None,
+            aligned: false,
+            rekeyed: false,
+            turn: 0.0,
+            camera_roll: None,
+        }
+    }
 }
 
 impl FrontEnd {
@@ -116,23 +138,25 @@ impl FrontEnd {
                 warp_into(frame, &motion.frame_from_canvas, &mut out.canvas, valid);
                 out.aligned = motion.aligned;
                 out.rekeyed = motion.rekeyed;
+                let centre = [
+                    f64::from(frame.width()) / 2.0,
+                    f64::from(frame.height()) / 2.0,
+                ];
+                out.turn = motion.frame_from_canvas.rotation_and_scale_at(centre).0;
             }
             None => {
                 out.canvas.clone_from(frame);
                 out.valid = None;
                 out.aligned = true;
                 out.rekeyed = false;
+                out.turn = 0.0;
             }
         }
+        out.camera_roll = attitude.map(|a| a.roll);
     }
 
     pub fn process(&mut self, frame: &GrayImage, attitude: Option<Attitude>) -> Stabilised {
-        let mut out = Stabilised {
-            canvas: GrayImage::new(0, 0),
-            valid: None,
-            aligned: false,
-            rekeyed: false,
-        };
+        let mut out = Stabilised::blank(0, 0);
         self.process_into(frame, attitude, &mut out);
         out
     }
@@ -161,6 +185,17 @@ pub struct RobustPipeline {
     /// Every frame's blobs, for the decision.
     detections: Detections,
     stats: PipelineStats,
+    tilt: Tilt,
+}
+
+/// What is known of the canvas's tilt from gravity (see [`RobustPipeline::tilt`]).
+#[derive(Debug, Clone, Copy, Default)]
+struct Tilt {
+    /// The first frame's camera roll, if its attitude was known.
+    first_roll: Option<f64>,
+    /// The sum and count of aligned frames' turns from the canvas.
+    turns: f64,
+    aligned: u64,
 }
 
 /// Foreground this often (of 256, about 37 %) over the last second or so,
@@ -179,12 +214,7 @@ impl RobustPipeline {
             width,
             height,
             front: FrontEnd::new(config.stabiliser),
-            current: Stabilised {
-                canvas: GrayImage::new(width as u32, height as u32),
-                valid: None,
-                aligned: false,
-                rekeyed: false,
-            },
+            current: Stabilised::blank(width as u32, height as u32),
             background: Mog2::new(width, height, config.background),
             filter: MajorityFilter::with_radius(config.filter_radius),
             gray: GrayImage::new(width as u32, height as u32),
@@ -196,6 +226,7 @@ impl RobustPipeline {
             tracker: MultiTracker::new(config.tracker),
             detections: Detections::default(),
             stats: PipelineStats::default(),
+            tilt: Tilt::default(),
         }
     }
 
@@ -215,15 +246,7 @@ impl RobustPipeline {
     /// One grey frame (a decoder's luma plane), with the camera's attitude when
     /// it was taken, if known.
     pub fn push_luma(&mut self, frame: &GrayImage, attitude: Option<Attitude>) {
-        let mut current = std::mem::replace(
-            &mut self.current,
-            Stabilised {
-                canvas: GrayImage::new(0, 0),
-                valid: None,
-                aligned: false,
-                rekeyed: false,
-            },
-        );
+        let mut current = std::mem::replace(&mut self.current, Stabilised::blank(0, 0));
         self.front.process_into(frame, attitude, &mut current);
         self.detect(current);
     }
@@ -240,6 +263,13 @@ impl RobustPipeline {
 
     /// The later stages: background model, filter, blobs, tracks.
     fn detect(&mut self, frame: Stabilised) {
+        if self.stats.frames == 0 {
+            self.tilt.first_roll = frame.camera_roll;
+        }
+        if frame.aligned {
+            self.tilt.turns += frame.turn;
+            self.tilt.aligned += 1;
+        }
         self.current = frame;
         self.stats.frames += 1;
         self.stats.aligned += u64::from(self.current.aligned);
@@ -334,6 +364,20 @@ impl RobustPipeline {
         self.tracker.tracks()
     }
 
+    /// How far the canvas's up is turned clockwise from gravity's, radians: the
+    /// first frame's roll where the attitude said it; otherwise the mean turn of
+    /// every frame from the canvas. A hovering drone sways about level, so its
+    /// frames' mean view is level, and the canvas (the first frame's view) is
+    /// turned from it by as much as the frames are turned, on average, from the
+    /// canvas.
+    pub fn tilt(&self) -> f64 {
+        match self.tilt.first_roll {
+            Some(roll) => roll,
+            None if self.tilt.aligned > 0 => self.tilt.turns / self.tilt.aligned as f64,
+            None => 0.0,
+        }
+    }
+
     /// The decision: the path it is about and its classification (see
     /// [`crate::paths::decide`]).
     pub fn decide(&self) -> Decision {
@@ -348,6 +392,7 @@ impl RobustPipeline {
             &self.config.paths,
             &self.config.classifier,
             expected,
+            self.config.waggle.as_ref().map(|w| (w, self.tilt())),
         )
     }
 

@@ -197,8 +197,24 @@ pub fn round_line(r: &Value) -> String {
             r["follower_phase"].as_str().unwrap_or("?")
         ),
     };
+    let w = &r["waggle"];
+    let place = match (
+        w["decoded_bearing_deg"].as_f64(),
+        w["decoded_distance_m"].as_f64(),
+    ) {
+        (Some(b), Some(d)) => format!(
+            "; read {b:.1}° {d:.1} m from {} runs{}",
+            w["runs_seen"],
+            w["arrival_error_m"]
+                .as_f64()
+                .map_or(String::new(), |e| format!(
+                    ", landed {e:.2} m from the place"
+                ))
+        ),
+        _ => String::new(),
+    };
     format!(
-        "round {}: {} ({:?}) -> {recognized}",
+        "round {}: {} ({:?}) -> {recognized}{place}",
         r["round"],
         r["sent"].as_str().unwrap_or("?"),
         r["message_sent"].as_str().unwrap_or("")

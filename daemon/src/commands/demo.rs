@@ -18,9 +18,11 @@ use crate::commands::control::round_line;
 use crate::commands::shutdown_signal;
 use crate::commands::sim::loopback_fleet;
 use crate::config::Config;
+use crate::config::RoundConfig;
 use crate::service::fleet;
-use crate::service::report::RunState;
+use crate::service::report::{RunState, WaggleReport};
 use crate::service::runner::{self, Directive, Member, MissionSpec, MissionStatus};
+use mission::waggle::Message;
 
 /// The demo flies `examples/sim.toml`, built in, so the two cannot drift apart.
 const SIM_CONFIG: &str = include_str!("../../../examples/sim.toml");
@@ -42,7 +44,12 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
         .get("paper")
         .context("examples/sim.toml has no paper mission")?;
     let mut spec = MissionSpec::new(&config, "demo", mission);
-    if args.pattern != "all" {
+    // The waggle round is asked for by name: `all` stays the paper's three
+    // shapes until the follower reads a dance the simulator flies in real time
+    // (issue 14).
+    if args.pattern == "waggle" {
+        spec.rounds = vec![RoundConfig::waggle(demo_place(args.bearing, args.distance))];
+    } else if args.pattern != "all" {
         spec.rounds.retain(|r| r.pattern.name() == args.pattern);
     }
 
@@ -77,6 +84,9 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
 
     let (directive, directives) = watch::channel(Directive::Fly);
     let (progress_tx, mut progress) = watch::channel(None);
+    // Where the simulated follower stood after each waggle round, for its true
+    // arrival error (the report's is by its own dead reckoning).
+    let mut arrivals: Vec<(usize, [f64; 3])> = Vec::new();
     let mut task = tokio::spawn(runner::run(
         spec,
         forager,
@@ -90,6 +100,13 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
         tokio::select! {
             result = &mut task => break result.context("the mission task")??,
             Ok(()) = progress.changed() => {
+                if let Some(status) = progress.borrow().as_ref() {
+                    for r in &status.summary.rounds {
+                        if r.waggle.is_some() && !arrivals.iter().any(|(i, _)| *i == r.round) {
+                            arrivals.push((r.round, sim.body(1).position));
+                        }
+                    }
+                }
                 let line = progress.borrow_and_update().as_ref().and_then(live_line);
                 if let Some(line) = line.filter(|l| *l != shown) {
                     eprintln!("[{:6.1} s] {line}", t0.elapsed().as_secs_f64());
@@ -111,11 +128,27 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
             .rounds
             .iter()
             .map(|r| {
-                json!({
+                let mut round = json!({
                     "sent": r.sent, "recognized": r.recognized, "confidence": r.confidence,
                     "message": r.message, "message_sent": r.message_sent, "correct": r.correct,
                     "seconds": r.seconds, "recording": r.recording, "report": r.dir,
-                })
+                });
+                if let Some(w) = &r.waggle {
+                    let truth = arrivals
+                        .iter()
+                        .find(|(i, _)| *i == r.round)
+                        .map(|(_, at)| true_arrival_error(w, *at, config.dance.standoff));
+                    round["waggle"] = json!({
+                        "true_bearing_deg": w.true_bearing_deg,
+                        "decoded_bearing_deg": w.decoded_bearing_deg,
+                        "true_distance_m": w.true_distance_m,
+                        "decoded_distance_m": w.decoded_distance_m,
+                        "runs_seen": w.runs_seen,
+                        "arrival_error_m": truth,
+                        "estimated_arrival_error_m": w.arrival_error_m,
+                    });
+                }
+                round
             })
             .collect();
         say!(
@@ -155,6 +188,31 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
         ),
         _ => Ok(()),
     }
+}
+
+/// The waggle round's place: as given, or random (a bearing anywhere, 8 to 15 m).
+fn demo_place(bearing: Option<f64>, distance: Option<f64>) -> Message {
+    // A seed from the clock: the demo is for watching, not for repeating.
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(1, |d| d.subsec_nanos());
+    let mut rng = vision::rng::Rng::new(u64::from(nanos) | 1);
+    Message {
+        bearing_deg: bearing.unwrap_or_else(|| 360.0 * rng.unit()),
+        distance_m: distance.unwrap_or_else(|| 8.0 + 7.0 * rng.unit()),
+    }
+}
+
+/// How far from the place it was sent to the simulated follower stood, metres:
+/// the world has the follower taking off at the origin facing north, the forager
+/// `standoff` metres north of it.
+fn true_arrival_error(w: &WaggleReport, at: [f64; 3], standoff: f64) -> f64 {
+    let sent = Message {
+        bearing_deg: w.true_bearing_deg,
+        distance_m: w.true_distance_m,
+    };
+    let place = sent.target([standoff, 0.0], 0.0);
+    (at[0] - place[0]).hypot(at[1] - place[1])
 }
 
 /// `round 1/3 (triangle): forager Dancing(1), follower Watching`.

@@ -95,6 +95,18 @@ pub fn run(
             outcome.frames,
             outcome.reason.map_or(String::new(), |r| format!(": {r}")),
         );
+        if let Some(w) = &outcome.waggle {
+            let protocol = mission::waggle::Protocol::default();
+            say!(
+                "  waggle: bearing {:.1}° (± {:.1}), runs of {:.2} s (± {:.2}): a place {:.1} m away, {} runs",
+                w.bearing_deg,
+                w.bearing_spread_deg,
+                w.run_seconds,
+                w.run_seconds_spread,
+                protocol.distance_for(w.run_seconds),
+                w.runs_seen
+            );
+        }
     }
     Ok(())
 }

@@ -67,6 +67,36 @@ pub struct RoundReport {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub recording_error: Option<String>,
     pub seconds: f64,
+    /// A waggle round: the place said and the place read.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub waggle: Option<WaggleReport>,
+}
+
+/// A waggle round's message against the follower's reading of it, and how close
+/// the follower came to the place (by its own dead reckoning, from where it
+/// landed).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct WaggleReport {
+    /// Degrees clockwise from the follower's line of sight to the forager.
+    pub true_bearing_deg: f64,
+    pub decoded_bearing_deg: Option<f64>,
+    pub true_distance_m: f64,
+    pub decoded_distance_m: Option<f64>,
+    pub runs_seen: Option<usize>,
+    pub arrival_error_m: Option<f64>,
+}
+
+impl WaggleReport {
+    pub fn sent(message: &mission::waggle::Message) -> Self {
+        Self {
+            true_bearing_deg: message.bearing_deg,
+            decoded_bearing_deg: None,
+            true_distance_m: message.distance_m,
+            decoded_distance_m: None,
+            runs_seen: None,
+            arrival_error_m: None,
+        }
+    }
 }
 
 impl RoundReport {
@@ -91,6 +121,7 @@ impl RoundReport {
             recording: None,
             recording_error: None,
             seconds: 0.0,
+            waggle: None,
         }
     }
 }

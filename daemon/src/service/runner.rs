@@ -12,10 +12,12 @@ use ardrone::Drone;
 use ardrone::proto::navdata::{DroneState, Navdata};
 use ardrone::proto::session::LinkState;
 use ardrone::video::{VideoClient, VideoOptions};
-use mission::follower::{Follower, FollowerConfig};
+use mission::follower::{Follower, FollowerConfig, Recruitment};
 use mission::forager::{Abort, Command, Forager, ForagerConfig, Phase};
+use mission::plan::FlightPlan;
 use mission::safety::SafetyPolicy;
 use mission::vocabulary::Vocabulary;
+use mission::waggle::Message;
 use serde::Serialize;
 use tokio::sync::watch;
 use vision::stabilise::Attitude;
@@ -24,7 +26,8 @@ use vision::{Outcome, Pattern, Recognizer};
 use crate::config::{Config, DanceConfig, MissionConfig, RoundConfig, VisionConfig};
 use crate::service::fleet::link_name;
 use crate::service::report::{
-    ReportWriter, RoundReport, RunState, Summary, utc_now, write_atomically, write_debug_images,
+    ReportWriter, RoundReport, RunState, Summary, WaggleReport, utc_now, write_atomically,
+    write_debug_images,
 };
 use crate::service::sight::Sight;
 
@@ -118,10 +121,18 @@ impl MissionSpec {
             shortest_dance: mission
                 .rounds
                 .iter()
-                .filter_map(|r| config.dance.plan(r.pattern, [0.0; 2]))
+                .filter_map(|r| plan_for(&config.dance, r, [0.0; 2]))
                 .map(|plan| plan.trajectory().duration())
                 .fold(f64::INFINITY, f64::min),
         }
+    }
+}
+
+/// The forager's plan for a round, centred on `centre` of its take-off frame.
+fn plan_for(dance: &DanceConfig, round: &RoundConfig, centre: [f64; 2]) -> Option<FlightPlan> {
+    match round.place() {
+        Some(place) => Some(dance.waggle_plan(&place, centre)),
+        None => dance.plan(round.pattern, centre),
     }
 }
 
@@ -411,13 +422,14 @@ impl Run {
                     .join(format!("round-{index}-{}", round.pattern))
             }
         };
-        let mut live = RoundReport::new(index, round.pattern, &round.message, dir.clone());
+        let mut live = RoundReport::new(index, round.pattern, &round.message(), dir.clone());
+        live.waggle = round.place().as_ref().map(WaggleReport::sent);
         self.report.event(
             self.t(),
             &RunEvent::RoundStart {
                 round: index,
                 pattern: round.pattern,
-                message: &round.message,
+                message: &round.message(),
             },
         );
         let mut crew = match self.prepare(round).await {
@@ -473,6 +485,19 @@ impl Run {
         live.seconds = self.t() - start;
         live.forager_abort = abort_name(forager.aborted());
         live.follower_abort = abort_name(follower.aborted());
+        if let Some(w) = live
+            .waggle
+            .as_mut()
+            .filter(|w| w.decoded_bearing_deg.is_some())
+        {
+            let sent = Message {
+                bearing_deg: w.true_bearing_deg,
+                distance_m: w.true_distance_m,
+            };
+            let place = sent.target(self.dance_from_follower(), 0.0);
+            let at = follower.position();
+            w.arrival_error_m = Some((at[0] - place[0]).hypot(at[1] - place[1]));
+        }
         // The next round takes off where this one landed.
         for (home, p) in [
             (&mut self.forager_home, forager.position()),
@@ -504,6 +529,14 @@ impl Run {
         }
     }
 
+    /// The dance's centre in the follower's present take-off frame.
+    fn dance_from_follower(&self) -> [f64; 2] {
+        [
+            self.spec.dance.standoff - self.follower_home[0],
+            -self.follower_home[1],
+        ]
+    }
+
     /// Both drones ready, and the round's machines: the forager's plan shifted to
     /// where it now stands, the follower's stand-off likewise.
     async fn prepare(&self, round: &RoundConfig) -> Result<Crew, String> {
@@ -513,10 +546,7 @@ impl Run {
                 .map_err(|why| format!("{}: {why}", member.name))?;
         }
         let centre = [-self.forager_home[0], -self.forager_home[1]];
-        let plan = self
-            .spec
-            .dance
-            .plan(round.pattern, centre)
+        let plan = plan_for(&self.spec.dance, round, centre)
             .ok_or_else(|| format!("{} cannot be danced", round.pattern))?;
         let forager = Forager::new(ForagerConfig {
             safety: self.spec.safety,
@@ -541,6 +571,12 @@ impl Run {
             // wobbly approach 6 s into a watch (CI, under load), before its
             // dance began.
             min_watch: self.spec.shortest_dance,
+            // Told a place, it flies there: the dance is `standoff` ahead of
+            // where it first took off.
+            recruitment: round.place().map(|_| Recruitment {
+                dance_at: self.dance_from_follower(),
+                ..Recruitment::ahead(self.spec.dance.standoff)
+            }),
             ..FollowerConfig::default()
         });
         let drone = self.follower.drone.clone();
@@ -732,6 +768,11 @@ impl Run {
             live.confidence = Some(r.confidence);
             live.message = r.message.clone();
             live.correct = Some(r.pattern == live.sent);
+            if let (Some(w), Some(d)) = (live.waggle.as_mut(), r.waggle.as_ref()) {
+                w.decoded_bearing_deg = Some(d.message.bearing_deg);
+                w.decoded_distance_m = Some(d.message.distance_m);
+                w.runs_seen = Some(d.runs_seen);
+            }
             live.seconds_watched = Some(r.watched);
             self.report.event(
                 t,

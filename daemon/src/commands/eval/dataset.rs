@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use ardrone::video::writer::Codec;
+use mission::waggle::Message;
 use serde::{Deserialize, Serialize};
 use sim::dance::{Clutter, Dance, DanceSpec, Rendered};
 use vision::Pattern;
@@ -76,6 +77,9 @@ pub struct Entry {
     /// view (`[x, y]`, or `null` when it is not dancing), for the tracking error.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub truth: Option<String>,
+    /// What a waggle dance said (`pattern` "waggle"): its bearing and distance.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub waggle: Option<Message>,
 }
 
 /// The largest truth file read.
@@ -170,6 +174,7 @@ fn dance_for(actual: Pattern, i: usize) -> Dance {
         Pattern::Circle => Dance::Circle,
         Pattern::Rectangle => Dance::Rectangle,
         Pattern::None => Dance::NONE[i % Dance::NONE.len()],
+        Pattern::Waggle => Dance::Waggle,
     }
 }
 
@@ -189,17 +194,23 @@ pub fn seed_of(split: Split, seed: u64, condition: Condition, actual: Pattern, i
         .wrapping_add(((i as u64) << 8) | actual as u64 | (condition_bits << 4))
 }
 
-/// The rendered jobs of one condition and split.
+/// The rendered jobs of one condition and split: `per_class` of each shape and
+/// of `none`, and `waggles` waggle dances.
 pub fn rendered(
     condition: Condition,
     split: Split,
     seed: u64,
-    per_class: usize,
+    (per_class, waggles): (usize, usize),
     size: Option<(u32, u32)>,
 ) -> Vec<Job> {
     let mut jobs = Vec::new();
     for actual in Pattern::ALL {
-        for i in 0..per_class {
+        let count = if actual == Pattern::Waggle {
+            waggles
+        } else {
+            per_class
+        };
+        for i in 0..count {
             let seed = seed_of(split, seed, condition, actual, i);
             let spec = condition.spec(dance_for(actual, i), seed);
             let entry = Entry {
@@ -209,6 +220,7 @@ pub fn rendered(
                 hard: is_hard(&spec),
                 attributes: BTreeMap::new(),
                 truth: None,
+                waggle: spec.waggle,
             };
             jobs.push(Job {
                 set: condition.title().to_owned(),

@@ -8,7 +8,7 @@ use image::{Rgb, RgbImage};
 use vision::{Method, Pattern};
 
 use super::Trial;
-use super::report::{Matrix, ORDER, confusion};
+use super::report::{Matrix, classes, confusion};
 
 /// `confusion-{method}-{set}.png` for every set, and `extent.png` when the paper's
 /// conditions were run.
@@ -44,20 +44,24 @@ fn colour(p: Pattern) -> Rgb<u8> {
         Pattern::Circle => Rgb([40, 150, 230]),
         Pattern::Rectangle => Rgb([70, 190, 80]),
         Pattern::None => Rgb([150, 150, 150]),
+        Pattern::Waggle => Rgb([200, 160, 30]),
     }
 }
 
 /// A confusion matrix as a heat map: rows actual, columns predicted (circle,
-/// rectangle, triangle, none), the diagonal tinted green, errors red.
+/// rectangle, triangle, none, and waggle where the set has it), the diagonal
+/// tinted green, errors red.
 fn confusion_image(m: &Matrix) -> RgbImage {
     let cell = 60u32;
-    let mut img = RgbImage::from_pixel(cell * 4 + 2, cell * 4 + 2, Rgb([255, 255, 255]));
-    for (i, a) in ORDER.iter().enumerate() {
-        let row_total: u32 = ORDER
+    let classes = classes(m);
+    let side = cell * classes.len() as u32 + 2;
+    let mut img = RgbImage::from_pixel(side, side, Rgb([255, 255, 255]));
+    for (i, a) in classes.iter().enumerate() {
+        let row_total: u32 = classes
             .iter()
             .map(|p| m.get(&(*a, *p)).copied().unwrap_or(0))
             .sum();
-        for (j, p) in ORDER.iter().enumerate() {
+        for (j, p) in classes.iter().enumerate() {
             let n = m.get(&(*a, *p)).copied().unwrap_or(0);
             let share = if row_total == 0 {
                 0.0

@@ -38,6 +38,8 @@ pub struct Verdict {
     /// The paths weighed (robust method), for finding out why.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub candidates: Vec<vision::paths::Candidate>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub waggle: Option<vision::waggle::Reading>,
 }
 
 impl From<Outcome> for Verdict {
@@ -50,6 +52,7 @@ impl From<Outcome> for Verdict {
             reason: o.reason,
             features: o.trajectory,
             candidates: o.candidates,
+            waggle: o.waggle,
         }
     }
 }
@@ -77,6 +80,44 @@ pub struct Trial {
     /// (rendered sequences only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tracking: Option<TrackingError>,
+    /// A waggle dance's message against the robust method's reading of it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub waggle: Option<WaggleScore>,
+}
+
+/// What a waggle dance said, and what was read.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct WaggleScore {
+    pub true_bearing_deg: f64,
+    pub true_distance_m: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub decoded_bearing_deg: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub decoded_distance_m: Option<f64>,
+    /// Decoded less true, -180..180 degrees.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bearing_error_deg: Option<f64>,
+    /// (decoded - true) / true.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distance_error: Option<f64>,
+    pub runs_seen: usize,
+}
+
+impl WaggleScore {
+    fn of(said: &mission::waggle::Message, read: Option<&vision::waggle::Reading>) -> Self {
+        let protocol = mission::waggle::Protocol::default();
+        let decoded_distance = read.map(|r| protocol.distance_for(r.run_seconds));
+        Self {
+            true_bearing_deg: said.bearing_deg,
+            true_distance_m: said.distance_m,
+            decoded_bearing_deg: read.map(|r| r.bearing_deg),
+            decoded_distance_m: decoded_distance,
+            bearing_error_deg: read
+                .map(|r| (r.bearing_deg - said.bearing_deg + 540.0).rem_euclid(360.0) - 180.0),
+            distance_error: decoded_distance.map(|d| (d - said.distance_m) / said.distance_m),
+            runs_seen: read.map_or(0, |r| r.runs_seen),
+        }
+    }
 }
 
 /// The decided path against the dancer's true position in the stabilised view.
@@ -148,7 +189,8 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
             let jobs = conditions
                 .into_iter()
                 .flat_map(|c| {
-                    dataset::rendered(c, args.split, args.seed, usize::from(args.per_class), size)
+                    let counts = (usize::from(args.per_class), usize::from(args.waggles));
+                    dataset::rendered(c, args.split, args.seed, counts, size)
                 })
                 .collect();
             (jobs, None)
@@ -332,6 +374,13 @@ fn run_job(index: usize, job: Job, scratch: &Scratch, methods: &[Method]) -> any
         robust: verdict(Method::Robust),
         frames: outcomes.first().map_or(0, |o| o.frames),
         tracking,
+        waggle: entry.waggle.as_ref().map(|said| {
+            let read = outcomes
+                .iter()
+                .find(|o| o.method == Method::Robust)
+                .and_then(|o| o.waggle.as_ref());
+            WaggleScore::of(said, read)
+        }),
     })
 }
 
@@ -376,6 +425,10 @@ fn write_manifests(dir: &Path, trials: &[Trial], args: &EvalArgs) -> anyhow::Res
                 hard: t.hard,
                 attributes: t.attributes.clone(),
                 truth: t.truth.clone(),
+                waggle: t.waggle.map(|w| mission::waggle::Message {
+                    bearing_deg: w.true_bearing_deg,
+                    distance_m: w.true_distance_m,
+                }),
             })
             .collect(),
     };

@@ -8,8 +8,8 @@ use std::fmt::Write;
 
 use vision::{Method, Pattern};
 
-use super::Trial;
 use super::dataset::Attribute;
+use super::{Trial, WaggleScore};
 use crate::cli::Split;
 
 /// The paper's confusion matrices (rows actual circle, rectangle, triangle;
@@ -17,13 +17,25 @@ use crate::cli::Split;
 const PAPER_SIMULATION: [[u32; 3]; 3] = [[11, 1, 0], [1, 11, 0], [1, 0, 11]];
 const PAPER_REAL: [[u32; 3]; 3] = [[11, 1, 0], [4, 8, 0], [0, 0, 12]];
 const PAPER_ORDER: [Pattern; 3] = [Pattern::Circle, Pattern::Rectangle, Pattern::Triangle];
-/// Rows and columns of every table.
-pub const ORDER: [Pattern; 4] = [
+/// Rows and columns of every table (waggle only where a set has waggles).
+pub const ORDER: [Pattern; 5] = [
     Pattern::Circle,
     Pattern::Rectangle,
     Pattern::Triangle,
     Pattern::None,
+    Pattern::Waggle,
 ];
+
+/// The classes a matrix has a count for, actual or predicted, in table order;
+/// the four of the paper's experiment always.
+pub fn classes(m: &Matrix) -> Vec<Pattern> {
+    ORDER
+        .into_iter()
+        .filter(|&c| {
+            c != Pattern::Waggle || m.iter().any(|(&(a, p), &n)| n > 0 && (a == c || p == c))
+        })
+        .collect()
+}
 
 /// What the run was.
 #[derive(Debug, Clone)]
@@ -276,17 +288,87 @@ fn method_section(
             }
         }
         let _ = writeln!(s);
+        waggle_section(s, trials);
+    }
+}
+
+/// The waggle dances' messages against their readings: how many were read, and
+/// the bearing's and distance's errors over those.
+fn waggle_section(s: &mut String, trials: &[&Trial]) {
+    let scores: Vec<&WaggleScore> = trials.iter().filter_map(|t| t.waggle.as_ref()).collect();
+    if scores.is_empty() {
+        return;
+    }
+    let read: Vec<(f64, f64)> = scores
+        .iter()
+        .filter_map(|w| Some((w.bearing_error_deg?, w.distance_error?)))
+        .collect();
+    let _ = writeln!(
+        s,
+        "Waggle dances: {} of {} read as waggles with a message (runs seen: {}).\n",
+        read.len(),
+        scores.len(),
+        mean(scores.iter().map(|w| w.runs_seen as f64))
+            .map_or("—".into(), |m| format!("{m:.1} on average"))
+    );
+    if read.is_empty() {
+        return;
+    }
+    let bearing: Vec<f64> = read.iter().map(|r| r.0).collect();
+    let distance: Vec<f64> = read.iter().map(|r| r.1).collect();
+    let m = mean(bearing.iter().copied()).unwrap_or(f64::NAN);
+    let sd = (bearing.iter().map(|e| (e - m).powi(2)).sum::<f64>() / bearing.len() as f64).sqrt();
+    let within = distance.iter().filter(|d| d.abs() <= 0.1).count();
+    let _ = writeln!(
+        s,
+        "| | mean | standard deviation | 90th percentile of the size |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|");
+    let _ = writeln!(
+        s,
+        "| bearing error, degrees | {m:+.2} | {sd:.2} | {:.2} |",
+        percentile(bearing.iter().map(|e| e.abs()), 0.9)
+    );
+    let dm = mean(distance.iter().copied()).unwrap_or(f64::NAN);
+    let dsd =
+        (distance.iter().map(|e| (e - dm).powi(2)).sum::<f64>() / distance.len() as f64).sqrt();
+    let _ = writeln!(
+        s,
+        "| distance error, share of the distance | {:+.1} % | {:.1} % | {:.1} % |",
+        100.0 * dm,
+        100.0 * dsd,
+        100.0 * percentile(distance.iter().map(|e| e.abs()), 0.9)
+    );
+    let _ = writeln!(
+        s,
+        "\nDistance within ±10 %: {within} of {} read ({:.0} %).\n",
+        read.len(),
+        100.0 * within as f64 / read.len() as f64
+    );
+}
+
+fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
+    let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    (n > 0).then(|| sum / n as f64)
+}
+
+/// The `q` quantile (nearest rank) of `values`.
+fn percentile(values: impl Iterator<Item = f64>, q: f64) -> f64 {
+    let mut v: Vec<f64> = values.collect();
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n => v[((q * n as f64).ceil() as usize).clamp(1, n) - 1],
     }
 }
 
 fn confusion_table(s: &mut String, m: &Matrix) {
-    let _ = writeln!(
-        s,
-        "| actual \\ predicted | circle | rectangle | triangle | none |"
-    );
-    let _ = writeln!(s, "|---|---|---|---|---|");
-    for actual in ORDER {
-        let cells: Vec<String> = ORDER
+    let classes = classes(m);
+    let names: Vec<&str> = classes.iter().map(|c| c.name()).collect();
+    let _ = writeln!(s, "| actual \\ predicted | {} |", names.join(" | "));
+    let _ = writeln!(s, "|---|{}", "---|".repeat(classes.len()));
+    for &actual in &classes {
+        let cells: Vec<String> = classes
             .iter()
             .map(|p| m.get(&(actual, *p)).copied().unwrap_or(0).to_string())
             .collect();
@@ -310,7 +392,7 @@ fn scores_table(s: &mut String, m: &Matrix, paper: Option<&[[u32; 3]; 3]>, title
         "|---|---|---|---|---|---|---|{}",
         if paper.is_some() { "---|---|" } else { "" }
     );
-    for class in ORDER {
+    for class in classes(m) {
         let c = scores(m, class);
         let mut row = format!(
             "| {class} | {} | {} | {} | {} | {:.2} | {:.2} |",
@@ -422,6 +504,7 @@ mod tests {
             reason: None,
             features: None,
             candidates: Vec::new(),
+            waggle: None,
         };
         Trial {
             set: "s".into(),
@@ -436,6 +519,7 @@ mod tests {
             robust: Some(verdict(robust)),
             frames: 1,
             tracking: None,
+            waggle: None,
         }
     }
 

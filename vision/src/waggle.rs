@@ -1,0 +1,847 @@
+//! Reading a waggle dance from a tracked path: the runs' direction (the bearing)
+//! and duration (the distance), averaged over the runs seen, outliers dropped.
+//!
+//! A run is where the path oscillates sideways at about the waggle rate while
+//! its slow part moves straight, across the oscillation. The path is split in
+//! two: its slow part (a Gaussian low-pass that removes the waggle) and the rest;
+//! a lock-in at the nominal rate over a two-swing Hann window finds the
+//! oscillation's amplitude and axis frame by frame (a Hann window two periods
+//! long is blind to constant and linear residues, which the loops leave).
+//!
+//! Each run's direction is the slow part's, over the run's middle; its moment
+//! is when the slow part crosses the dance's centre. Runs repeat every
+//! `run + loop` seconds, and the loop's duration is the protocol's, so the
+//! run's duration is read from the period between crossings: a precise clock,
+//! since a crossing happens at full speed, whereas where a run starts and ends
+//! is blurred by the turns into and out of the loops.
+
+use crate::trajectory::TrackPoint;
+
+/// What the decoder assumes about the dance (the protocol's constants) and the
+/// video.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WaggleConfig {
+    pub frame_rate: f64,
+    /// The waggle's nominal rate, Hz.
+    pub waggle_hz: f64,
+    /// Each return loop's duration, seconds.
+    pub loop_seconds: f64,
+    /// The least waggle amplitude believed, pixels (below it, tracker noise)...
+    pub min_amplitude_px: f64,
+    /// ...and as a share of the dance's extent (a drone's jitter on a big
+    /// pattern is not a waggle).
+    pub min_amplitude_share: f64,
+    /// A run's length over the swing's full width (out and back): how long a
+    /// run lasts can be judged from its speed and its swing's size, roughly
+    /// (a flown swing falls short), whatever the distance.
+    pub run_per_swing: f64,
+    /// Runs needed for a reading (a period needs two).
+    pub min_runs: usize,
+    /// A run whose direction is farther than this from the runs' median is
+    /// dropped, degrees.
+    pub outlier_deg: f64,
+}
+
+impl Default for WaggleConfig {
+    fn default() -> Self {
+        Self {
+            frame_rate: 30.0,
+            waggle_hz: 0.8,
+            loop_seconds: 4.0,
+            min_amplitude_px: 1.2,
+            min_amplitude_share: 0.025,
+            // The protocol's: a 1.2 m run, a 0.2 m swing.
+            run_per_swing: 1.2 / 0.2,
+            min_runs: 2,
+            outlier_deg: 20.0,
+        }
+    }
+}
+
+/// One run as seen.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Run {
+    /// Frames (from the path's start) where the waggle was seen.
+    pub first: usize,
+    pub last: usize,
+    /// Clockwise from up in the canvas, degrees.
+    pub direction_deg: f64,
+    /// When the slow path crossed the dance's centre, seconds from the path's start.
+    pub crossing_s: f64,
+    /// The waggle's amplitude, pixels.
+    pub amplitude_px: f64,
+    /// Where the run's line was at its middle frame, and its speed along it,
+    /// pixels (per frame).
+    pub middle_px: [f64; 2],
+    pub speed_px: f64,
+    /// What the fit left unexplained, pixels (RMS).
+    pub residual_px: f64,
+    /// Its say in the bearing: the frames fitted times the waggle's
+    /// signal-to-residual ratio, squared.
+    pub weight: f64,
+    /// Dropped as an outlier.
+    pub outlier: bool,
+}
+
+/// A decoded waggle dance.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Reading {
+    /// The runs' direction, clockwise from up (gravity's, when the canvas's tilt
+    /// was known), 0..360 degrees.
+    pub bearing_deg: f64,
+    /// The standard deviation of the kept runs' directions, degrees.
+    pub bearing_spread_deg: f64,
+    /// The run's duration, seconds (the period less the loop).
+    pub run_seconds: f64,
+    /// The standard deviation of the periods between kept runs, seconds.
+    pub run_seconds_spread: f64,
+    /// Runs kept (outliers dropped).
+    pub runs_seen: usize,
+    /// 0..1, from the runs' number and agreement.
+    pub confidence: f64,
+    pub runs: Vec<Run>,
+}
+
+/// Reads a waggle dance from `points` (one per frame, canvas pixels). `tilt` is
+/// how far the canvas's up is turned clockwise from gravity's, radians: the
+/// roll (right side down) of the camera when the canvas's first frame was taken,
+/// 0 for a level one. `None`: no waggle dance.
+pub fn decode(points: &[TrackPoint], tilt: f64, config: &WaggleConfig) -> Option<Reading> {
+    let fps = config.frame_rate;
+    let period_frames = fps / config.waggle_hz;
+    let filled = fill_gaps(points)?;
+    if (filled.len() as f64) < 3.0 * period_frames {
+        return None;
+    }
+    let fine = smooth(&filled, 1.0);
+    let slow = smooth(&fine, 0.45 * period_frames);
+    let rest: Vec<[f64; 2]> = fine
+        .iter()
+        .zip(&slow)
+        .map(|(p, s)| [p[0] - s[0], p[1] - s[1]])
+        .collect();
+    let extent = extent_of(&slow);
+    let floor = config
+        .min_amplitude_px
+        .max(config.min_amplitude_share * extent);
+    let wobble = lock_in(&rest, period_frames);
+    let mut runs = find_runs(&wobble, &fine, floor, period_frames, fps);
+    if runs.len() < config.min_runs {
+        return None;
+    }
+    drop_outliers(&mut runs, config.outlier_deg, config.loop_seconds);
+    let kept: Vec<Run> = runs.iter().filter(|r| !r.outlier).copied().collect();
+    if kept.len() < config.min_runs {
+        return None;
+    }
+    let (bearing, spread) =
+        circular_mean_and_spread(kept.iter().map(|r| (r.direction_deg, r.weight)));
+    let (period, period_spread) = period_of(&kept, fps, config)?;
+    let run_seconds = period - config.loop_seconds;
+    if run_seconds <= 0.0 {
+        return None;
+    }
+    let confidence = (0.5 + 0.5 * ((kept.len() as f64 - 1.0) / 3.0).min(1.0))
+        * (1.0 - spread / config.outlier_deg).clamp(0.0, 1.0).sqrt()
+        * (1.0 - period_spread / period).clamp(0.0, 1.0);
+    Some(Reading {
+        bearing_deg: (bearing + tilt.to_degrees()).rem_euclid(360.0),
+        bearing_spread_deg: spread,
+        run_seconds,
+        run_seconds_spread: period_spread,
+        runs_seen: kept.len(),
+        confidence,
+        runs,
+    })
+}
+
+/// Marks the runs a recruit would ignore: of two passing the middle within a
+/// loop's time, the less well seen; those pointing farther than
+/// `outlier_deg` from the runs' median direction, and those off the line the
+/// others share (every run of a dance passes through its middle; a stretch of a
+/// loop that passed for a run lies a loop's width to the side) by more than
+/// half a run's length.
+fn drop_outliers(runs: &mut [Run], outlier_deg: f64, loop_seconds: f64) {
+    // Two runs cannot pass the middle within a loop's time of each other: one
+    // is a loop's stretch (or a piece of the other); keep the better seen.
+    for i in 1..runs.len() {
+        let (a, b) = (runs[i - 1], runs[i]);
+        if b.crossing_s - a.crossing_s < loop_seconds {
+            let weaker = if a.weight < b.weight { i - 1 } else { i };
+            runs[weaker].outlier = true;
+        }
+    }
+    let candidates: Vec<f64> = runs
+        .iter()
+        .filter(|r| !r.outlier)
+        .map(|r| r.direction_deg)
+        .collect();
+    let median = circular_median(candidates.iter().copied());
+    for r in runs.iter_mut() {
+        r.outlier |= angle_between(r.direction_deg, median) > outlier_deg;
+    }
+    let along: Vec<&Run> = runs.iter().filter(|r| !r.outlier).collect();
+    if along.len() < 3 {
+        return;
+    }
+    let middle = |k: usize| median_of(along.iter().map(|r| r.middle_px[k]));
+    let centre = [middle(0), middle(1)];
+    let length = median_of(along.iter().map(|r| r.speed_px * (r.last - r.first) as f64));
+    let a = median.to_radians();
+    let (u, v) = (a.sin(), -a.cos());
+    for r in runs.iter_mut().filter(|r| !r.outlier) {
+        let off = ((r.middle_px[0] - centre[0]) * v - (r.middle_px[1] - centre[1]) * u).abs();
+        r.outlier = off > length / 2.0;
+    }
+}
+
+fn median_of(values: impl Iterator<Item = f64>) -> f64 {
+    let mut v: Vec<f64> = values.collect();
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(0.0)
+}
+
+/// The visible points with the gaps between them bridged by straight lines;
+/// `None` with fewer than two visible.
+fn fill_gaps(points: &[TrackPoint]) -> Option<Vec<[f64; 2]>> {
+    let seen: Vec<usize> = (0..points.len()).filter(|&i| points[i].visible).collect();
+    let (&first, &last) = (seen.first()?, seen.last()?);
+    if first == last {
+        return None;
+    }
+    let mut out = Vec::with_capacity(points.len());
+    for w in seen.windows(2) {
+        let (a, b) = (&points[w[0]], &points[w[1]]);
+        let n = (w[1] - w[0]) as f64;
+        for k in 0..w[1] - w[0] {
+            let t = k as f64 / n;
+            out.push([a.x + (b.x - a.x) * t, a.y + (b.y - a.y) * t]);
+        }
+    }
+    out.push([points[last].x, points[last].y]);
+    // Frame numbers stay those of the path: pad the lead with its first point.
+    let mut padded = vec![[points[first].x, points[first].y]; first];
+    padded.extend(out);
+    Some(padded)
+}
+
+/// A Gaussian low-pass of standard deviation `sigma` frames, the ends held.
+fn smooth(points: &[[f64; 2]], sigma: f64) -> Vec<[f64; 2]> {
+    let reach = (3.0 * sigma).ceil() as i64;
+    let kernel: Vec<f64> = (-reach..=reach)
+        .map(|k| (-(k as f64).powi(2) / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let total: f64 = kernel.iter().sum();
+    let n = points.len() as i64;
+    (0..n)
+        .map(|i| {
+            let mut acc = [0.0; 2];
+            for (j, w) in kernel.iter().enumerate() {
+                let p = points[(i + j as i64 - reach).clamp(0, n - 1) as usize];
+                acc[0] += w * p[0];
+                acc[1] += w * p[1];
+            }
+            [acc[0] / total, acc[1] / total]
+        })
+        .collect()
+}
+
+fn extent_of(points: &[[f64; 2]]) -> f64 {
+    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+    for p in points {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    (hi[0] - lo[0]).hypot(hi[1] - lo[1])
+}
+
+/// Per frame: the oscillation's amplitude (pixels) and its axis (a unit vector)
+/// at `period` frames, over a Hann window two periods long.
+struct Wobble {
+    amplitude: Vec<f64>,
+    axis: Vec<[f64; 2]>,
+}
+
+fn lock_in(rest: &[[f64; 2]], period: f64) -> Wobble {
+    let half = period.round() as i64;
+    let taps: Vec<(f64, f64, f64)> = (-half..=half)
+        .map(|k| {
+            let hann = 0.5 + 0.5 * (std::f64::consts::PI * k as f64 / half as f64).cos();
+            let phase = std::f64::consts::TAU * k as f64 / period;
+            (hann, hann * phase.cos(), hann * phase.sin())
+        })
+        .collect();
+    // A unit sinusoid through the window gives Σ hann·cos² = Σ hann / 2.
+    let total: f64 = taps.iter().map(|t| t.0).sum();
+    let gain = total / 2.0;
+    let n = rest.len() as i64;
+    let mut wobble = Wobble {
+        amplitude: vec![0.0; rest.len()],
+        axis: vec![[1.0, 0.0]; rest.len()],
+    };
+    for i in 0..n {
+        // In-phase and quadrature, per axis; near the path's ends, over the part
+        // of the window that exists (a dance may start as the path does).
+        let mut iq = [[0.0f64; 2]; 2];
+        let mut weight = 0.0;
+        for (j, &(hann, c, s)) in taps.iter().enumerate() {
+            let Some(r) = usize::try_from(i + j as i64 - half)
+                .ok()
+                .and_then(|k| rest.get(k))
+            else {
+                continue;
+            };
+            weight += hann;
+            for k in 0..2 {
+                iq[0][k] += c * r[k];
+                iq[1][k] += s * r[k];
+            }
+        }
+        let gain = gain * weight / total;
+        // The oscillation's covariance, its main axis and the amplitude along it.
+        let (xx, xy, yy) = (
+            iq[0][0].powi(2) + iq[1][0].powi(2),
+            iq[0][0] * iq[0][1] + iq[1][0] * iq[1][1],
+            iq[0][1].powi(2) + iq[1][1].powi(2),
+        );
+        let angle = 0.5 * (2.0 * xy).atan2(xx - yy);
+        let (sa, ca) = angle.sin_cos();
+        let along = ca * ca * xx + 2.0 * ca * sa * xy + sa * sa * yy;
+        wobble.amplitude[i as usize] = along.max(0.0).sqrt() / gain;
+        wobble.axis[i as usize] = [ca, sa];
+    }
+    wobble
+}
+
+/// The stretches of waggling: the lock-in's amplitude above `floor` for at
+/// least half a period, each then fitted with a run's model (see [`fit_run`]).
+fn find_runs(wobble: &Wobble, fine: &[[f64; 2]], floor: f64, period: f64, fps: f64) -> Vec<Run> {
+    let n = fine.len();
+    let (mut runs, mut fits) = (Vec::new(), Vec::new());
+    let mut i = 0;
+    while i < n {
+        if wobble.amplitude[i] < floor {
+            i += 1;
+            continue;
+        }
+        let first = i;
+        while i < n && wobble.amplitude[i] >= floor {
+            i += 1;
+        }
+        // The lock-in's window blurs a run's ends outwards by up to a period;
+        // where the amplitude is above half its peak is about the run itself.
+        let peak = wobble.amplitude[first..i]
+            .iter()
+            .copied()
+            .fold(0.0, f64::max);
+        let above = |k: &usize| wobble.amplitude[*k] >= 0.5 * peak;
+        let (Some(first), Some(last)) = ((first..i).find(above), (first..i).rev().find(above))
+        else {
+            continue;
+        };
+        if ((last - first) as f64) < 0.5 * period {
+            continue;
+        }
+        // Fit inside that, away from the turns into the loops.
+        let trim = (0.3 * period) as usize;
+        if last - first <= 2 * trim + period as usize / 2 {
+            continue;
+        }
+        let (lo, hi) = (first + trim, last - trim);
+        let Some(fit) = fit_pieces(fine, lo, hi, period, floor) else {
+            continue;
+        };
+        // A run seen for under a swing says little of its direction.
+        if ((last - first) as f64) < 0.8 * period {
+            continue;
+        }
+        runs.push(Run {
+            first,
+            last,
+            // Image y grows downwards: clockwise from up is atan2(x, -y).
+            direction_deg: fit.velocity[0]
+                .atan2(-fit.velocity[1])
+                .to_degrees()
+                .rem_euclid(360.0),
+            crossing_s: 0.0,
+            amplitude_px: fit.waggle,
+            middle_px: fit.middle,
+            speed_px: fit.velocity[0].hypot(fit.velocity[1]),
+            residual_px: fit.rms,
+            // The ratio capped: a short stretch fitted almost exactly (few
+            // points) must not outweigh whole runs.
+            weight: fit.frames * (fit.waggle / fit.rms.max(0.1)).powi(2).min(25.0),
+            outlier: false,
+        });
+        fits.push(fit);
+    }
+    set_crossings(&mut runs, &fits, fps);
+    runs
+}
+
+/// A run as a whole: the straight line it was flown along.
+#[derive(Debug, Clone, Copy)]
+struct RunLine {
+    /// A frame on the line (its pieces' weighted middle)...
+    centre: f64,
+    /// ...where the line is then, pixels...
+    middle: [f64; 2],
+    /// ...and the speed along it, pixels per frame.
+    velocity: [f64; 2],
+    /// The waggle's amplitude and the fits' residual, pixels (RMS), averaged
+    /// over the pieces kept.
+    waggle: f64,
+    rms: f64,
+    /// Frames in the pieces kept.
+    frames: f64,
+}
+
+/// Fits a run in pieces of about two swings (a flown run wanders, and its swing
+/// drifts in phase, over many seconds), keeps the pieces that fit (a waggle above
+/// `floor`, a residual under half of it) and joins them into one line: a
+/// straight line through the pieces' middles against time. `None` unless the
+/// pieces kept cover half the run.
+fn fit_pieces(fine: &[[f64; 2]], lo: usize, hi: usize, period: f64, floor: f64) -> Option<RunLine> {
+    let span = hi - lo + 1;
+    let count = ((span as f64 / (2.5 * period)).round() as usize).max(1);
+    let size = span / count;
+    let kept: Vec<(f64, RunFit)> = (0..count)
+        .filter_map(|i| {
+            let (a, b) = (
+                lo + i * size,
+                if i + 1 == count {
+                    hi
+                } else {
+                    lo + (i + 1) * size - 1
+                },
+            );
+            let fit = fit_run(fine, a, b, period)?;
+            (fit.waggle >= floor && fit.straight).then_some(((b - a + 1) as f64, fit))
+        })
+        .collect();
+    let frames: f64 = kept.iter().map(|(n, _)| n).sum();
+    if frames < 0.5 * span as f64 {
+        return None;
+    }
+    let mean =
+        |f: &dyn Fn(&(f64, RunFit)) -> f64| kept.iter().map(|k| k.0 * f(k)).sum::<f64>() / frames;
+    let waggle = mean(&|(_, f)| f.waggle);
+    let rms = mean(&|(_, f)| f.rms);
+    if kept.len() == 1 {
+        let f = kept[0].1;
+        return Some(RunLine {
+            centre: f.centre,
+            middle: f.middle,
+            velocity: f.velocity,
+            waggle,
+            rms,
+            frames,
+        });
+    }
+    // Weighted least squares of the middles on their frames, per axis.
+    let centre = mean(&|(_, f)| f.centre);
+    let middle = [mean(&|(_, f)| f.middle[0]), mean(&|(_, f)| f.middle[1])];
+    let spread = mean(&|(_, f)| (f.centre - centre).powi(2));
+    let slope = |k: usize| mean(&|(_, f)| (f.centre - centre) * (f.middle[k] - middle[k])) / spread;
+    Some(RunLine {
+        centre,
+        middle,
+        velocity: [slope(0), slope(1)],
+        waggle,
+        rms,
+        frames,
+    })
+}
+
+/// A run's model fitted to its points: a straight line flown at constant speed
+/// plus a sinusoid across it.
+#[derive(Debug, Clone, Copy)]
+struct RunFit {
+    /// The frame the model's time counts from (the fit's middle)...
+    centre: f64,
+    omega: f64,
+    /// ...and its coefficients of `[1, t, sin ωt, cos ωt]` per axis.
+    x: [f64; 4],
+    y: [f64; 4],
+    /// Where the line is at the centre frame, pixels...
+    middle: [f64; 2],
+    /// ...and its velocity, pixels per frame.
+    velocity: [f64; 2],
+    /// The sinusoid's amplitude along its main axis, pixels.
+    waggle: f64,
+    /// What the model leaves unexplained is under half the waggle (RMS).
+    straight: bool,
+    /// That residual, pixels (RMS).
+    rms: f64,
+}
+
+impl RunFit {
+    fn at(&self, k: usize) -> [f64; 2] {
+        let t = k as f64 - self.centre;
+        let row = [1.0, t, (self.omega * t).sin(), (self.omega * t).cos()];
+        let dot = |c: &[f64; 4]| (0..4).map(|i| c[i] * row[i]).sum::<f64>();
+        [dot(&self.x), dot(&self.y)]
+    }
+}
+
+/// Least squares of `points[from..=to]` on `[1, t, sin ωt, cos ωt]` per axis,
+/// with ω searched over 0.75 to 1.25 times the nominal rate (a run holds a whole
+/// number of half swings, so its rate differs from the nominal one), coarsely
+/// and then finely around the best: over a long run, a rate 1 % off drifts by a
+/// quarter swing.
+fn fit_run(points: &[[f64; 2]], from: usize, to: usize, period: f64) -> Option<RunFit> {
+    if to <= from + 8 || to >= points.len() {
+        return None;
+    }
+    let nominal = std::f64::consts::TAU / period;
+    let mut best = (0..=10)
+        .filter_map(|k| fit_at(points, from, to, nominal * (0.75 + 0.05 * k as f64)))
+        .min_by(|a, b| a.0.total_cmp(&b.0))?;
+    for k in -10..=10 {
+        let omega = best.1.omega * (1.0 + 0.0025 * f64::from(k));
+        if let Some(fit) = fit_at(points, from, to, omega).filter(|f| f.0 < best.0) {
+            best = fit;
+        }
+    }
+    Some(best.1)
+}
+
+/// The fit at one rate, with its mean squared residual.
+fn fit_at(points: &[[f64; 2]], from: usize, to: usize, omega: f64) -> Option<(f64, RunFit)> {
+    let n = to - from + 1;
+    let centre = (from + to) as f64 / 2.0;
+    let basis = |k: usize| {
+        let t = k as f64 - centre;
+        [1.0, t, (omega * t).sin(), (omega * t).cos()]
+    };
+    let mut ata = [[0.0f64; 4]; 4];
+    let mut atb = [[0.0f64; 4]; 2];
+    for (k, p) in points.iter().enumerate().take(to + 1).skip(from) {
+        let row = basis(k);
+        for r in 0..4 {
+            for c in 0..4 {
+                ata[r][c] += row[r] * row[c];
+            }
+            atb[0][r] += row[r] * p[0];
+            atb[1][r] += row[r] * p[1];
+        }
+    }
+    let (x, y) = (solve4(ata, atb[0])?, solve4(ata, atb[1])?);
+    let velocity = [x[1], y[1]];
+    let speed = velocity[0].hypot(velocity[1]);
+    if speed <= 0.0 {
+        return None;
+    }
+    // The sinusoid's two phases are 2-D vectors; its amplitude along its main
+    // axis is the larger singular value of their 2×2 matrix. (The waggle swings
+    // sideways: across a steep run, along a level one.)
+    let (xx, xy, yy) = (
+        x[2] * x[2] + x[3] * x[3],
+        x[2] * y[2] + x[3] * y[3],
+        y[2] * y[2] + y[3] * y[3],
+    );
+    let waggle = (0.5 * (xx + yy) + (0.25 * (xx - yy).powi(2) + xy * xy).sqrt())
+        .max(0.0)
+        .sqrt();
+    let mut fit = RunFit {
+        centre,
+        omega,
+        x,
+        y,
+        middle: [x[0], y[0]],
+        velocity,
+        waggle,
+        straight: false,
+        rms: 0.0,
+    };
+    let residual = (from..=to)
+        .map(|k| {
+            let m = fit.at(k);
+            (points[k][0] - m[0]).powi(2) + (points[k][1] - m[1]).powi(2)
+        })
+        .sum::<f64>()
+        / n as f64;
+    fit.rms = residual.sqrt();
+    fit.straight = fit.rms < 0.5 * waggle;
+    Some((residual, fit))
+}
+
+/// Solves a 4×4 system by Gaussian elimination with partial pivoting.
+fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> {
+    for col in 0..4 {
+        let pivot = (col..4).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
+        if a[pivot][col].abs() < 1e-12 {
+            return None;
+        }
+        a.swap(col, pivot);
+        b.swap(col, pivot);
+        let pivot_row = a[col];
+        for row in col + 1..4 {
+            let f = a[row][col] / pivot_row[col];
+            for (x, p) in a[row].iter_mut().zip(pivot_row).skip(col) {
+                *x -= f * p;
+            }
+            b[row] -= f * b[col];
+        }
+    }
+    let mut x = [0.0; 4];
+    for row in (0..4).rev() {
+        let s: f64 = (row + 1..4).map(|k| a[row][k] * x[k]).sum();
+        x[row] = (b[row] - s) / a[row][row];
+    }
+    Some(x)
+}
+
+/// Each run's moment: when its fitted line passes the runs' common centre (the
+/// mean of their middles), measured along its own direction.
+fn set_crossings(runs: &mut [Run], fits: &[RunLine], fps: f64) {
+    let count = fits.len() as f64;
+    let centre = fits.iter().fold([0.0; 2], |c, f| {
+        [c[0] + f.middle[0] / count, c[1] + f.middle[1] / count]
+    });
+    for (r, f) in runs.iter_mut().zip(fits) {
+        let speed2 = f.velocity[0].powi(2) + f.velocity[1].powi(2);
+        let ahead = ((centre[0] - f.middle[0]) * f.velocity[0]
+            + (centre[1] - f.middle[1]) * f.velocity[1])
+            / speed2;
+        r.crossing_s = (f.centre + ahead) / fps;
+    }
+}
+
+/// The period between runs, allowing for runs missed in between (a pillar, a
+/// lost track): the gaps' median, each gap divided by its whole number of
+/// periods; with its spread. The shortest gap holds the whole number of periods
+/// that leaves a run closest to the one its speed and swing suggest, among those
+/// leaving a run no shorter than the longest stretch of waggling seen (less a
+/// swing, for the lock-in's blur). `None` if the runs come too fast to be a
+/// dance's.
+fn period_of(runs: &[Run], fps: f64, config: &WaggleConfig) -> Option<(f64, f64)> {
+    let (loop_seconds, swing) = (config.loop_seconds, 1.0 / config.waggle_hz);
+    let gaps: Vec<f64> = runs
+        .windows(2)
+        .map(|w| w[1].crossing_s - w[0].crossing_s)
+        .collect();
+    let shortest = gaps.iter().copied().fold(f64::INFINITY, f64::min);
+    if shortest.is_nan() || shortest <= 0.0 {
+        return None;
+    }
+    let longest_seen = runs
+        .iter()
+        .map(|r| (r.last - r.first) as f64 / fps)
+        .fold(0.0, f64::max);
+    let least_run = (longest_seen - swing).max(0.0);
+    // A run's length is `run_per_swing` swings' widths; its duration, that over
+    // its speed.
+    let suggested = median_of(
+        runs.iter()
+            .map(|r| config.run_per_swing * 2.0 * r.amplitude_px / r.speed_px.max(1e-6) / fps),
+    );
+    let periods_in_shortest = (1..=4)
+        .filter(|&k| shortest / f64::from(k) - loop_seconds >= least_run)
+        .min_by(|&a, &b| {
+            let off = |k: u32| {
+                ((shortest / f64::from(k) - loop_seconds) / suggested)
+                    .ln()
+                    .abs()
+            };
+            off(a).total_cmp(&off(b))
+        })?;
+    let unit = shortest / f64::from(periods_in_shortest);
+    let mut periods: Vec<f64> = gaps
+        .iter()
+        .map(|g| g / (g / unit).round().max(1.0))
+        .collect();
+    periods.sort_by(f64::total_cmp);
+    let median = periods[periods.len() / 2];
+    let mean = periods.iter().sum::<f64>() / periods.len() as f64;
+    let spread =
+        (periods.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / periods.len() as f64).sqrt();
+    Some((median, spread))
+}
+
+/// The smallest angle between two directions, degrees.
+fn angle_between(a: f64, b: f64) -> f64 {
+    ((a - b + 540.0).rem_euclid(360.0) - 180.0).abs()
+}
+
+fn circular_median(angles: impl Iterator<Item = f64> + Clone) -> f64 {
+    angles
+        .clone()
+        .min_by(|&a, &b| {
+            let cost = |x: f64| angles.clone().map(|y| angle_between(x, y)).sum::<f64>();
+            cost(a).total_cmp(&cost(b))
+        })
+        .unwrap_or(0.0)
+}
+
+/// The weighted circular mean of `(angle, weight)` pairs and the weighted
+/// standard deviation about it, degrees.
+fn circular_mean_and_spread(angles: impl Iterator<Item = (f64, f64)> + Clone) -> (f64, f64) {
+    let (mut s, mut c, mut total) = (0.0, 0.0, 0.0);
+    for (a, w) in angles.clone() {
+        s += w * a.to_radians().sin();
+        c += w * a.to_radians().cos();
+        total += w;
+    }
+    let mean = s.atan2(c).to_degrees().rem_euclid(360.0);
+    let var = angles
+        .map(|(a, w)| w * angle_between(a, mean).powi(2))
+        .sum::<f64>()
+        / total;
+    (mean, var.sqrt())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    /// A waggle dance's path in canvas pixels: the protocol's shape (run 1.2 m,
+    /// swinging ±0.12 m sideways at 0.8 Hz, loops 0.8 m out and 4 s long) at
+    /// `scale` pixels per metre, with `noise` pixels of tracker noise.
+    fn dance(bearing_deg: f64, run_s: f64, runs: usize, scale: f64, noise: f64) -> Vec<TrackPoint> {
+        figure_eight(bearing_deg, run_s, runs, scale, noise, 0.12)
+    }
+
+    fn figure_eight(
+        bearing_deg: f64,
+        run_s: f64,
+        runs: usize,
+        scale: f64,
+        noise: f64,
+        waggle: f64,
+    ) -> Vec<TrackPoint> {
+        let mut rng = Rng::new(7);
+        let halves = (2.0 * 0.8 * run_s).round();
+        let rate = halves / (2.0 * run_s);
+        let (s, c) = bearing_deg.to_radians().sin_cos();
+        // Along the run and to its right, into the picture's right and up.
+        let plane = |a: f64, b: f64| (a * s + b * c, a * c - b * s);
+        let mut out = Vec::new();
+        for k in 0..runs {
+            let side = if k % 2 == 0 { 1.0 } else { -1.0 };
+            let steps = (run_s * 30.0) as usize;
+            for i in 0..steps {
+                let t = i as f64 / 30.0;
+                let (u, v) = plane(-0.6 + 1.2 * t / run_s, 0.0);
+                // The swing is sideways in the picture, whatever the run's angle.
+                out.push((u + waggle * (std::f64::consts::TAU * rate * t).sin(), v));
+            }
+            for i in 0..120 {
+                let phi = std::f64::consts::PI * i as f64 / 120.0;
+                out.push(plane(
+                    0.6 * phi.cos() + 0.3 * phi.sin(),
+                    side * 0.8 * phi.sin(),
+                ));
+            }
+        }
+        out.into_iter()
+            .map(|(u, v)| {
+                TrackPoint::seen(
+                    320.0 + scale * u + rng.gaussian(noise),
+                    180.0 - scale * v + rng.gaussian(noise),
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn reads_bearing_and_duration_at_any_angle() {
+        for bearing in [0.0, 37.0, 90.0, 161.0, 200.0, 333.0] {
+            for run_s in [2.7, 6.0, 13.5] {
+                let r = decode(
+                    &dance(bearing, run_s, 4, 60.0, 0.5),
+                    0.0,
+                    &WaggleConfig::default(),
+                )
+                .unwrap_or_else(|| panic!("{bearing}° {run_s} s: no reading"));
+                assert!(
+                    angle_between(r.bearing_deg, bearing) < 2.0,
+                    "{bearing}: {r:?}"
+                );
+                assert!((r.run_seconds - run_s).abs() < 0.1, "{run_s}: {r:?}");
+                assert!(r.runs_seen >= 3, "{r:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_far_small_dance_still_reads() {
+        // 11 m away: about 28 px per metre, the waggle ±3.4 px.
+        let r = decode(
+            &dance(250.0, 8.0, 4, 28.0, 0.7),
+            0.0,
+            &WaggleConfig::default(),
+        )
+        .unwrap();
+        assert!(angle_between(r.bearing_deg, 250.0) < 3.0, "{r:?}");
+        assert!((r.run_seconds - 8.0).abs() < 0.2, "{r:?}");
+    }
+
+    #[test]
+    fn the_canvas_tilt_is_taken_out() {
+        let r = decode(
+            &dance(10.0, 4.0, 3, 60.0, 0.3),
+            3f64.to_radians(),
+            &WaggleConfig::default(),
+        )
+        .unwrap();
+        assert!(angle_between(r.bearing_deg, 13.0) < 1.0, "{r:?}");
+    }
+
+    #[test]
+    fn a_missed_run_does_not_double_the_period() {
+        let mut points = dance(60.0, 5.0, 4, 60.0, 0.3);
+        // Hide the second run and its loop.
+        let period = ((5.0 + 4.0) * 30.0) as usize;
+        for p in &mut points[period..2 * period] {
+            p.visible = false;
+        }
+        let r = decode(&points, 0.0, &WaggleConfig::default()).unwrap();
+        assert!((r.run_seconds - 5.0).abs() < 0.15, "{r:?}");
+        assert_eq!(r.runs_seen, 3, "{r:?}");
+    }
+
+    #[test]
+    fn smooth_loops_and_shapes_are_no_waggle() {
+        // The same figure-eight with its runs flown straight.
+        let flat = figure_eight(0.0, 5.0, 4, 60.0, 0.5, 0.0);
+        assert_eq!(decode(&flat, 0.0, &WaggleConfig::default()), None);
+        // A jittery square, twice round.
+        let mut rng = Rng::new(3);
+        let square: Vec<TrackPoint> = (0..2 * 4 * 90)
+            .map(|i| {
+                let (side, t) = ((i / 90) % 4, (i % 90) as f64 / 90.0);
+                let (x, y) = match side {
+                    0 => (t, 0.0),
+                    1 => (1.0, t),
+                    2 => (1.0 - t, 1.0),
+                    _ => (0.0, 1.0 - t),
+                };
+                TrackPoint::seen(
+                    200.0 + 120.0 * x + rng.gaussian(1.0),
+                    100.0 + 120.0 * y + rng.gaussian(1.0),
+                )
+            })
+            .collect();
+        assert_eq!(decode(&square, 0.0, &WaggleConfig::default()), None);
+        // A smooth figure-eight (Gerono's lemniscate, 7 s a lap), four laps.
+        let lemniscate: Vec<TrackPoint> = (0..4 * 210)
+            .map(|i| {
+                let a = i as f64 / 210.0 * std::f64::consts::TAU;
+                TrackPoint::seen(
+                    320.0 + 60.0 * a.sin() + rng.gaussian(0.5),
+                    180.0 + 30.0 * (2.0 * a).sin() + rng.gaussian(0.5),
+                )
+            })
+            .collect();
+        assert_eq!(decode(&lemniscate, 0.0, &WaggleConfig::default()), None);
+        // Hovering with noise.
+        let still: Vec<TrackPoint> = (0..600)
+            .map(|_| TrackPoint::seen(300.0 + rng.gaussian(0.8), 200.0 + rng.gaussian(0.8)))
+            .collect();
+        assert_eq!(decode(&still, 0.0, &WaggleConfig::default()), None);
+    }
+}
