@@ -1,19 +1,19 @@
 //! Reading a waggle dance from a tracked path: the runs' direction (the bearing)
 //! and duration (the distance), averaged over the runs seen, outliers dropped.
 //!
-//! A run is where the path oscillates sideways at about the waggle rate while
-//! its slow part moves straight, across the oscillation. The path is split in
-//! two: its slow part (a Gaussian low-pass that removes the waggle) and the rest;
-//! a lock-in at the nominal rate over a two-swing Hann window finds the
-//! oscillation's amplitude and axis frame by frame (a Hann window two periods
-//! long is blind to constant and linear residues, which the loops leave).
+//! A run is where the path swings at about the waggle rate while it moves along
+//! a straight line. The path less its slow part (a Gaussian low-pass that removes
+//! the swing) goes through a lock-in at the nominal rate over a Hann window two
+//! swings long (blind to the constant and linear residues the loops leave),
+//! which finds the stretches of swinging. Each stretch is fitted in pieces with
+//! a line flown at constant speed plus a sinusoid, and the pieces that fit are
+//! joined into the run's line: its direction is the run's.
 //!
-//! Each run's direction is the slow part's, over the run's middle; its moment
-//! is when the slow part crosses the dance's centre. Runs repeat every
-//! `run + loop` seconds, and the loop's duration is the protocol's, so the
-//! run's duration is read from the period between crossings: a precise clock,
-//! since a crossing happens at full speed, whereas where a run starts and ends
-//! is blurred by the turns into and out of the loops.
+//! Each run's moment is when its line passes the dance's centre. Runs repeat
+//! every `run + loop` seconds and the loop's duration is the protocol's, so the
+//! run's duration is read from the period between those moments: a precise
+//! clock, since a crossing happens at full speed, whereas where a run starts and
+//! ends is blurred by the turns into and out of the loops.
 
 use crate::trajectory::TrackPoint;
 
@@ -257,14 +257,9 @@ fn extent_of(points: &[[f64; 2]]) -> f64 {
     (hi[0] - lo[0]).hypot(hi[1] - lo[1])
 }
 
-/// Per frame: the oscillation's amplitude (pixels) and its axis (a unit vector)
-/// at `period` frames, over a Hann window two periods long.
-struct Wobble {
-    amplitude: Vec<f64>,
-    axis: Vec<[f64; 2]>,
-}
-
-fn lock_in(rest: &[[f64; 2]], period: f64) -> Wobble {
+/// Per frame, the oscillation's amplitude (pixels, along its main axis) at
+/// `period` frames, over a Hann window two periods long.
+fn lock_in(rest: &[[f64; 2]], period: f64) -> Vec<f64> {
     let half = period.round() as i64;
     let taps: Vec<(f64, f64, f64)> = (-half..=half)
         .map(|k| {
@@ -277,10 +272,7 @@ fn lock_in(rest: &[[f64; 2]], period: f64) -> Wobble {
     let total: f64 = taps.iter().map(|t| t.0).sum();
     let gain = total / 2.0;
     let n = rest.len() as i64;
-    let mut wobble = Wobble {
-        amplitude: vec![0.0; rest.len()],
-        axis: vec![[1.0, 0.0]; rest.len()],
-    };
+    let mut amplitude = vec![0.0; rest.len()];
     for i in 0..n {
         // In-phase and quadrature, per axis; near the path's ends, over the part
         // of the window that exists (a dance may start as the path does).
@@ -300,43 +292,44 @@ fn lock_in(rest: &[[f64; 2]], period: f64) -> Wobble {
             }
         }
         let gain = gain * weight / total;
-        // The oscillation's covariance, its main axis and the amplitude along it.
-        let (xx, xy, yy) = (
-            iq[0][0].powi(2) + iq[1][0].powi(2),
-            iq[0][0] * iq[0][1] + iq[1][0] * iq[1][1],
-            iq[0][1].powi(2) + iq[1][1].powi(2),
-        );
-        let angle = 0.5 * (2.0 * xy).atan2(xx - yy);
-        let (sa, ca) = angle.sin_cos();
-        let along = ca * ca * xx + 2.0 * ca * sa * xy + sa * sa * yy;
-        wobble.amplitude[i as usize] = along.max(0.0).sqrt() / gain;
-        wobble.axis[i as usize] = [ca, sa];
+        amplitude[i as usize] = main_amplitude(iq[0], iq[1]) / gain;
     }
-    wobble
+    amplitude
+}
+
+/// A 2-D sinusoid's amplitude along its main axis, from its in-phase and
+/// quadrature parts (each an `[x, y]` vector): the larger singular value of the
+/// 2×2 matrix they make.
+fn main_amplitude(in_phase: [f64; 2], quadrature: [f64; 2]) -> f64 {
+    let (xx, xy, yy) = (
+        in_phase[0].powi(2) + quadrature[0].powi(2),
+        in_phase[0] * in_phase[1] + quadrature[0] * quadrature[1],
+        in_phase[1].powi(2) + quadrature[1].powi(2),
+    );
+    (0.5 * (xx + yy) + (0.25 * (xx - yy).powi(2) + xy * xy).sqrt())
+        .max(0.0)
+        .sqrt()
 }
 
 /// The stretches of waggling: the lock-in's amplitude above `floor` for at
 /// least half a period, each then fitted with a run's model (see [`fit_run`]).
-fn find_runs(wobble: &Wobble, fine: &[[f64; 2]], floor: f64, period: f64, fps: f64) -> Vec<Run> {
+fn find_runs(wobble: &[f64], fine: &[[f64; 2]], floor: f64, period: f64, fps: f64) -> Vec<Run> {
     let n = fine.len();
     let (mut runs, mut fits) = (Vec::new(), Vec::new());
     let mut i = 0;
     while i < n {
-        if wobble.amplitude[i] < floor {
+        if wobble[i] < floor {
             i += 1;
             continue;
         }
         let first = i;
-        while i < n && wobble.amplitude[i] >= floor {
+        while i < n && wobble[i] >= floor {
             i += 1;
         }
         // The lock-in's window blurs a run's ends outwards by up to a period;
         // where the amplitude is above half its peak is about the run itself.
-        let peak = wobble.amplitude[first..i]
-            .iter()
-            .copied()
-            .fold(0.0, f64::max);
-        let above = |k: &usize| wobble.amplitude[*k] >= 0.5 * peak;
+        let peak = wobble[first..i].iter().copied().fold(0.0, f64::max);
+        let above = |k: &usize| wobble[*k] >= 0.5 * peak;
         let (Some(first), Some(last)) = ((first..i).find(above), (first..i).rev().find(above))
         else {
             continue;
@@ -534,17 +527,9 @@ fn fit_at(points: &[[f64; 2]], from: usize, to: usize, omega: f64) -> Option<(f6
     if speed <= 0.0 {
         return None;
     }
-    // The sinusoid's two phases are 2-D vectors; its amplitude along its main
-    // axis is the larger singular value of their 2×2 matrix. (The waggle swings
-    // sideways: across a steep run, along a level one.)
-    let (xx, xy, yy) = (
-        x[2] * x[2] + x[3] * x[3],
-        x[2] * y[2] + x[3] * y[3],
-        y[2] * y[2] + y[3] * y[3],
-    );
-    let waggle = (0.5 * (xx + yy) + (0.25 * (xx - yy).powi(2) + xy * xy).sqrt())
-        .max(0.0)
-        .sqrt();
+    // The swing is sideways: across a steep run, along a level one; its size
+    // along its own axis, whichever that is.
+    let waggle = main_amplitude([x[2], y[2]], [x[3], y[3]]);
     let mut fit = RunFit {
         centre,
         omega,
