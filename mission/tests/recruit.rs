@@ -120,3 +120,28 @@ fn without_recruitment_a_waggle_is_reported_where_it_was_watched() {
     let moved = rig.body.position[0].hypot(rig.body.position[1]);
     assert!(moved < 1.0, "it stayed put: {:?}", rig.body.position);
 }
+
+#[test]
+fn a_follower_told_of_no_waggle_rounds_reads_shapes_only() {
+    use sim::dance::{Dance, DanceSpec, render_dance};
+    use vision::Recognizer;
+    let spec = DanceSpec {
+        waggle: Some(Message {
+            bearing_deg: 30.0,
+            distance_m: 5.0,
+        }),
+        ..DanceSpec::simulation_like(Dance::Waggle, 3)
+    };
+    let mut both = Recognizer::new(vision::Method::Robust);
+    let mut shapes = Recognizer::new(vision::Method::Robust).without_waggles();
+    render_dance(&spec, 320, 180, |frame| {
+        both.push(frame);
+        shapes.push(frame);
+    });
+    let read = both.outcome();
+    assert_eq!(read.pattern, Pattern::Waggle, "{:?}", read.reason);
+    assert!(read.waggle.is_some());
+    let shapes_only = shapes.outcome();
+    assert_ne!(shapes_only.pattern, Pattern::Waggle);
+    assert!(shapes_only.waggle.is_none());
+}

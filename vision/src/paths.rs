@@ -393,8 +393,8 @@ pub struct Candidate {
 }
 
 /// Classifies every path and picks: one that forms a dance beats one that does
-/// not; a waggle dance beats a shape; among the rest, the one seen in more
-/// frames, then the more confident.
+/// not; a waggle dance read from three runs or more beats a shape; among the
+/// rest, the one seen in more frames, then the more confident.
 /// With no dance anywhere, the verdict is the first path's `none`.
 ///
 /// `expected` (a point and a radius, pixels) is where a follower facing the
@@ -477,13 +477,14 @@ pub fn decide(
         .iter()
         .enumerate()
         .filter(|(_, (p, c))| c.pattern != Pattern::None && away(p) == 0.0)
-        .max_by(|(_, (pa, a)), (_, (pb, b))| {
-            // A waggle's runs are the most specific evidence there is (a swing
-            // at its rate, runs repeating in one direction): a figure-eight's
-            // outline can pass for a polygon, its runs cannot happen by chance.
-            let waggle = |c: &Classification| c.pattern == Pattern::Waggle;
-            waggle(a)
-                .cmp(&waggle(b))
+        .max_by(|(ia, (pa, a)), (ib, (pb, b))| {
+            // A waggle read from three runs or more is the most specific
+            // evidence there is (a swing at its rate, runs repeating in one
+            // direction): a figure-eight's outline can pass for a polygon, its
+            // runs cannot happen by chance. Two runs may; they compete as shapes do.
+            let waggle = |i: usize| readings[i].as_ref().is_some_and(|r| r.runs_seen >= 3);
+            waggle(*ia)
+                .cmp(&waggle(*ib))
                 .then(pa.seen().cmp(&pb.seen()))
                 .then(a.confidence.total_cmp(&b.confidence))
         })

@@ -103,6 +103,8 @@ pub struct Recognizer {
     method: Method,
     /// See `RobustConfig::expect_at`.
     expect_at: Option<[f64; 2]>,
+    /// Whether waggle dances are read (see `RobustConfig::waggle`).
+    waggles: bool,
     inner: Option<Inner>,
 }
 
@@ -111,7 +113,17 @@ impl Recognizer {
         Self {
             method,
             expect_at: None,
+            waggles: true,
             inner: None,
+        }
+    }
+
+    /// The same, reading shapes only: for a follower whose mission has no waggle
+    /// dance (agreed beforehand, like the vocabulary), a figure-eight is no message.
+    pub fn without_waggles(self) -> Self {
+        Self {
+            waggles: false,
+            ..self
         }
     }
 
@@ -126,7 +138,7 @@ impl Recognizer {
     }
 
     fn inner(&mut self, w: usize, h: usize) -> &mut Inner {
-        let (method, expect_at) = (self.method, self.expect_at);
+        let (method, expect_at, waggles) = (self.method, self.expect_at, self.waggles);
         self.inner.get_or_insert_with(|| match method {
             Method::Paper => Inner::Paper(Box::new(PaperPipeline::new(w, h))),
             Method::Robust => Inner::Robust(Box::new(RobustPipeline::with_config(
@@ -134,6 +146,7 @@ impl Recognizer {
                 h,
                 RobustConfig {
                     expect_at,
+                    waggle: waggles.then(crate::waggle::WaggleConfig::default),
                     ..RobustConfig::default()
                 },
             ))),

@@ -580,8 +580,18 @@ impl Run {
             ..FollowerConfig::default()
         });
         let drone = self.follower.drone.clone();
+        let recognizer = Recognizer::expecting(vision.method, vision.expect_at);
+        let waggles = self
+            .spec
+            .rounds
+            .iter()
+            .any(|r| r.pattern == Pattern::Waggle);
         let sight = Sight::feeding(
-            Recognizer::expecting(vision.method, vision.expect_at),
+            if waggles {
+                recognizer
+            } else {
+                recognizer.without_waggles()
+            },
             self.video.subscribe(),
             move || camera_attitude(&drone),
         )
