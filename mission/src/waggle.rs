@@ -3,12 +3,13 @@
 //! The forager flies a figure-eight in the vertical plane facing the follower: a
 //! straight *run* through the middle, flown with a side-to-side waggle, then a
 //! *return loop* back to the run's start, alternately to the right and to the
-//! left, for a few runs. Two things are encoded, both readable from the
-//! follower's picture without knowing how far away the dancer is:
+//! left, for a few runs. The waggle swings the dancer from side to side
+//! (horizontally: a drone rocks on its roll axis quickly, but climbs and sinks
+//! slowly), whatever the run's angle; on a level run it is a back-and-forth
+//! along the run.
 //!
-//! The waggle swings the dancer from side to side (horizontally: a drone
-//! rocks on its roll axis quickly, but climbs and sinks slowly), whatever the
-//! run's angle; on a level run it is a back-and-forth along the run.
+//! Two things are encoded, both readable from the follower's picture without
+//! knowing how far away the dancer is:
 //!
 //! - **Bearing**: the run's direction, clockwise from straight up in the
 //!   follower's picture, is the target's bearing clockwise from the follower's
@@ -92,7 +93,8 @@ pub struct Protocol {
 
 impl Default for Protocol {
     /// A dance an AR.Drone 2.0 can fly inside 2.5 × 2 m: the waggle's peak
-    /// acceleration, `A/2·(2πf)²` = 3 m/s², needs about 17° of tilt.
+    /// acceleration, `A/2·(2πf)²` = 2.5 m/s², needs about 14° of tilt, at the
+    /// default 12° limit's edge (so the flown swing falls a little short).
     fn default() -> Self {
         Self {
             runs: 4,
