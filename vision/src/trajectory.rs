@@ -742,7 +742,7 @@ fn ellipse_residual(points: &[[f64; 2]]) -> f64 {
             atb[i] += row[i] * -(y * y);
         }
     }
-    let Some([a, b, d, e, f]) = solve5(ata, atb) else {
+    let Some([a, b, d, e, f]) = crate::linear::solve(ata, atb) else {
         return f64::INFINITY;
     };
     let cc = 1.0 - a;
@@ -761,32 +761,6 @@ fn ellipse_residual(points: &[[f64; 2]]) -> f64 {
     distances.sort_by(f64::total_cmp);
     // Coordinates were scaled by the RMS radius: distances are already relative.
     distances[(distances.len() - 1) * 9 / 10]
-}
-
-/// Gaussian elimination with partial pivoting on a 5×5 system.
-fn solve5(mut m: [[f64; 5]; 5], mut v: [f64; 5]) -> Option<[f64; 5]> {
-    for col in 0..5 {
-        let pivot = (col..5).max_by(|&a, &b| m[a][col].abs().total_cmp(&m[b][col].abs()))?;
-        if m[pivot][col].abs() < 1e-12 {
-            return None;
-        }
-        m.swap(col, pivot);
-        v.swap(col, pivot);
-        for row in col + 1..5 {
-            let k = m[row][col] / m[col][col];
-            let pivot_row = m[col];
-            for (a, b) in m[row][col..].iter_mut().zip(&pivot_row[col..]) {
-                *a -= k * b;
-            }
-            v[row] -= k * v[col];
-        }
-    }
-    let mut x = [0.0; 5];
-    for row in (0..5).rev() {
-        let s: f64 = (row + 1..5).map(|j| m[row][j] * x[j]).sum();
-        x[row] = (v[row] - s) / m[row][row];
-    }
-    Some(x)
 }
 
 #[cfg(test)]

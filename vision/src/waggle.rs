@@ -15,6 +15,7 @@
 //! clock, since a crossing happens at full speed, whereas where a run starts and
 //! ends is blurred by the turns into and out of the loops.
 
+use crate::linear::solve;
 use crate::trajectory::TrackPoint;
 
 /// What the decoder assumes about the dance (the protocol's constants) and the
@@ -521,7 +522,7 @@ fn fit_at(points: &[[f64; 2]], from: usize, to: usize, omega: f64) -> Option<(f6
             atb[1][r] += row[r] * p[1];
         }
     }
-    let (x, y) = (solve4(ata, atb[0])?, solve4(ata, atb[1])?);
+    let (x, y) = (solve(ata, atb[0])?, solve(ata, atb[1])?);
     let velocity = [x[1], y[1]];
     let speed = velocity[0].hypot(velocity[1]);
     if speed <= 0.0 {
@@ -551,32 +552,6 @@ fn fit_at(points: &[[f64; 2]], from: usize, to: usize, omega: f64) -> Option<(f6
     fit.rms = residual.sqrt();
     fit.straight = fit.rms < 0.5 * waggle;
     Some((residual, fit))
-}
-
-/// Solves a 4×4 system by Gaussian elimination with partial pivoting.
-fn solve4(mut a: [[f64; 4]; 4], mut b: [f64; 4]) -> Option<[f64; 4]> {
-    for col in 0..4 {
-        let pivot = (col..4).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
-        if a[pivot][col].abs() < 1e-12 {
-            return None;
-        }
-        a.swap(col, pivot);
-        b.swap(col, pivot);
-        let pivot_row = a[col];
-        for row in col + 1..4 {
-            let f = a[row][col] / pivot_row[col];
-            for (x, p) in a[row].iter_mut().zip(pivot_row).skip(col) {
-                *x -= f * p;
-            }
-            b[row] -= f * b[col];
-        }
-    }
-    let mut x = [0.0; 4];
-    for row in (0..4).rev() {
-        let s: f64 = (row + 1..4).map(|k| a[row][k] * x[k]).sum();
-        x[row] = (b[row] - s) / a[row][row];
-    }
-    Some(x)
 }
 
 /// Each run's moment: when its fitted line passes the runs' common centre (the
