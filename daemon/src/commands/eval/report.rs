@@ -316,8 +316,7 @@ fn waggle_section(s: &mut String, trials: &[&Trial]) {
     }
     let bearing: Vec<f64> = read.iter().map(|r| r.0).collect();
     let distance: Vec<f64> = read.iter().map(|r| r.1).collect();
-    let m = mean(bearing.iter().copied()).unwrap_or(f64::NAN);
-    let sd = (bearing.iter().map(|e| (e - m).powi(2)).sum::<f64>() / bearing.len() as f64).sqrt();
+    let (m, sd) = mean_and_sd(&bearing);
     let within = distance.iter().filter(|d| d.abs() <= 0.1).count();
     let _ = writeln!(
         s,
@@ -329,9 +328,7 @@ fn waggle_section(s: &mut String, trials: &[&Trial]) {
         "| bearing error, degrees | {m:+.2} | {sd:.2} | {:.2} |",
         percentile(bearing.iter().map(|e| e.abs()), 0.9)
     );
-    let dm = mean(distance.iter().copied()).unwrap_or(f64::NAN);
-    let dsd =
-        (distance.iter().map(|e| (e - dm).powi(2)).sum::<f64>() / distance.len() as f64).sqrt();
+    let (dm, dsd) = mean_and_sd(&distance);
     let _ = writeln!(
         s,
         "| distance error, share of the distance | {:+.1} % | {:.1} % | {:.1} % |",
@@ -345,6 +342,13 @@ fn waggle_section(s: &mut String, trials: &[&Trial]) {
         read.len(),
         100.0 * within as f64 / read.len() as f64
     );
+}
+
+/// The mean and the (population) standard deviation of `values`; NaN for none.
+fn mean_and_sd(values: &[f64]) -> (f64, f64) {
+    let m = mean(values.iter().copied()).unwrap_or(f64::NAN);
+    let var = values.iter().map(|e| (e - m).powi(2)).sum::<f64>() / values.len() as f64;
+    (m, var.sqrt())
 }
 
 fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
