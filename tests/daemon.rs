@@ -370,6 +370,21 @@ fn raw_http(addr: &str, request: &str) -> String {
 }
 
 /// The one run folder of `mission` under `reports`.
+/// Waits until the run's `telemetry.csv`, as flushed so far, satisfies `done`.
+async fn until_telemetry(run: &Path, done: impl Fn(&str) -> bool) {
+    let csv = run.join("telemetry.csv");
+    common::until_shown(
+        Duration::from_secs(30),
+        || done(&std::fs::read_to_string(&csv).unwrap_or_default()),
+        || {
+            let rows = std::fs::read_to_string(&csv).unwrap_or_default();
+            let tail: Vec<&str> = rows.lines().rev().take(3).collect();
+            format!("telemetry: {} rows, ending {tail:?}", rows.lines().count())
+        },
+    )
+    .await;
+}
+
 fn run_dir(reports: &Path, mission: &str) -> PathBuf {
     std::fs::read_dir(reports)
         .unwrap()
@@ -423,7 +438,11 @@ async fn sigterm_mid_mission_lands_the_drones_and_keeps_the_report() {
         Some("FLYING")
     );
     assert!(sim.phase(0) != Phase::Landed && sim.phase(1) != Phase::Landed);
-    tokio::time::sleep(Duration::from_secs(2)).await;
+    let run = run_dir(&reports, "paper");
+    until_telemetry(&run, |rows| {
+        rows.contains(",alpha,Dancing(1),") && rows.contains(",bravo,Watching,")
+    })
+    .await;
 
     daemon.signal("TERM");
     let (code, err) = tokio::task::block_in_place(|| daemon.wait(Duration::from_secs(120)));
@@ -432,7 +451,6 @@ async fn sigterm_mid_mission_lands_the_drones_and_keeps_the_report() {
     assert_eq!(sim.phase(1), Phase::Landed, "the follower landed");
 
     // The report is complete: summary, the round, its recording and images.
-    let run = run_dir(&reports, "paper");
     let summary = read_json(&run.join("summary.json"));
     assert_eq!(summary["state"], "interrupted", "{summary:#}");
     assert!(summary["finished"].is_string());
@@ -694,7 +712,7 @@ async fn a_killed_daemon_leaves_a_playable_stream_and_the_next_one_recovers_the_
     let run = run_dir(&reports, "paper");
     assert_eq!(read_json(&run.join("summary.json"))["state"], "running");
     assert!(!run.join("round-1-triangle/follower.mp4").exists());
-    tokio::time::sleep(Duration::from_secs(3)).await;
+    until_telemetry(&run, |rows| rows.lines().count() > 100).await;
     daemon.signal("KILL");
     let (code, _) = tokio::task::block_in_place(|| daemon.wait(Duration::from_secs(10)));
     assert_eq!(code, None, "killed by a signal");
@@ -759,11 +777,12 @@ async fn a_mission_that_cannot_keep_its_report_does_not_take_off() {
         err.contains("500") && err.contains("cannot write reports"),
         "{err}"
     );
-    tokio::time::sleep(Duration::from_millis(500)).await;
-    assert_eq!(sim.phase(0), Phase::Landed, "nothing took off");
     daemon.signal("TERM");
     let (code, err) = tokio::task::block_in_place(|| daemon.wait(Duration::from_secs(30)));
     assert_eq!(code, Some(0), "{err}");
+    // Checked once the daemon is gone, so no command can still be on its way.
+    assert_eq!(sim.phase(0), Phase::Landed, "nothing took off");
+    assert_eq!(sim.phase(1), Phase::Landed, "nothing took off");
 }
 
 #[test]

@@ -29,6 +29,18 @@ async fn drone_and_client() -> (LoopbackDrone, Drone) {
     (fake, drone)
 }
 
+/// Waits until `fake` has taken in five more commands than it has now. The
+/// client sends on a steady beat and loopback UDP keeps order, so whatever the
+/// client sent before this call has arrived by then: a barrier, where a sleep
+/// would guess.
+async fn caught_up(fake: &LoopbackDrone) {
+    let seen = fake.firmware().received.len();
+    common::until(Duration::from_secs(5), || {
+        fake.firmware().received.len() >= seen + 5
+    })
+    .await;
+}
+
 #[tokio::test]
 async fn handshake_brings_the_link_up_in_demo_mode() {
     let (fake, drone) = drone_and_client().await;
@@ -95,7 +107,7 @@ async fn a_config_too_long_for_one_datagram_is_refused_not_sent() {
         .unwrap_err();
     assert!(matches!(err, DroneError::Refused { .. }), "{err}");
     assert!(err.to_string().contains("1024-byte"), "{err}");
-    tokio::time::sleep(Duration::from_millis(100)).await;
+    caught_up(&fake).await;
     let fw = fake.firmware();
     assert!(
         !fw.received[before..]
@@ -267,7 +279,8 @@ async fn several_drones_at_once() {
     // Only the middle one takes off: commands reach exactly the drone addressed.
     drones[1].takeoff().await.unwrap();
     common::until(Duration::from_secs(2), || fakes[1].firmware().flying).await;
-    tokio::time::sleep(Duration::from_millis(200)).await;
+    caught_up(&fakes[0]).await;
+    caught_up(&fakes[2]).await;
     assert!(!fakes[0].firmware().flying);
     assert!(!fakes[2].firmware().flying);
     for d in &drones {
@@ -303,7 +316,7 @@ async fn emergency_and_reset() {
         !fake.firmware().state.contains(DroneState::EMERGENCY)
     })
     .await;
-    tokio::time::sleep(Duration::from_millis(200)).await;
+    caught_up(&fake).await;
     assert!(
         !fake.firmware().flying,
         "a reset does not restart the motors"
@@ -369,10 +382,11 @@ async fn video_reconnects_when_the_stream_drops_or_stalls() {
         .unwrap();
     fake.knobs().drop_video_connection = true;
     common::until(Duration::from_secs(5), || video.stats().connects >= 2).await;
+    // Stalled until the client gives up on the silent connection and opens
+    // another.
     fake.knobs().stall_video = true;
-    tokio::time::sleep(Duration::from_millis(800)).await;
-    fake.knobs().stall_video = false;
     common::until(Duration::from_secs(5), || video.stats().connects >= 3).await;
+    fake.knobs().stall_video = false;
     let before = video.stats().frames_decoded;
     common::until(Duration::from_secs(5), || {
         video.stats().frames_decoded > before + 5

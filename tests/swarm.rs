@@ -69,7 +69,10 @@ rounds = [{{ pattern = "triangle", message = "victim found" }}]
     let sway = {
         let (passer, sim, swept) = (passer.clone(), sim.clone(), swept.clone());
         tokio::spawn(async move {
-            tokio::time::sleep(Duration::from_secs(3)).await;
+            common::until(Duration::from_secs(20), || {
+                sim.phase(2) == sim::firmware::Phase::Hovering
+            })
+            .await;
             let start = tokio::time::Instant::now();
             loop {
                 let side = if (start.elapsed().as_secs() / 2).is_multiple_of(2) {

@@ -5,6 +5,7 @@
 
 pub mod admission;
 pub mod api;
+pub mod campaign;
 pub mod fleet;
 pub mod report;
 pub mod round;

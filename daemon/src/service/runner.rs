@@ -31,8 +31,9 @@ use crate::service::report::{
 };
 use crate::service::sight::Sight;
 
+use super::campaign::{Campaign, Next, RoundEnd};
 pub use super::round::Directive;
-use super::round::{Ending, LANDING_LIMIT, Round, SILENT_LANDING_LIMIT, Sensed, ended_by};
+use super::round::{Ending, LANDING_LIMIT, Round, SILENT_LANDING_LIMIT, Sensed};
 
 /// What the runner puts in `events.jsonl` besides the round's own
 /// ([`RoundEvent`](super::round::RoundEvent)); the report adds the time.
@@ -199,6 +200,7 @@ pub async fn run(
                 return Ok(report.summary().clone());
             }
         };
+    let campaign = Campaign::new(spec.rounds.len(), spec.dance.standoff);
     let mut run = Run {
         spec,
         forager,
@@ -207,26 +209,20 @@ pub async fn run(
         started,
         video,
         progress,
-        forager_home: [0.0; 2],
-        follower_home: [0.0; 2],
+        campaign,
         links: [None; 2],
     };
     run.publish(0, None);
-    let mut state = RunState::Complete;
-    for (i, round) in run.spec.rounds.clone().iter().enumerate() {
-        let directive = *directives.borrow_and_update();
-        if directive != Directive::Fly {
-            state = ended_by(directive);
-            break;
-        }
-        let outcome = run.round(i + 1, round, &mut directives).await;
-        run.report.finish_round(outcome.report.clone());
-        run.publish(i + 1, None);
-        if let Some(end) = outcome.ended {
-            state = end;
-            break;
-        }
-    }
+    let state = loop {
+        let index = match run.campaign.next(*directives.borrow_and_update()) {
+            Next::Round(index) => index,
+            Next::End(state) => break state,
+        };
+        let round = run.spec.rounds[index].clone();
+        let report = run.round(index + 1, &round, &mut directives).await;
+        run.report.finish_round(report);
+        run.publish(index + 1, None);
+    };
     run.report.finish(state);
     run.report.event(run.t(), &RunEvent::MissionEnd { state });
     run.publish(run.report.summary().rounds.len(), None);
@@ -243,18 +239,10 @@ struct Run {
     started: Instant,
     video: VideoClient,
     progress: watch::Sender<Option<MissionStatus>>,
-    /// Each drone's take-off point in the frame of its first: a round starts where
-    /// the last one landed, so the next plan is shifted back by the sum.
-    forager_home: [f64; 2],
-    follower_home: [f64; 2],
+    /// Which round is next, when the mission ends, where the drones stand.
+    campaign: Campaign,
     /// The forager's and the follower's link as last noted.
     links: [Option<LinkState>; 2],
-}
-
-struct RoundOutcome {
-    report: RoundReport,
-    /// Set when the mission must stop after this round.
-    ended: Option<RunState>,
 }
 
 /// One round's sans-IO machine and the follower's recogniser.
@@ -412,7 +400,7 @@ impl Run {
         index: usize,
         round: &RoundConfig,
         directives: &mut watch::Receiver<Directive>,
-    ) -> RoundOutcome {
+    ) -> RoundReport {
         let dir = match self.report.round_dir(index, round.pattern) {
             Ok(dir) => dir,
             Err(e) => {
@@ -440,15 +428,13 @@ impl Run {
                     .event(self.t(), &RunEvent::RoundFailed { why: &why });
                 live.forager_phase = "Landed".into();
                 live.follower_phase = "Landed".into();
-                return RoundOutcome {
-                    report: live,
-                    ended: Some(RunState::Failed),
-                };
+                self.campaign.could_not_start();
+                return live;
             }
         };
         let not_recording = self.start_recording(index, &dir).await;
         let start = self.t();
-        let mut ended = self
+        let ended = self
             .fly(index, &mut crew, &mut live, directives, start)
             .await;
         // The machines believe what they commanded; say so where no navdata
@@ -494,25 +480,15 @@ impl Run {
                 bearing_deg: w.true_bearing_deg,
                 distance_m: w.true_distance_m,
             };
-            let place = sent.target(self.dance_from_follower(), 0.0);
+            let place = sent.target(self.campaign.dance_from_follower(), 0.0);
             let at = follower.position();
             w.arrival_error_m = Some((at[0] - place[0]).hypot(at[1] - place[1]));
         }
-        // The next round takes off where this one landed.
-        for (home, p) in [
-            (&mut self.forager_home, forager.position()),
-            (&mut self.follower_home, follower.position()),
-        ] {
-            home[0] += p[0];
-            home[1] += p[1];
-        }
-        if ended.is_none()
-            && [forager.aborted(), follower.aborted()]
-                .iter()
-                .any(|a| matches!(a, Some(Abort::Safety(_))))
-        {
-            ended = Some(RunState::Failed);
-        }
+        self.campaign.round_over(RoundEnd {
+            landed_at: [forager.position(), follower.position()].map(|p| [p[0], p[1]]),
+            aborts: [forager.aborted(), follower.aborted()],
+            ended,
+        });
         self.report.event(
             self.t(),
             &RunEvent::RoundEnd {
@@ -523,18 +499,7 @@ impl Run {
                 correct: live.correct,
             },
         );
-        RoundOutcome {
-            report: live,
-            ended,
-        }
-    }
-
-    /// The dance's centre in the follower's present take-off frame.
-    fn dance_from_follower(&self) -> [f64; 2] {
-        [
-            self.spec.dance.standoff - self.follower_home[0],
-            -self.follower_home[1],
-        ]
+        live
     }
 
     /// Both drones ready, and the round's machines: the forager's plan shifted to
@@ -545,7 +510,7 @@ impl Run {
                 .await
                 .map_err(|why| format!("{}: {why}", member.name))?;
         }
-        let centre = [-self.forager_home[0], -self.forager_home[1]];
+        let centre = self.campaign.forager_centre();
         let plan = plan_for(&self.spec.dance, round, centre)
             .ok_or_else(|| format!("{} cannot be danced", round.pattern))?;
         let forager = Forager::new(ForagerConfig {
@@ -555,11 +520,10 @@ impl Run {
         .map_err(|e| e.to_string())?;
         let vision = self.spec.vision;
         let follower = Follower::new(FollowerConfig {
-            standoff: [
-                -self.follower_home[0],
-                -self.follower_home[1],
-                self.spec.dance.follower_altitude,
-            ],
+            standoff: {
+                let [x, y] = self.campaign.follower_spot();
+                [x, y, self.spec.dance.follower_altitude]
+            },
             safety: self.spec.safety,
             vocabulary: self.spec.vocabulary.clone(),
             watch_timeout: vision.watch_timeout,
@@ -574,7 +538,7 @@ impl Run {
             // Told a place, it flies there: the dance is `standoff` ahead of
             // where it first took off.
             recruitment: round.place().map(|_| Recruitment {
-                dance_at: self.dance_from_follower(),
+                dance_at: self.campaign.dance_from_follower(),
                 ..Recruitment::ahead(self.spec.dance.standoff)
             }),
             ..FollowerConfig::default()

@@ -3,11 +3,13 @@
 use super::*;
 use ardrone::proto::navdata::{ControlState, Demo, DroneState, MajorState, Options};
 use mission::follower::FollowerConfig;
-use mission::forager::ForagerConfig;
+use mission::forager::{Abort, ForagerConfig};
+use mission::safety::Reason;
 use vision::Method;
 
-/// A packet saying the drone is in `major` at `altitude` metres.
-fn nav(sequence: u32, major: MajorState, altitude: f64) -> Navdata {
+/// A packet saying the drone is in `major` at `altitude` metres, its battery
+/// at `battery` %.
+fn nav(sequence: u32, major: MajorState, altitude: f64, battery: u32) -> Navdata {
     let mut state = DroneState::NAVDATA_DEMO;
     if !matches!(
         major,
@@ -18,7 +20,7 @@ fn nav(sequence: u32, major: MajorState, altitude: f64) -> Navdata {
     let mut options = Options::default();
     options.demo = Some(Demo {
         ctrl_state: ControlState { major, minor: 0 }.raw(),
-        vbat_flying_percentage: 90,
+        vbat_flying_percentage: battery,
         altitude: (altitude * 1000.0) as i32,
         ..Demo::default()
     });
@@ -46,6 +48,10 @@ struct Flight {
     round: Round,
     t: f64,
     sequence: u32,
+    /// The forager's and the follower's battery, %.
+    battery: [u32; 2],
+    /// The drones whose navdata says their motors are cut.
+    cut: [bool; 2],
 }
 
 impl Flight {
@@ -54,6 +60,8 @@ impl Flight {
             round: round(),
             t: 0.0,
             sequence: 0,
+            battery: [90; 2],
+            cut: [false; 2],
         }
     }
 
@@ -70,7 +78,15 @@ impl Flight {
         let fresh = silence == [0.0; 2] && ((self.t * 100.0).round() as u64).is_multiple_of(7);
         let packets = fresh.then(|| {
             self.sequence += 1;
-            states.map(|(major, altitude)| nav(self.sequence, major, altitude))
+            let mut drone = 0;
+            states.map(|(major, altitude)| {
+                let mut packet = nav(self.sequence, major, altitude, self.battery[drone]);
+                if self.cut[drone] {
+                    packet.state |= DroneState::EMERGENCY;
+                }
+                drone += 1;
+                packet
+            })
         });
         self.round.step(Sensed {
             t: self.t,
@@ -294,6 +310,53 @@ fn a_forager_that_gives_up_stands_the_follower_down() {
     let (_, follower) = commands(&down);
     assert!(follower.contains(&Command::Land), "{follower:?}");
     let end = flight.run(2.0, Directive::Fly, DOWN);
+    assert_eq!(end.last().unwrap().end, Some(Ending::Landed(None)));
+}
+
+#[test]
+fn a_low_battery_lands_the_follower_and_the_forager_dances_on() {
+    let mut flight = Flight::new();
+    flight.airborne();
+    flight.battery[1] = 5;
+    let steps = flight.run(1.0, Directive::Fly, UP);
+    let (forager, follower) = commands(&steps);
+    assert!(follower.contains(&Command::Land), "{follower:?}");
+    assert!(!forager.contains(&Command::Land), "{forager:?}");
+    assert_eq!(
+        flight.round.follower().aborted(),
+        Some(Abort::Safety(Reason::Battery))
+    );
+    let on = flight.run(
+        2.0,
+        Directive::Fly,
+        [(MajorState::Hovering, 1.7), (MajorState::Landed, 0.0)],
+    );
+    assert!(
+        on.iter().all(|s| s.end.is_none()),
+        "the forager still flies"
+    );
+    assert_eq!(flight.round.forager().aborted(), None);
+}
+
+#[test]
+fn a_drone_that_cuts_its_own_motors_ends_its_part_and_stands_the_other_down() {
+    let mut flight = Flight::new();
+    flight.airborne();
+    flight.cut[0] = true;
+    let steps = flight.run(
+        1.0,
+        Directive::Fly,
+        [(MajorState::Landed, 0.0), (MajorState::Hovering, 1.6)],
+    );
+    assert_eq!(
+        flight.round.forager().aborted(),
+        Some(Abort::DroneEmergency)
+    );
+    assert_eq!(*flight.round.forager().phase(), Phase::Landed);
+    let (forager, follower) = commands(&steps);
+    assert!(forager.is_empty(), "nothing to command: {forager:?}");
+    assert!(follower.contains(&Command::Land), "{follower:?}");
+    let end = flight.run(1.0, Directive::Fly, DOWN);
     assert_eq!(end.last().unwrap().end, Some(Ending::Landed(None)));
 }
 
