@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs the system packages MRoCS builds against, where missing, on Debian 12:
-# FFmpeg's development libraries (with libx264), libclang for bindgen, pkg-config.
+# FFmpeg's development libraries (with libx264), libclang for bindgen, pkg-config,
+# and Chromium with its WebDriver for the dashboard's browser test.
 # Idempotent and quiet when everything is there. Uses sudo when not root.
 set -euo pipefail
 
@@ -9,6 +10,7 @@ packages=(
   libavcodec-dev libavformat-dev libavutil-dev libavfilter-dev libavdevice-dev
   libswscale-dev libswresample-dev libx264-dev
   ffmpeg
+  chromium chromium-driver
 )
 
 missing=()

@@ -58,6 +58,83 @@ fn the_demo_recognises_all_three_patterns() {
 }
 
 #[test]
+fn the_demo_serves_its_dashboard_first_and_lands_when_told() {
+    use std::io::BufRead;
+    let _turn = FLYING.lock().unwrap_or_else(|p| p.into_inner());
+    let out_dir = common::scratch("demo-ui", "reports");
+    let addr = common::fleet_base(64).to_string();
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_mrocs"))
+        .args([
+            "demo",
+            "--json",
+            "--ui",
+            "--ui-addr",
+            "127.0.0.1:0",
+            "--pattern",
+            "circle",
+        ])
+        .args(["--addr", &addr, "--out", out_dir.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stderr = std::io::BufReader::new(child.stderr.take().unwrap());
+    let mut first = String::new();
+    stderr.read_line(&mut first).unwrap();
+    let url = first
+        .trim()
+        .strip_prefix("mrocs demo: the dashboard is on ")
+        .unwrap_or_else(|| panic!("the first line names the dashboard: {first:?}"))
+        .trim_end_matches('/')
+        .to_owned();
+    assert!(url.starts_with("http://127.0.0.1:"), "{url}");
+    // The rest of stderr is drained, so the demo never blocks on it.
+    let progress = std::thread::spawn(move || std::io::read_to_string(stderr).unwrap());
+    let agent: ureq::Agent = ureq::Agent::config_builder()
+        .timeout_global(Some(std::time::Duration::from_secs(30)))
+        .build()
+        .into();
+    let page = agent
+        .get(&url)
+        .call()
+        .unwrap()
+        .into_body()
+        .read_to_string()
+        .unwrap();
+    assert!(page.contains("dashboard.js"), "{page}");
+    // Flying: the status says so, as the daemon's would.
+    let status = common::poll(std::time::Duration::from_secs(60), || {
+        let status: serde_json::Value = agent
+            .get(format!("{url}/v1/status"))
+            .call()
+            .ok()?
+            .into_body()
+            .read_json()
+            .ok()?;
+        (status["mission"]["current"]["forager_phase"] == "Positioning").then_some(status)
+    });
+    assert_eq!(status["missions"], serde_json::json!(["demo"]));
+    assert_eq!(status["drones"].as_array().unwrap().len(), 2);
+    let landed = agent
+        .post(format!("{url}/v1/land"))
+        .content_type("application/json")
+        .send("{}")
+        .unwrap()
+        .into_body()
+        .read_json::<serde_json::Value>()
+        .unwrap();
+    assert_eq!(landed["mission_stopped"], "demo", "{landed}");
+    let out = child.wait_with_output().unwrap();
+    let summary = common::json(&std::process::Output {
+        stderr: Vec::new(),
+        ..out
+    });
+    assert_eq!(summary["state"], "landed", "{summary}");
+    let progress = progress.join().unwrap();
+    assert!(progress.contains("round 1/1 (circle)"), "{progress}");
+}
+
+#[test]
 fn the_demo_refuses_a_fleet_past_loopback_an_unknown_world_method_and_wind() {
     // The follower would take the next address, which is past loopback (only
     // loopback addresses appear in tests; the guard itself is unit-tested).
@@ -67,6 +144,10 @@ fn the_demo_refuses_a_fleet_past_loopback_an_unknown_world_method_and_wind() {
     let out = common::mrocs(&["demo", "--env", "mars"]);
     let err = common::one_line_error(&out);
     assert!(err.contains("mars"), "{err}");
+    // The demo's dashboard has no token: it stays on loopback.
+    let out = common::mrocs(&["demo", "--ui", "--ui-addr", "0.0.0.0:7412"]);
+    let err = common::one_line_error(&out);
+    assert!(err.contains("loopback only"), "{err}");
     let out = common::mrocs(&["demo", "--method", "guess"]);
     let err = common::one_line_error(&out);
     assert!(err.contains("guess"), "{err}");

@@ -129,6 +129,13 @@ pub struct DemoArgs {
     pub method: vision::Method,
     #[command(flatten)]
     pub wind: WindArgs,
+    /// Serve the live dashboard while the demo flies (its URL is printed first).
+    #[arg(long)]
+    pub ui: bool,
+    /// Where the dashboard listens, with `--ui`. Loopback only: the demo's
+    /// dashboard has no token.
+    #[arg(long, default_value = "127.0.0.1:7412", value_name = "ADDR")]
+    pub ui_addr: std::net::SocketAddr,
 }
 
 fn demo_distance(text: &str) -> Result<f64, String> {

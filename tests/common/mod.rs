@@ -2,6 +2,8 @@
 
 #![allow(dead_code, clippy::unwrap_used)] // each test crate uses its own subset
 
+pub mod daemon;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -135,6 +137,18 @@ pub async fn navdata_shows(
 /// Polls `cond` every 10 ms until it holds; fails the test after `limit`.
 pub async fn until(limit: std::time::Duration, cond: impl FnMut() -> bool) {
     until_shown(limit, cond, || "condition not met".to_owned()).await;
+}
+
+/// Blocks until `probe` gives a value, checking every 100 ms; fails after `limit`.
+pub fn poll<T>(limit: std::time::Duration, mut probe: impl FnMut() -> Option<T>) -> T {
+    let end = std::time::Instant::now() + limit;
+    loop {
+        if let Some(value) = probe() {
+            return value;
+        }
+        assert!(std::time::Instant::now() < end, "not within {limit:?}");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
 }
 
 /// [`until`], failing with what `show` says of the state it got stuck in.

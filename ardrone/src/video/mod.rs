@@ -71,6 +71,9 @@ pub struct DecodedFrame {
     /// 1 for the first picture decoded, counting up.
     pub index: u64,
     pub frame: VideoFrame,
+    /// The wall clock when it was decoded: what a display measures its
+    /// latency from (on one machine, the browser's clock is the same).
+    pub decoded_at: std::time::SystemTime,
 }
 
 enum Item {
@@ -303,7 +306,11 @@ fn decode_loop(
             });
             for frame in pictures {
                 index += 1;
-                frames.send_replace(Some(Arc::new(DecodedFrame { index, frame })));
+                frames.send_replace(Some(Arc::new(DecodedFrame {
+                    index,
+                    frame,
+                    decoded_at: std::time::SystemTime::now(),
+                })));
             }
         }
     }

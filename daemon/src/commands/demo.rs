@@ -6,12 +6,14 @@
 use crate::commands::say;
 use std::net::{IpAddr, Ipv4Addr};
 use std::path::Path;
+use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, bail};
 use serde_json::json;
 use sim::{SimConfig, Simulator};
-use tokio::sync::watch;
+use tokio::sync::{mpsc, watch};
+use tokio_util::sync::CancellationToken;
 
 use crate::cli::DemoArgs;
 use crate::commands::control::round_line;
@@ -19,9 +21,11 @@ use crate::commands::shutdown_signal;
 use crate::commands::sim::loopback_fleet;
 use crate::config::Config;
 use crate::config::RoundConfig;
-use crate::service::fleet;
+use crate::service::fleet::{self, Slot};
+use crate::service::live::Live;
 use crate::service::report::{RunState, WaggleReport};
 use crate::service::runner::{self, Directive, Member, MissionSpec, MissionStatus};
+use crate::service::{self, DaemonStatus, Refusal, Request, api};
 use mission::waggle::Message;
 
 /// The demo flies `examples/sim.toml`, built in, so the two cannot drift apart.
@@ -53,6 +57,15 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
         spec.rounds.retain(|r| r.pattern.name() == args.pattern);
     }
 
+    let live = Live::new();
+    spec.live = live.clone();
+    // The dashboard first, so that its address is the first thing said.
+    let (requests_tx, mut requests) = mpsc::channel(32);
+    let dashboard = if args.ui {
+        Some(serve_dashboard(args.ui_addr, requests_tx, live.clone(), &args.out).await?)
+    } else {
+        None
+    };
     let t0 = Instant::now();
     eprintln!(
         "mrocs demo: simulating a forager on {} and a follower on {follower_ip}, 5 m apart",
@@ -60,13 +73,26 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
     );
     let mut sim_config = SimConfig::fleet(2, args.addr, environment, SEED);
     sim_config.weather = args.wind.weather();
-    let sim = Simulator::start(sim_config)
-        .await
-        .context("starting the simulator")?;
-    let mut slots = fleet::connect_all(&config.drones).await;
+    let sim = Arc::new(
+        Simulator::start(sim_config)
+            .await
+            .context("starting the simulator")?,
+    );
+    live.set_truth({
+        let (sim, names) = (Arc::downgrade(&sim), drone_names(&config));
+        move || match sim.upgrade() {
+            Some(sim) => names
+                .iter()
+                .enumerate()
+                .map(|(i, name)| (name.clone(), sim.body(i).position))
+                .collect(),
+            None => Vec::new(),
+        }
+    });
+    let slots = fleet::connect_all(&config.drones).await;
     let mut crew = Vec::new();
-    for slot in &mut slots {
-        let Some(drone) = slot.drone.take() else {
+    for slot in &slots {
+        let Some(drone) = slot.drone.clone() else {
             bail!(
                 "simulated drone {} did not answer: {}",
                 slot.config.name,
@@ -99,6 +125,10 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
     let summary = loop {
         tokio::select! {
             result = &mut task => break result.context("the mission task")??,
+            Some(request) = requests.recv() => {
+                let ground = Ground { config: &config, slots: &slots, progress: &progress, started: t0 };
+                ground.answer(request, &directive).await;
+            }
             Ok(()) = progress.changed() => {
                 if let Some(status) = progress.borrow().as_ref() {
                     for r in &status.summary.rounds {
@@ -121,6 +151,7 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
         }
     };
     drop(sim);
+    drop(dashboard);
 
     let seconds = t0.elapsed().as_secs_f64();
     if args.json {
@@ -230,4 +261,88 @@ fn live_line(status: &MissionStatus) -> Option<String> {
         "round {}/{} ({}): forager {}, follower {}{verdict}",
         r.round, status.summary.rounds_planned, r.sent, r.forager_phase, r.follower_phase
     ))
+}
+
+/// The configured drones' names, in the simulator's order.
+fn drone_names(config: &Config) -> Vec<String> {
+    config.drones.iter().map(|d| d.name.clone()).collect()
+}
+
+/// Serves the dashboard on `addr` (loopback only, for it has no token) until
+/// the returned guard drops; prints its URL first.
+async fn serve_dashboard(
+    addr: std::net::SocketAddr,
+    requests: mpsc::Sender<Request>,
+    live: Live,
+    reports: &Path,
+) -> anyhow::Result<tokio_util::sync::DropGuard> {
+    if !addr.ip().is_loopback() {
+        bail!("--ui-addr {addr}: the demo's dashboard has no token, so it serves loopback only");
+    }
+    let listener = tokio::net::TcpListener::bind(addr)
+        .await
+        .with_context(|| format!("the dashboard cannot listen on {addr}"))?;
+    let bound = listener.local_addr()?;
+    eprintln!("mrocs demo: the dashboard is on http://{bound}/");
+    let (_, no_token) = watch::channel(None);
+    let (_, reports) = watch::channel(reports.to_path_buf());
+    let state = api::ApiState::new(requests, no_token, bound).dashboard(live, reports);
+    let stop = CancellationToken::new();
+    tokio::spawn(api::serve(listener, state, stop.clone()));
+    Ok(stop.drop_guard())
+}
+
+/// What the demo's dashboard asks, answered as the daemon would: the demo's
+/// drones and mission, land and emergency for both, no other mission.
+struct Ground<'a> {
+    config: &'a Config,
+    slots: &'a [Slot],
+    progress: &'a watch::Receiver<Option<MissionStatus>>,
+    started: Instant,
+}
+
+impl Ground<'_> {
+    async fn answer(&self, request: Request, directive: &watch::Sender<Directive>) {
+        let mission = Some(("demo".to_owned(), directive.clone()));
+        match request {
+            Request::Status(reply) => {
+                let _ = reply.send(self.status());
+            }
+            Request::Start { reply, .. } => {
+                let _ = reply.send(Err(Refusal {
+                    status: 409,
+                    error: "the demo flies its own mission".into(),
+                }));
+            }
+            Request::Land(reply) => {
+                let confirming = service::land_all(self.slots, mission).await;
+                tokio::spawn(async move { reply.send(confirming.await) });
+            }
+            Request::Emergency(reply) => {
+                let confirming = service::emergency(self.slots, mission).await;
+                tokio::spawn(async move { reply.send(confirming.await) });
+            }
+        }
+    }
+
+    fn status(&self) -> DaemonStatus {
+        let mission = self.progress.borrow().clone();
+        let summary = mission
+            .as_ref()
+            .and_then(live_line)
+            .unwrap_or_else(|| "demo: starting".into());
+        DaemonStatus {
+            version: env!("CARGO_PKG_VERSION"),
+            config: "examples/sim.toml (built in)".into(),
+            uptime_s: self.started.elapsed().as_secs_f64(),
+            summary,
+            drones: self.slots.iter().map(Slot::status).collect(),
+            missions: vec!["demo".into()],
+            mission_running: mission
+                .as_ref()
+                .is_some_and(|m| m.summary.state == RunState::Running),
+            mission,
+            geofence: self.config.safety.geofence,
+        }
+    }
 }

@@ -21,6 +21,7 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use hyper::service::Service as _;
 use serde_json::json;
+use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, oneshot, watch};
@@ -29,6 +30,8 @@ use tokio_util::task::TaskTracker;
 
 use super::Request;
 use super::admission::{Admission, Admit};
+use super::dashboard;
+use super::live::Live;
 
 #[derive(Debug, Clone)]
 pub struct ApiState {
@@ -36,6 +39,11 @@ pub struct ApiState {
     token: watch::Receiver<Option<String>>,
     /// The address the API is bound to: the only `Host` (and origin) accepted.
     bound: std::net::SocketAddr,
+    /// What the dashboard streams, and the folder of past runs it lists.
+    pub(super) live: Live,
+    pub(super) reports: watch::Receiver<PathBuf>,
+    /// Cancelled when the server stops: the dashboard's streams end with it.
+    pub(super) stop: CancellationToken,
 }
 
 impl ApiState {
@@ -48,6 +56,18 @@ impl ApiState {
             requests,
             token,
             bound,
+            live: Live::default(),
+            reports: watch::channel(PathBuf::new()).1,
+            stop: CancellationToken::new(),
+        }
+    }
+
+    /// The dashboard's sources: the live view and the reports folder.
+    pub fn dashboard(self, live: Live, reports: watch::Receiver<PathBuf>) -> Self {
+        Self {
+            live,
+            reports,
+            ..self
         }
     }
 }
@@ -134,7 +154,10 @@ pub async fn serve(
     state: ApiState,
     stop: CancellationToken,
 ) -> std::io::Result<()> {
-    let app = router(state);
+    let app = router(ApiState {
+        stop: stop.clone(),
+        ..state
+    });
     let table = Arc::new(Mutex::new(Admission::new(MAX_CONNECTIONS)));
     let connections = TaskTracker::new();
     let mut http = hyper::server::conn::http1::Builder::new();
@@ -214,6 +237,7 @@ pub fn router(state: ApiState) -> Router {
         .route("/v1/missions/{name}/start", post(start))
         .route("/v1/land", post(land))
         .route("/v1/emergency", post(emergency))
+        .merge(dashboard::routes())
         .fallback(|| async { error(StatusCode::NOT_FOUND, "no such endpoint") })
         .layer(middleware::from_fn_with_state(state.clone(), authorize))
         .with_state(state)
@@ -232,7 +256,13 @@ async fn authorize(State(state): State<ApiState>, request: HttpRequest, next: Ne
     if let Some(why) = browser_refusal(request.method(), request.headers(), state.bound) {
         return error(StatusCode::FORBIDDEN, why);
     }
-    let expected = state.token.borrow().clone();
+    // The page itself holds no data: it loads without the token, then asks
+    // the operator for it (the browser cannot send a header on navigation).
+    let expected = if dashboard::is_page(request.uri().path()) {
+        None
+    } else {
+        state.token.borrow().clone()
+    };
     if let Some(expected) = expected {
         let given = bearer(request.headers());
         if !given.is_some_and(|g| same(g.as_bytes(), expected.as_bytes())) {
@@ -256,7 +286,7 @@ fn bearer(headers: &HeaderMap) -> Option<&str> {
 }
 
 /// Sends a request to the daemon's task and waits for its answer.
-async fn ask<T>(
+pub(super) async fn ask<T>(
     state: &ApiState,
     make: impl FnOnce(oneshot::Sender<T>) -> Request,
 ) -> Result<T, Response> {

@@ -117,6 +117,20 @@ impl Campaign {
         let [x, y] = self.follower_spot();
         [self.standoff + x, y]
     }
+
+    /// The follower's estimate `at` (in its present take-off frame) on the
+    /// mission's map: metres north and east of its first take-off point.
+    pub fn follower_on_map(&self, at: [f64; 3]) -> [f64; 3] {
+        let [x, y] = self.homes[1];
+        [x + at[0], y + at[1], at[2]]
+    }
+
+    /// The forager's estimate on the same map: it first took off `standoff`
+    /// ahead of the follower, facing it, so its frame is turned half round.
+    pub fn forager_on_map(&self, at: [f64; 3]) -> [f64; 3] {
+        let [x, y] = self.homes[0];
+        [self.standoff - (x + at[0]), -(y + at[1]), at[2]]
+    }
 }
 
 #[cfg(test)]
@@ -231,5 +245,18 @@ mod tests {
         // Back on its first spot, the follower sees the dance where it was.
         assert_eq!(campaign.forager_centre(), [-1.0, 0.0]);
         assert_eq!(campaign.dance_from_follower(), [5.0, 0.0]);
+    }
+
+    #[test]
+    fn both_drones_on_one_map_from_the_followers_first_spot() {
+        let mut campaign = Campaign::new(2, 5.0);
+        assert_eq!(campaign.follower_on_map([0.0, 0.0, 1.6]), [0.0, 0.0, 1.6]);
+        // Facing the follower, the forager's "forward" is south.
+        assert_eq!(campaign.forager_on_map([1.0, 0.5, 1.7]), [4.0, -0.5, 1.7]);
+        campaign.next(Directive::Fly);
+        campaign.round_over(landed([1.0, 0.5], [0.5, 0.0]));
+        // Standing still where they landed, they are where they were.
+        assert_eq!(campaign.forager_on_map([0.0, 0.0, 0.0]), [4.0, -0.5, 0.0]);
+        assert_eq!(campaign.follower_on_map([0.0, 0.0, 0.0]), [0.5, 0.0, 0.0]);
     }
 }

@@ -251,6 +251,15 @@ pub struct DroneStatus {
     pub altitude_m: Option<f64>,
     pub emergency: bool,
     pub error: Option<String>,
+    /// Roll, pitch and yaw, degrees (navdata's demo option).
+    pub attitude_deg: Option<[f64; 3]>,
+    /// Velocity (navdata's vx, vy, vz), m/s.
+    pub velocity_mps: Option<[f64; 3]>,
+    /// The newest navdata's sequence number and how many packets were taken
+    /// in: a reader sampling both sees the rate and the loss.
+    pub navdata_sequence: Option<u32>,
+    pub navdata_accepted: u64,
+    pub link_losses: u64,
 }
 
 impl DroneStatus {
@@ -267,6 +276,12 @@ impl DroneStatus {
             altitude_m: demo.map(|d| f64::from(d.altitude) / 1000.0),
             emergency: nav.is_some_and(|n| n.state.contains(DroneState::EMERGENCY)),
             error,
+            // The demo option's angles are in millidegrees, speeds in mm/s.
+            attitude_deg: demo.map(|d| [d.phi, d.theta, d.psi].map(|a| f64::from(a) / 1000.0)),
+            velocity_mps: demo.map(|d| [d.vx, d.vy, d.vz].map(|v| f64::from(v) / 1000.0)),
+            navdata_sequence: nav.map(|n| n.sequence),
+            navdata_accepted: telemetry.map_or(0, |t| t.stats.navdata_accepted),
+            link_losses: telemetry.map_or(0, |t| t.stats.link_losses),
         }
     }
 }

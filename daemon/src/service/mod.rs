@@ -6,7 +6,9 @@
 pub mod admission;
 pub mod api;
 pub mod campaign;
+pub mod dashboard;
 pub mod fleet;
+pub mod live;
 pub mod report;
 pub mod round;
 pub mod runner;
@@ -25,6 +27,7 @@ use tokio_util::sync::CancellationToken;
 
 use crate::config::{Config, DroneConfig, Role};
 use fleet::{DroneStatus, Slot};
+use live::Live;
 use report::Summary;
 use runner::{Directive, Member, MissionSpec, MissionStatus};
 use system::{Intent, Notifier, Signals};
@@ -55,6 +58,8 @@ pub struct DaemonStatus {
     /// The mission in flight, or the last one.
     pub mission: Option<MissionStatus>,
     pub mission_running: bool,
+    /// The safety box the drones keep to, metres (the dashboard's map).
+    pub geofence: Option<mission::safety::GeoBox>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -110,6 +115,48 @@ const LAND_LIMIT: Duration = Duration::from_secs(20);
 /// Missing drones are retried this often.
 const RECONNECT_EVERY: Duration = Duration::from_secs(10);
 
+/// Lands every drone and tells the mission (named, with its directives) to
+/// end: sent at once; the future is what the drones' navdata then confirms.
+pub async fn land_all(
+    slots: &[Slot],
+    mission: Option<(String, watch::Sender<Directive>)>,
+) -> impl Future<Output = Action> + use<> {
+    let mission_stopped = mission.map(|(name, directive)| {
+        directive.send_replace(Directive::Land);
+        name
+    });
+    let sent = fleet::send_all(slots, |d| async move { d.land().await }).await;
+    async move {
+        let drones = fleet::confirm_all(sent, fleet::shows_landing).await;
+        tracing::warn!("land all: {}", told_line(&drones));
+        Action {
+            drones,
+            mission_stopped,
+        }
+    }
+}
+
+/// Cuts every drone's motors, then ends the mission; the future is what the
+/// drones' navdata then confirms.
+pub async fn emergency(
+    slots: &[Slot],
+    mission: Option<(String, watch::Sender<Directive>)>,
+) -> impl Future<Output = Action> + use<> {
+    let sent = fleet::send_all(slots, |d| async move { d.emergency().await }).await;
+    let mission_stopped = mission.map(|(name, directive)| {
+        directive.send_replace(Directive::Emergency);
+        name
+    });
+    async move {
+        let drones = fleet::confirm_all(sent, fleet::shows_motors_cut).await;
+        tracing::error!("EMERGENCY: motors cut: {}", told_line(&drones));
+        Action {
+            drones,
+            mission_stopped,
+        }
+    }
+}
+
 struct Active {
     name: String,
     directive: watch::Sender<Directive>,
@@ -128,6 +175,9 @@ struct Daemon {
     reconnects: JoinSet<(DroneConfig, Result<Drone, ardrone::DroneError>)>,
     last_retry: Instant,
     token: watch::Sender<Option<String>>,
+    /// The dashboard's live view, and the reports folder its past runs are in.
+    live: Live,
+    reports: watch::Sender<PathBuf>,
 }
 
 /// Runs the daemon until SIGTERM or SIGINT, then lands everything and returns.
@@ -161,12 +211,15 @@ pub async fn serve(config_path: &Path) -> anyhow::Result<()> {
     let bound = listener.local_addr()?;
     let (requests_tx, mut requests) = mpsc::channel(32);
     let (token_tx, token_rx) = watch::channel(token);
+    let (reports_tx, reports_rx) = watch::channel(config.reports.dir.clone());
+    let live = Live::new();
     let api_stop = CancellationToken::new();
     let api = tokio::spawn(api::serve(
         listener,
-        api::ApiState::new(requests_tx, token_rx, bound),
+        api::ApiState::new(requests_tx, token_rx, bound).dashboard(live.clone(), reports_rx),
         api_stop.clone(),
     ));
+    tracing::info!("dashboard on http://{bound}/");
 
     let slots = tokio::select! {
         slots = fleet::connect_all(&config.drones) => slots,
@@ -186,6 +239,8 @@ pub async fn serve(config_path: &Path) -> anyhow::Result<()> {
         reconnects: JoinSet::new(),
         last_retry: Instant::now(),
         token: token_tx,
+        live,
+        reports: reports_tx,
     };
     let line = daemon.status_line();
     tracing::info!("ready: {line}");
@@ -272,6 +327,7 @@ impl Daemon {
             missions: self.config.missions.keys().cloned().collect(),
             mission,
             mission_running: self.mission.is_some(),
+            geofence: self.config.safety.geofence,
         }
     }
 
@@ -346,7 +402,10 @@ impl Daemon {
         let (Some(follower), Some(forager)) = (crew.pop(), crew.pop()) else {
             unreachable!("two members were pushed")
         };
-        let spec = MissionSpec::new(&self.config, name, mission);
+        let spec = MissionSpec {
+            live: self.live.clone(),
+            ..MissionSpec::new(&self.config, name, mission)
+        };
         let started = Started {
             mission: name.to_owned(),
             forager: forager.name.clone(),
@@ -411,38 +470,20 @@ impl Daemon {
     /// Tells every drone to land, and the mission to end; what the drones'
     /// navdata then confirms.
     async fn land_all(&mut self) -> impl Future<Output = Action> + use<> {
-        let mission_stopped = self.direct_mission(Directive::Land);
-        let sent = fleet::send_all(&self.slots, |d| async move { d.land().await }).await;
-        async move {
-            let drones = fleet::confirm_all(sent, fleet::shows_landing).await;
-            tracing::warn!("land all: {}", told_line(&drones));
-            Action {
-                drones,
-                mission_stopped,
-            }
-        }
+        land_all(&self.slots, self.mission_directive()).await
     }
 
     /// Cuts every drone's motors, then ends the mission; what the drones'
     /// navdata then confirms.
     async fn emergency(&mut self) -> impl Future<Output = Action> + use<> {
-        let sent = fleet::send_all(&self.slots, |d| async move { d.emergency().await }).await;
-        let mission_stopped = self.direct_mission(Directive::Emergency);
-        async move {
-            let drones = fleet::confirm_all(sent, fleet::shows_motors_cut).await;
-            tracing::error!("EMERGENCY: motors cut: {}", told_line(&drones));
-            Action {
-                drones,
-                mission_stopped,
-            }
-        }
+        emergency(&self.slots, self.mission_directive()).await
     }
 
-    /// Tells the running mission, if any, what to do; its name.
-    fn direct_mission(&self, directive: Directive) -> Option<String> {
-        let active = self.mission.as_ref()?;
-        active.directive.send_replace(directive);
-        Some(active.name.clone())
+    /// The running mission's name and where its directives go.
+    fn mission_directive(&self) -> Option<(String, watch::Sender<Directive>)> {
+        self.mission
+            .as_ref()
+            .map(|m| (m.name.clone(), m.directive.clone()))
     }
 
     fn retry_missing(&mut self) {
@@ -506,6 +547,7 @@ impl Daemon {
                     new.drones.len(),
                     new.missions.len()
                 );
+                self.reports.send_replace(new.reports.dir.clone());
                 self.config = new;
             }
         }

@@ -22,6 +22,8 @@ use serde::Serialize;
 use vision::region::fill_holes;
 use vision::{Pattern, Recognizer};
 
+use crate::service::live::Live;
+
 /// How a run ended (or that it has not).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -183,6 +185,8 @@ pub struct ReportWriter {
     telemetry: csv::Writer<File>,
     /// When the telemetry was last flushed (the run's seconds).
     last_flush: f64,
+    /// Where each event also goes as it is written (the dashboard).
+    live: Option<Live>,
 }
 
 const TELEMETRY_COLUMNS: [&str; 13] = [
@@ -226,6 +230,7 @@ impl ReportWriter {
             summary: Summary { dir, ..summary },
             telemetry,
             last_flush: 0.0,
+            live: None,
         };
         writer.write_summary()?;
         Ok(writer)
@@ -233,6 +238,11 @@ impl ReportWriter {
 
     pub fn dir(&self) -> &Path {
         &self.summary.dir
+    }
+
+    /// Every event written from now on is published to `live` too.
+    pub fn publish_to(&mut self, live: Live) {
+        self.live = Some(live);
     }
 
     pub fn summary(&self) -> &Summary {
@@ -254,8 +264,12 @@ impl ReportWriter {
         {
             line.extend(fields);
         }
-        let written = self.events.line(&line.to_string());
+        let line = line.to_string();
+        let written = self.events.line(&line);
         self.keep("events.jsonl", written);
+        if let Some(live) = &self.live {
+            live.event(&line);
+        }
     }
 
     /// Appends one navdata packet of `drone`, taken in at `t`.

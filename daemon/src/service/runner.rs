@@ -20,11 +20,13 @@ use mission::vocabulary::Vocabulary;
 use mission::waggle::Message;
 use serde::Serialize;
 use tokio::sync::watch;
+use tokio_util::task::AbortOnDropHandle;
 use vision::stabilise::Attitude;
 use vision::{Outcome, Pattern, Recognizer};
 
 use crate::config::{Config, DanceConfig, MissionConfig, RoundConfig, VisionConfig};
 use crate::service::fleet::link_name;
+use crate::service::live::Live;
 use crate::service::report::{
     ReportWriter, RoundReport, RunState, Summary, WaggleReport, utc_now, write_atomically,
     write_debug_images,
@@ -107,6 +109,8 @@ pub struct MissionSpec {
     /// The shortest dance of the mission, seconds: agreed beforehand like the
     /// vocabulary, so the follower may know it without a radio.
     pub shortest_dance: f64,
+    /// Where the dashboard's live view is published.
+    pub live: Live,
 }
 
 impl MissionSpec {
@@ -125,6 +129,7 @@ impl MissionSpec {
                 .filter_map(|r| plan_for(&config.dance, r, [0.0; 2]))
                 .map(|plan| plan.trajectory().duration())
                 .fold(f64::INFINITY, f64::min),
+            live: Live::default(),
         }
     }
 }
@@ -183,6 +188,7 @@ pub async fn run(
     };
     let started = Instant::now();
     let mut report = ReportWriter::create(&spec.reports, summary)?;
+    report.publish_to(spec.live.clone());
     tracing::info!(mission = %spec.name, report = %report.dir().display(), "mission started");
     let video =
         match VideoClient::connect(follower.drone.addr().video_addr(), VideoOptions::default()) {
@@ -201,6 +207,11 @@ pub async fn run(
             }
         };
     let campaign = Campaign::new(spec.rounds.len(), spec.dance.standoff);
+    // The follower's eye on the dashboard, for as long as the mission runs.
+    let _eye = AbortOnDropHandle::new(tokio::spawn({
+        let (live, frames) = (spec.live.clone(), video.subscribe());
+        async move { live.show(frames).await }
+    }));
     let mut run = Run {
         spec,
         forager,
@@ -558,6 +569,7 @@ impl Run {
             },
             self.video.subscribe(),
             move || camera_attitude(&drone),
+            self.spec.live.clone(),
         )
         .map_err(|e| format!("no thread for the recogniser: {e}"))?;
         Ok(Crew {
@@ -618,6 +630,18 @@ impl Run {
             }
             apply(&self.forager.drone, step.forager).await;
             apply(&self.follower.drone, step.follower).await;
+            self.spec.live.set_estimated(vec![
+                (
+                    self.forager.name.clone(),
+                    self.campaign
+                        .forager_on_map(crew.round.forager().position()),
+                ),
+                (
+                    self.follower.name.clone(),
+                    self.campaign
+                        .follower_on_map(crew.round.follower().position()),
+                ),
+            ]);
             self.note(
                 now,
                 live,

@@ -15,6 +15,8 @@ use std::thread::JoinHandle;
 use ardrone::video::DecodedFrame;
 use tokio::sync::watch;
 use vision::stabilise::Attitude;
+
+use super::live::Live;
 use vision::{Outcome, Recognizer};
 
 /// Frames queued for the worker at most: a few seconds of video.
@@ -56,13 +58,14 @@ pub struct Sight {
 
 impl Sight {
     /// The worker thread alone; frames come in through [`Sight::push`].
-    pub fn spawn(recognizer: Recognizer) -> std::io::Result<Self> {
+    /// It draws what it sees for `live`'s viewers, when they want a picture.
+    pub fn spawn(recognizer: Recognizer, live: Live) -> std::io::Result<Self> {
         let (jobs, rx) = mpsc::sync_channel(QUEUE);
         let verdicts = Arc::new(Mutex::new(None));
         let out = Arc::clone(&verdicts);
         let worker = std::thread::Builder::new()
             .name("recogniser".into())
-            .spawn(move || work(recognizer, &rx, &out))?;
+            .spawn(move || work(recognizer, &rx, &out, &live))?;
         Ok(Self {
             queue: Some(Queue {
                 jobs,
@@ -84,8 +87,9 @@ impl Sight {
         recognizer: Recognizer,
         mut frames: watch::Receiver<Option<Arc<DecodedFrame>>>,
         attitude: impl Fn() -> Option<Attitude> + Send + 'static,
+        live: Live,
     ) -> std::io::Result<Self> {
-        let mut sight = Self::spawn(recognizer)?;
+        let mut sight = Self::spawn(recognizer, live)?;
         let (Some(queue), watching) = (sight.queue.clone(), Arc::clone(&sight.watching)) else {
             unreachable!("a new sight has its queue")
         };
@@ -185,12 +189,21 @@ fn work(
     mut recognizer: Recognizer,
     queue: &Receiver<Job>,
     out: &Mutex<Option<(u64, Outcome)>>,
+    live: &Live,
 ) -> Recognizer {
     let mut verdicts = 0;
     while let Ok(job) = queue.recv() {
         match job {
             Job::Frame(frame, attitude) => {
                 recognizer.push_with_attitude(&frame.frame.image, attitude);
+                // A fraction of a millisecond, and only once the last picture
+                // was taken: a slow page costs the recogniser nothing.
+                if live.overlay_wanted() {
+                    let mut picture = image::RgbImage::new(0, 0);
+                    if recognizer.overlay(&mut picture) {
+                        live.overlay(picture, frame.index, frame.decoded_at);
+                    }
+                }
             }
             Job::Verdict => {
                 let outcome = recognizer.outcome();
@@ -217,6 +230,7 @@ mod tests {
                 timestamp_ms: 0,
                 image,
             },
+            decoded_at: std::time::SystemTime::now(),
         })
     }
 
@@ -233,7 +247,13 @@ mod tests {
     #[tokio::test(flavor = "multi_thread")]
     async fn the_feeder_passes_on_what_arrives_while_watching_only() {
         let (tx, rx) = watch::channel(None);
-        let mut sight = Sight::feeding(Recognizer::new(Method::Robust), rx, || None).unwrap();
+        let mut sight = Sight::feeding(
+            Recognizer::new(Method::Robust),
+            rx,
+            || None,
+            Live::default(),
+        )
+        .unwrap();
         let video = synthetic_video(Shape::Triangle, 160, 120, 220, 5);
         // 40 pictures come before the follower watches, then the dance.
         let before = std::iter::repeat_n(video[0].clone(), 40);
