@@ -1,8 +1,9 @@
 //! The dashboard in a real headless Chromium, against `mrocs daemon` flying the
 //! simulator: the page loads without a console error, starts the mission with
 //! its own button, shows telemetry that changes and the follower's eye moving,
-//! shows the verdict when the round decides, and its Land all button lands both
-//! drones. Screenshots are kept in the test's scratch folder.
+//! shows the verdict when the round decides, its Land all button lands both
+//! drones, and the finished run's figures and recording show in the page.
+//! Screenshots are kept in the test's scratch folder.
 
 #![allow(clippy::unwrap_used)]
 
@@ -162,6 +163,15 @@ async fn the_dashboard_shows_the_flight_live_and_lands_both_drones() {
             Duration::from_secs(20),
             "return document.querySelectorAll('#run img').length >= 3",
         );
+        // Its recording plays in the page.
+        browser.click("#run button");
+        let width = browser.wait_for(
+            "the recording playing",
+            Duration::from_secs(30),
+            "const v = document.querySelector('#run video'); \
+             return v && !v.error && v.readyState >= 2 && v.videoWidth",
+        );
+        assert_eq!(width, 640);
         browser.screenshot(&shots.join("4-landed.png"));
         assert_eq!(browser.console_errors(), Vec::<String>::new());
         let latencies = browser.run(

@@ -1,7 +1,7 @@
 // The MRoCS dashboard: one page, no dependencies. It reads the daemon's live
-// streams (/v1/live: status and events; /v1/eye: the follower's pictures)
-// with fetch, so that the API's bearer token can go with every request, and
-// acts through the same API as the CLI. Everything shown is set as text, never
+// stream (/v1/live: status, events and the follower's pictures, as Server-Sent
+// Events) with fetch, so that the API's bearer token can go with every
+// request, and acts through the same API as the CLI. Everything shown is set as text, never
 // as HTML: names and events come from configs and drones.
 'use strict';
 
@@ -116,6 +116,8 @@ function onLive(name, data) {
   } else if (name === 'log') {
     window.mrocs.events += 1;
     showEvent(JSON.parse(data));
+  } else if (name === 'eye') {
+    showEye(JSON.parse(data));
   } else if (name === 'lagged') {
     showEvent({ event: 'dashboard', why: data + ' events lost (the page fell behind)' });
   }
@@ -411,10 +413,11 @@ function wireControls() {
   });
 }
 
-// ---- /v1/eye: the follower's pictures --------------------------------------
+// ---- the follower's eye ----------------------------------------------------
 
-function eyeReader() {
-  let buffer = new Uint8Array(0);
+/// Draws the newest picture; one decodes at a time, and a picture that arrives
+/// meanwhile replaces the one waiting.
+const showEye = (() => {
   let decoding = false;
   let pending = null;
   const canvas = $('eye');
@@ -423,20 +426,21 @@ function eyeReader() {
   async function show(record) {
     decoding = true;
     try {
-      const bitmap = await createImageBitmap(new Blob([record.jpeg], { type: 'image/jpeg' }));
+      const jpeg = Uint8Array.from(atob(record.jpeg), (c) => c.charCodeAt(0));
+      const bitmap = await createImageBitmap(new Blob([jpeg], { type: 'image/jpeg' }));
       g.drawImage(bitmap, 0, 0, canvas.width, canvas.height);
       bitmap.close();
       requestAnimationFrame(() => {
         const shown = performance.timeOrigin + performance.now();
         const eye = window.mrocs.eye;
         eye.frames += 1;
-        eye[record.meta.source] += 1;
-        eye.latencies.push(shown - record.meta.decoded_at_ms);
+        eye[record.source] += 1;
+        eye.latencies.push(shown - record.decoded_at_ms);
         if (eye.latencies.length > LATENCIES) eye.latencies.shift();
         const sorted = eye.latencies.slice().sort((a, b) => a - b);
         const q = (f) => sorted[Math.min(sorted.length - 1, Math.floor(f * sorted.length))].toFixed(0);
         $('eye-stats').textContent =
-          `${record.meta.source}, picture ${record.meta.index}; decoded to shown ${q(0.5)} ms (p50), ${q(0.99)} ms (p99)`;
+          `${record.source}, picture ${record.index}; decoded to shown ${q(0.5)} ms (p50), ${q(0.99)} ms (p99)`;
       });
     } catch (e) {
       // A picture that does not decode is skipped; the next one replaces it.
@@ -449,31 +453,11 @@ function eyeReader() {
     }
   }
 
-  return (bytes) => {
-    const joined = new Uint8Array(buffer.length + bytes.length);
-    joined.set(buffer);
-    joined.set(bytes, buffer.length);
-    buffer = joined;
-    let newest = null;
-    for (;;) {
-      const view = new DataView(buffer.buffer, buffer.byteOffset, buffer.byteLength);
-      if (buffer.length < 4) break;
-      const metaLength = view.getUint32(0);
-      if (buffer.length < 8 + metaLength) break;
-      const jpegLength = view.getUint32(4 + metaLength);
-      const end = 8 + metaLength + jpegLength;
-      if (buffer.length < end) break;
-      const meta = JSON.parse(new TextDecoder().decode(buffer.subarray(4, 4 + metaLength)));
-      newest = { meta, jpeg: buffer.slice(8 + metaLength, end) };
-      buffer = buffer.slice(end);
-    }
-    // Only the newest picture is drawn; one decodes at a time.
-    if (newest) {
-      if (decoding) pending = newest;
-      else show(newest);
-    }
+  return (record) => {
+    if (decoding) pending = record;
+    else show(record);
   };
-}
+})();
 
 // ---- past runs --------------------------------------------------------------
 
@@ -553,5 +537,4 @@ async function showRun(name) {
 
 wireControls();
 follow('/v1/live', sseReader(onLive));
-follow('/v1/eye', eyeReader());
 loadRuns();

@@ -159,8 +159,11 @@ impl Browser {
 
     /// Saves what the window shows as a PNG.
     pub fn screenshot(&self, path: &Path) {
+        use base64::Engine as _;
         let png = self.call("GET", "/screenshot", None);
-        let bytes = decode_base64(png.as_str().unwrap());
+        let bytes = base64::engine::general_purpose::STANDARD
+            .decode(png.as_str().unwrap())
+            .unwrap();
         std::fs::write(path, bytes).unwrap();
     }
 
@@ -193,34 +196,4 @@ impl Drop for Browser {
         let _ = self.driver.kill();
         let _ = self.driver.wait();
     }
-}
-
-/// Standard base64 (WebDriver's screenshots), without a crate for it.
-fn decode_base64(text: &str) -> Vec<u8> {
-    let value = |c: u8| match c {
-        b'A'..=b'Z' => Some(c - b'A'),
-        b'a'..=b'z' => Some(c - b'a' + 26),
-        b'0'..=b'9' => Some(c - b'0' + 52),
-        b'+' => Some(62),
-        b'/' => Some(63),
-        _ => None,
-    };
-    let mut out = Vec::with_capacity(text.len() * 3 / 4);
-    let (mut bits, mut n) = (0u32, 0);
-    for sextet in text.bytes().filter_map(value) {
-        bits = (bits << 6) | u32::from(sextet);
-        n += 6;
-        if n >= 8 {
-            n -= 8;
-            out.push((bits >> n) as u8);
-        }
-    }
-    out
-}
-
-#[test]
-fn base64_decodes() {
-    assert_eq!(decode_base64("aGVsbG8="), b"hello");
-    assert_eq!(decode_base64("TVJvQ1M="), b"MRoCS");
-    assert_eq!(decode_base64(""), b"");
 }

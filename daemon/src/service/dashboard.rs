@@ -8,9 +8,8 @@
 //! GET /                          the page (and /dashboard.js, /dashboard.css)
 //! GET /v1/live                   Server-Sent Events: `status` (DaemonStatus and
 //!                                the map's positions, 5 a second), `log` (each
-//!                                events.jsonl line as it is written)
-//! GET /v1/eye                    the follower's eye: records of a JSON header
-//!                                and a JPEG, newest only (see live::eye_record)
+//!                                events.jsonl line as it is written), `eye` (the
+//!                                follower's newest picture, a JPEG in base64)
 //! GET /v1/runs                   the report folders, newest first, summarised
 //! GET /v1/runs/{run}/{*file}     one file of a run: json, jsonl, csv, png, mp4
 //! ```
@@ -33,7 +32,6 @@ use tokio::sync::broadcast::error::RecvError;
 
 use super::Request;
 use super::api::{ApiState, ask};
-use super::live::eye_record;
 
 const PAGE: &str = include_str!("../../dashboard/index.html");
 const SCRIPT: &str = include_str!("../../dashboard/dashboard.js");
@@ -74,7 +72,6 @@ pub fn routes() -> Router<ApiState> {
             get(|| async { page(STYLE, "text/css; charset=utf-8") }),
         )
         .route("/v1/live", get(live))
-        .route("/v1/eye", get(eye))
         .route("/v1/runs", get(runs))
         .route("/v1/runs/{run}/{*file}", get(run_file))
 }
@@ -121,16 +118,21 @@ fn epoch_ms() -> f64 {
         .map_or(0.0, |d| d.as_secs_f64() * 1000.0)
 }
 
-/// `status` every [`STATUS_EVERY`] and a `log` per event, until the client or
-/// the server goes. A reader that falls behind the events is told how many it
-/// lost (`lagged`), and goes on.
+/// `status` every [`STATUS_EVERY`], a `log` per event and an `eye` per new
+/// picture, until the client or the server goes. One stream a page: a browser
+/// opens at most six connections to a host, and the buttons need theirs. The
+/// body is polled only as fast as the page reads, so a slow page skips
+/// pictures and statuses (each is the newest when sent); a reader that falls
+/// behind the events is told how many it lost (`lagged`), and goes on.
 async fn live(State(state): State<ApiState>) -> Response {
     let events = state.live.events();
+    let viewer = state.live.view();
     let mut tick = tokio::time::interval(STATUS_EVERY);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let sources = (state, events, tick, viewer);
     let body = stream::unfold(
-        (state, events, tick),
-        |(state, mut events, mut tick)| async move {
+        sources,
+        |(state, mut events, mut tick, mut viewer)| async move {
             let chunk = tokio::select! {
                 () = state.stop.cancelled() => return None,
                 _ = tick.tick() => {
@@ -147,28 +149,15 @@ async fn live(State(state): State<ApiState>) -> Response {
                     Err(RecvError::Lagged(lost)) => format!("event: lagged\ndata: {lost}\n\n"),
                     Err(RecvError::Closed) => return None,
                 },
+                frame = viewer.next() => format!("event: eye\ndata: {}\n\n", frame?.to_json()),
             };
             Some((
                 Ok::<_, Infallible>(Bytes::from(chunk)),
-                (state, events, tick),
+                (state, events, tick, viewer),
             ))
         },
     );
     streaming("text/event-stream", Body::from_stream(body))
-}
-
-/// The follower's eye, newest picture only: the body is polled only as fast
-/// as the client reads, so a slow page skips pictures and costs nothing else.
-async fn eye(State(state): State<ApiState>) -> Response {
-    let viewer = state.live.view();
-    let body = stream::unfold((state, viewer), |(state, mut viewer)| async move {
-        let frame = tokio::select! {
-            () = state.stop.cancelled() => return None,
-            frame = viewer.next() => frame?,
-        };
-        Some((Ok::<_, Infallible>(eye_record(&frame)), (state, viewer)))
-    });
-    streaming("application/octet-stream", Body::from_stream(body))
 }
 
 /// A run, as the list of past runs shows it.
@@ -250,7 +239,7 @@ fn plain_name(name: &str) -> bool {
 
 /// Where `run`/`file` is inside `reports`, and its type; `None` for anything
 /// but a served file of a run (one folder deep at most) truly inside it.
-fn resolve(reports: &Path, run: &str, file: &str) -> Option<(PathBuf, &'static str)> {
+pub fn resolve(reports: &Path, run: &str, file: &str) -> Option<(PathBuf, &'static str)> {
     let parts: Vec<&str> = file.split('/').collect();
     if !plain_name(run) || parts.len() > 2 || !parts.iter().all(|p| plain_name(p)) {
         return None;

@@ -9,6 +9,8 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, SystemTime};
 
 use ardrone::video::DecodedFrame;
+use base64::Engine as _;
+use base64::engine::general_purpose::STANDARD as BASE64;
 use bytes::Bytes;
 use image::RgbImage;
 use serde::Serialize;
@@ -280,16 +282,14 @@ fn encode(picture: &Picture) -> image::ImageResult<EyeFrame> {
     })
 }
 
-/// One eye picture as the stream carries it: the metadata's JSON length (u32,
-/// big-endian), the JSON, the JPEG's length, the JPEG.
-pub fn eye_record(frame: &EyeFrame) -> Bytes {
-    let meta = serde_json::to_vec(&frame.meta).unwrap_or_default();
-    let mut out = Vec::with_capacity(8 + meta.len() + frame.jpeg.len());
-    out.extend_from_slice(&(meta.len() as u32).to_be_bytes());
-    out.extend_from_slice(&meta);
-    out.extend_from_slice(&(frame.jpeg.len() as u32).to_be_bytes());
-    out.extend_from_slice(&frame.jpeg);
-    Bytes::from(out)
+impl EyeFrame {
+    /// The picture as the page's event stream carries it: the metadata's
+    /// fields and `jpeg`, the JPEG in base64.
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut value = serde_json::to_value(&self.meta).unwrap_or_default();
+        value["jpeg"] = BASE64.encode(&self.jpeg).into();
+        value
+    }
 }
 
 #[cfg(test)]
@@ -309,14 +309,12 @@ mod tests {
         })
     }
 
-    fn parse(record: &[u8]) -> (serde_json::Value, image::RgbImage) {
-        let n = u32::from_be_bytes(record[..4].try_into().unwrap()) as usize;
-        let meta = serde_json::from_slice(&record[4..4 + n]).unwrap();
-        let rest = &record[4 + n..];
-        let m = u32::from_be_bytes(rest[..4].try_into().unwrap()) as usize;
-        assert_eq!(rest.len(), 4 + m);
-        let image = image::load_from_memory(&rest[4..]).unwrap().to_rgb8();
-        (meta, image)
+    fn parse(frame: &EyeFrame) -> (serde_json::Value, image::RgbImage) {
+        let mut json = frame.to_json();
+        let jpeg = BASE64.decode(json["jpeg"].as_str().unwrap()).unwrap();
+        json.as_object_mut().unwrap().remove("jpeg");
+        let image = image::load_from_memory(&jpeg).unwrap().to_rgb8();
+        (json, image)
     }
 
     #[tokio::test]
@@ -340,7 +338,7 @@ mod tests {
             .await
             .unwrap()
             .unwrap();
-        let (meta, image) = parse(&eye_record(&frame));
+        let (meta, image) = parse(&frame);
         assert_eq!(meta["index"], 2);
         assert_eq!(meta["source"], "camera");
         assert_eq!(image.dimensions(), (64, 36));
