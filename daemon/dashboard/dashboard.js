@@ -227,25 +227,36 @@ function drawMap(geofence) {
     if (trail.length > TRAIL) trail.shift();
     ui.trails.set(name, trail);
   }
+  // The view fits the drones and their trails (10 m across at least); the
+  // geofence is drawn where it falls in it.
   const all = ui.positions.estimated.concat(ui.positions.truth).map(([, p]) => p);
-  let [minX, maxX, minY, maxY] = geofence
-    ? [geofence.min[0], geofence.max[0], geofence.min[1], geofence.max[1]]
-    : [-2, 8, -5, 5];
+  for (const trail of ui.trails.values()) all.push(...trail);
+  if (!all.length) all.push([0, 0, 0], [5, 0, 0]);
+  let [minX, maxX, minY, maxY] = [Infinity, -Infinity, Infinity, -Infinity];
   for (const p of all) {
-    minX = Math.min(minX, p[0] - 1); maxX = Math.max(maxX, p[0] + 1);
-    minY = Math.min(minY, p[1] - 1); maxY = Math.max(maxY, p[1] + 1);
+    minX = Math.min(minX, p[0]); maxX = Math.max(maxX, p[0]);
+    minY = Math.min(minY, p[1]); maxY = Math.max(maxY, p[1]);
   }
-  const scale = Math.min(canvas.width / (maxY - minY), canvas.height / (maxX - minX)) * 0.95;
+  const span = Math.max(10, maxX - minX + 2, maxY - minY + 2);
+  const [midX, midY] = [(minX + maxX) / 2, (minY + maxY) / 2];
+  const scale = Math.min(canvas.width, canvas.height) / span;
   // North (x) up, east (y) right.
-  const at = (p) => [canvas.width / 2 + (p[1] - (minY + maxY) / 2) * scale,
-    canvas.height / 2 - (p[0] - (minX + maxX) / 2) * scale];
+  const at = (p) => [canvas.width / 2 + (p[1] - midY) * scale, canvas.height / 2 - (p[0] - midX) * scale];
   g.clearRect(0, 0, canvas.width, canvas.height);
   g.strokeStyle = '#2e343e';
   g.lineWidth = 1;
-  for (let m = Math.ceil(minX); m <= maxX; m += 1) {
+  const step = span > 40 ? 10 : span > 20 ? 5 : 1;
+  for (let m = Math.ceil((midX - span) / step) * step; m <= midX + span; m += step) {
     const [, y] = at([m, 0]);
     g.beginPath(); g.moveTo(0, y); g.lineTo(canvas.width, y); g.stroke();
   }
+  for (let m = Math.ceil((midY - span) / step) * step; m <= midY + span; m += step) {
+    const [x] = at([0, m]);
+    g.beginPath(); g.moveTo(x, 0); g.lineTo(x, canvas.height); g.stroke();
+  }
+  g.fillStyle = '#8a93a3';
+  g.font = '11px system-ui';
+  g.fillText(`grid ${step} m`, 6, canvas.height - 6);
   if (geofence) {
     const [x0, y0] = at([geofence.max[0], geofence.min[1]]);
     const [x1, y1] = at([geofence.min[0], geofence.max[1]]);

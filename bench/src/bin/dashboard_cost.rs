@@ -14,7 +14,7 @@
 //! ```
 //!
 //! It needs `target/release/mrocs` and prints JSON. Given a path, the one-tab
-//! run saves the page there once the round is decided.
+//! run saves the page there mid-dance.
 
 #![allow(clippy::unwrap_used)]
 
@@ -98,6 +98,7 @@ fn fly(
     let mut cpu_end = cpu_start;
     let mut wall = 0.0;
     let mut latencies = Vec::new();
+    let mut pictures = 0;
     loop {
         if let Some(c) = cpu_seconds(pid) {
             cpu_end = Some(c);
@@ -106,12 +107,14 @@ fn fly(
         if let Some(browser) = &browser {
             // Each tab's pictures so far (kept by the page, the last 1000).
             if let Ok(l) = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                browser.run("return window.mrocs.eye.latencies")
+                browser.run("return [window.mrocs.eye.latencies, window.mrocs.eye.frames]")
             })) {
-                latencies = l.as_array().cloned().unwrap_or_default();
+                latencies = l[0].as_array().cloned().unwrap_or_default();
+                pictures = l[1].as_u64().unwrap_or(0);
             }
-            let decided = "return document.getElementById('eye-verdict').dataset.verdict \
-                           && window.mrocs.eye.recogniser > 0";
+            // Mid-dance: the recogniser's picture, its tracks and its verdict.
+            let decided = "return window.mrocs.eye.recogniser > 330 && \
+                           document.getElementById('eye-stats').textContent.startsWith('recogniser')";
             if let Some(path) = screenshot.filter(|_| browser.run(decided) == json!(true)) {
                 browser.screenshot(path);
                 screenshot = None;
@@ -138,7 +141,8 @@ fn fly(
         "seconds": round3(wall),
         "cpu_seconds": round3(cpu),
         "cpu_per_second": round3(cpu / wall),
-        "pictures_in_last_tab": ms.len(),
+        "pictures_in_last_tab": pictures,
+        "pictures_per_second": round3(pictures as f64 / wall),
         "latency_ms_p50": q(0.5).map(round3),
         "latency_ms_p99": q(0.99).map(round3),
         "recognized": summary["rounds"].as_array().map(|r| r.iter()
