@@ -124,9 +124,25 @@ async fn the_dashboard_shows_the_flight_live_and_lands_both_drones() {
         browser.screenshot(&shots.join("3-verdict.png"));
         assert_eq!(browser.console_errors(), Vec::<String>::new());
 
+        // Emergency asks first; cancelled, it cuts nothing.
+        browser.click("#emergency");
+        assert_eq!(
+            browser.run("return document.getElementById('confirm-emergency').hidden"),
+            false
+        );
+        browser.click("#emergency-no");
+        assert_eq!(
+            browser.run("return document.getElementById('confirm-emergency').hidden"),
+            true
+        );
         browser.click("#land");
         browser
     });
+    assert_ne!(
+        sim.phase(0),
+        Phase::Emergency,
+        "a cancelled emergency cut nothing"
+    );
 
     common::until_shown(
         Duration::from_secs(60),

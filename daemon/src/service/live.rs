@@ -374,6 +374,44 @@ mod tests {
             .unwrap();
     }
 
+    #[tokio::test]
+    async fn a_viewer_that_never_reads_holds_nothing_up() {
+        let live = Live::new();
+        let (tx, rx) = watch::channel(None);
+        let shown = tokio::spawn({
+            let live = live.clone();
+            async move { live.show(rx).await }
+        });
+        let stalled = live.view();
+        // Pictures keep coming; the stalled viewer's channel keeps only the
+        // newest, and the recogniser is asked to draw again after each encode.
+        for index in 1..=50 {
+            tx.send_replace(Some(decoded(index)));
+            tokio::time::sleep(Duration::from_millis(2)).await;
+        }
+        let newest = tokio::time::timeout(Duration::from_secs(5), async {
+            loop {
+                if let Some(frame) = live
+                    .inner
+                    .eye
+                    .borrow()
+                    .as_ref()
+                    .filter(|f| f.meta.index == 50)
+                {
+                    return frame.meta.index;
+                }
+                tokio::time::sleep(Duration::from_millis(5)).await;
+            }
+        })
+        .await
+        .unwrap();
+        assert_eq!(newest, 50);
+        assert!(live.overlay_wanted());
+        drop(stalled);
+        drop(tx);
+        shown.await.unwrap();
+    }
+
     #[test]
     fn events_reach_each_subscriber_and_publishing_to_none_is_fine() {
         let live = Live::new();
