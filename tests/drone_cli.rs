@@ -4,26 +4,16 @@
 
 mod common;
 
-use std::process::{Command, Output};
+use std::process::Command;
 use std::time::Duration;
 
+use common::mrocs_blocking as mrocs;
 use common::{one_line_error, stdout};
 
 use ardrone::proto::navdata::DroneState;
 use ardrone::testing::{LoopbackDrone, frames_of, unique_loopback_ip};
 
 const PAVE: &[u8] = include_bytes!("fixtures/pave-68.bin");
-
-/// The real binary, off the runtime's worker threads (the loopback drone is
-/// served by this process).
-async fn mrocs(args: Vec<String>) -> Output {
-    tokio::task::spawn_blocking(move || {
-        let args: Vec<&str> = args.iter().map(String::as_str).collect();
-        common::mrocs(&args)
-    })
-    .await
-    .unwrap()
-}
 
 fn drone_args(fake: &LoopbackDrone, rest: &[&str]) -> Vec<String> {
     let mut args = vec![

@@ -17,6 +17,8 @@ pub mod drone;
 pub mod drone_side;
 pub mod proto;
 #[cfg(feature = "io")]
+pub mod telnet;
+#[cfg(feature = "io")]
 pub mod video;
 
 #[cfg(any(test, feature = "testing"))]

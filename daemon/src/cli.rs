@@ -389,6 +389,9 @@ pub struct SimArgs {
     /// Do not render or stream video.
     #[arg(long)]
     pub no_video: bool,
+    /// Where each drone's telnet shell listens (a real drone's is on 23).
+    #[arg(long, default_value_t = sim::server::SIM_TELNET_PORT)]
+    pub telnet_port: u16,
     /// Stop after this many seconds instead of waiting for Ctrl-C.
     #[arg(long, value_parser = seconds)]
     pub seconds: Option<f64>,
@@ -410,6 +413,9 @@ pub struct DroneArgs {
     pub at_port: u16,
     #[arg(long, default_value_t = ardrone::ports::CONTROL)]
     pub control_port: u16,
+    /// The telnet shell's port (`wifi`; the simulator's is 2323).
+    #[arg(long, default_value_t = ardrone::telnet::PORT)]
+    pub telnet_port: u16,
     /// Seconds to wait for the drone to answer.
     #[arg(long, default_value_t = 5.0, value_parser = seconds)]
     pub timeout: f64,
@@ -449,6 +455,37 @@ pub enum DroneCommand {
         #[command(subcommand)]
         command: RecordCommand,
     },
+    /// Move the drone off its own access point onto a shared network, over its
+    /// telnet shell (docs/operations.md, "Two real drones").
+    Wifi {
+        #[command(subcommand)]
+        command: WifiCommand,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+pub enum WifiCommand {
+    /// Join the open network SSID at a fixed address, then wait for the drone
+    /// to answer there (connect this machine to SSID meanwhile).
+    Join {
+        #[arg(long)]
+        ssid: String,
+        /// The drone's address on that network.
+        #[arg(long)]
+        address: Ipv4Addr,
+        #[arg(long, default_value = "255.255.255.0")]
+        netmask: Ipv4Addr,
+        /// Rejoin after every boot (a script on the drone's /data; undo with
+        /// `wifi forget`).
+        #[arg(long)]
+        persist: bool,
+        /// How long to wait for the drone on its new address, seconds.
+        #[arg(long, default_value_t = 60.0, value_parser = seconds)]
+        wait: f64,
+    },
+    /// Undo `wifi join --persist`: from its next boot the drone is its own
+    /// access point again.
+    Forget,
 }
 
 #[derive(Debug, Subcommand)]

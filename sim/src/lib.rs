@@ -24,6 +24,7 @@ pub mod firmware;
 pub mod render;
 pub mod rng;
 pub mod server;
+pub mod shell;
 pub mod virtual_drone;
 
 pub use server::{DroneSpec, SimConfig, Simulator};

@@ -33,11 +33,16 @@ use crate::faults::{Faults, FaultyLink};
 use crate::firmware::{Firmware, FirmwareConfig, Phase};
 use crate::render::{DroneLook, Environment, Imaging, Scene, render};
 use crate::rng::Rng;
+use crate::shell::{Effect, Network, ShellEmulator};
 
 /// Now, on the world's clock (tokio's; see the module notes).
 fn clock_now() -> Instant {
     tokio::time::Instant::now().into_std()
 }
+
+/// Where the simulated drones' telnet shells listen by default: a real drone's
+/// is on 23, which only root may bind.
+pub const SIM_TELNET_PORT: u16 = 2323;
 
 /// One simulated drone: where it listens and where it starts.
 #[derive(Debug, Clone, PartialEq)]
@@ -60,6 +65,12 @@ pub struct SimConfig {
     pub video: bool,
     /// The wind the drones fly in (calm by default).
     pub weather: Weather,
+    /// The Wi-Fi networks in the drones' range (their telnet shell's
+    /// `iwlist`, and where `wifi join` can take them).
+    pub networks: Vec<Network>,
+    /// Where each drone's telnet shell listens (23 on a real drone; ports
+    /// below 1024 need privileges, so tests pick another).
+    pub telnet_port: u16,
 }
 
 impl SimConfig {
@@ -98,6 +109,8 @@ impl SimConfig {
             truth_log: None,
             video: true,
             weather: Weather::calm(),
+            networks: Network::defaults(),
+            telnet_port: SIM_TELNET_PORT,
         }
     }
 }
@@ -120,6 +133,8 @@ pub struct SimDrone {
     watching: Arc<AtomicBool>,
     /// A new client connected: the next frame is an IDR, so it can start at once.
     keyframe_wanted: Arc<AtomicBool>,
+    /// Its telnet shell, and the files it keeps.
+    pub shell: ShellEmulator,
 }
 
 impl SimDrone {
@@ -166,7 +181,7 @@ impl World {
 #[derive(Debug)]
 pub struct Simulator {
     world: Arc<Mutex<World>>,
-    addrs: Vec<DroneAddr>,
+    wiring: Arc<Wiring>,
     tasks: Vec<JoinHandle<()>>,
     stop: Arc<AtomicBool>,
 }
@@ -177,13 +192,153 @@ impl Drop for Simulator {
         for t in &self.tasks {
             t.abort();
         }
+        for drone in lock(&self.wiring.ports).iter() {
+            for t in &drone.tasks {
+                t.abort();
+            }
+        }
     }
 }
 
-fn lock(world: &Mutex<World>) -> MutexGuard<'_, World> {
-    world
-        .lock()
-        .unwrap_or_else(|poisoned| poisoned.into_inner())
+/// A drone's encoded video, taken by whichever task serves its video port.
+type EncodedFrames = Arc<tokio::sync::Mutex<mpsc::Receiver<Vec<u8>>>>;
+
+/// Each drone's sockets and the tasks serving them, kept apart from the world
+/// so that a drone can move to another address (`wifi join`) while the rest
+/// flies on.
+#[derive(Debug)]
+struct Wiring {
+    world: Arc<Mutex<World>>,
+    ports: Mutex<Vec<DronePorts>>,
+    /// Where the physics sends each drone's navdata from.
+    nav_sockets: Mutex<Vec<Option<Arc<UdpSocket>>>>,
+    /// The video thread's encoded frames, for whichever task serves the port.
+    frames: Vec<Option<EncodedFrames>>,
+    telnet_port: u16,
+}
+
+#[derive(Debug)]
+struct DronePorts {
+    addr: DroneAddr,
+    tasks: Vec<JoinHandle<()>>,
+}
+
+/// One drone's sockets, bound, before anything serves them.
+struct Bound {
+    navdata: Arc<UdpSocket>,
+    at: UdpSocket,
+    video: TcpListener,
+    control: TcpListener,
+    telnet: TcpListener,
+}
+
+impl Bound {
+    async fn bind(name: &str, addr: DroneAddr, telnet_port: u16) -> std::io::Result<Self> {
+        let bind = |what: &str, e: std::io::Error| {
+            std::io::Error::new(e.kind(), format!("{name} {what} on {}: {e}", addr.ip))
+        };
+        Ok(Self {
+            navdata: Arc::new(
+                UdpSocket::bind(addr.navdata_addr())
+                    .await
+                    .map_err(|e| bind("navdata", e))?,
+            ),
+            at: UdpSocket::bind(addr.at_addr())
+                .await
+                .map_err(|e| bind("AT", e))?,
+            video: TcpListener::bind(addr.video_addr())
+                .await
+                .map_err(|e| bind("video", e))?,
+            control: TcpListener::bind(addr.control_addr())
+                .await
+                .map_err(|e| bind("control", e))?,
+            telnet: TcpListener::bind(SocketAddr::new(addr.ip, telnet_port))
+                .await
+                .map_err(|e| bind("telnet", e))?,
+        })
+    }
+}
+
+impl Wiring {
+    /// Serves drone `i` on `bound` (its tasks replace any it had).
+    fn serve(self: &Arc<Self>, i: usize, addr: DroneAddr, bound: Bound) {
+        let world = &self.world;
+        let mut tasks = vec![
+            tokio::spawn(serve_navdata(world.clone(), i, bound.navdata.clone())),
+            tokio::spawn(serve_at(world.clone(), i, bound.at)),
+            tokio::spawn(serve_control(bound.control, {
+                let world = world.clone();
+                move || lock(&world).drones[i].firmware.take_dump()
+            })),
+            tokio::spawn(serve_telnet(self.clone(), i, bound.telnet)),
+        ];
+        if let Some(frames) = &self.frames[i] {
+            let flags = {
+                let w = lock(world);
+                (
+                    w.drones[i].watching.clone(),
+                    w.drones[i].keyframe_wanted.clone(),
+                )
+            };
+            tasks.push(tokio::spawn(serve_video(
+                world.clone(),
+                i,
+                bound.video,
+                frames.clone(),
+                flags,
+            )));
+        }
+        lock(&self.nav_sockets)[i] = Some(bound.navdata);
+        let old = std::mem::replace(&mut lock(&self.ports)[i], DronePorts { addr, tasks });
+        for t in old.tasks {
+            t.abort();
+        }
+    }
+
+    /// Takes drone `i` off the ground station's network: nothing answers on
+    /// its address any more (its firmware flies on, and lands by itself
+    /// once no commands come).
+    fn unplug(&self, i: usize) {
+        lock(&self.nav_sockets)[i] = None;
+        let ports = &mut lock(&self.ports)[i];
+        for t in ports.tasks.drain(..) {
+            t.abort();
+        }
+    }
+
+    /// A second after a `wifi join`, drone `i` leaves its access point: onto
+    /// `address` if the ground station is on that network too, else gone.
+    async fn join(self: Arc<Self>, i: usize, ssid: String, address: Ipv4Addr) {
+        tokio::time::sleep(Duration::from_secs(1)).await;
+        let (name, reachable) = {
+            let w = lock(&self.world);
+            let d = &w.drones[i];
+            let reachable = d.shell.network(&ssid).is_some_and(|n| n.reachable);
+            (d.name.clone(), reachable)
+        };
+        let old = lock(&self.ports)[i].addr;
+        self.unplug(i);
+        if !reachable || !address.is_loopback() {
+            tracing::info!("{name} joined {ssid:?} as {address}: off this network");
+            return;
+        }
+        let addr = DroneAddr {
+            ip: IpAddr::V4(address),
+            ..old
+        };
+        match Bound::bind(&name, addr, self.telnet_port).await {
+            Ok(bound) => {
+                tracing::info!("{name} joined {ssid:?}: now on {address}");
+                lock(&self.world).drones[i].addr = addr;
+                self.serve(i, addr, bound);
+            }
+            Err(e) => tracing::warn!("{name} joined {ssid:?} but cannot take {address}: {e}"),
+        }
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 impl Simulator {
@@ -210,30 +365,11 @@ impl Simulator {
         };
         let mut drones = Vec::new();
         for (i, spec) in config.drones.iter().enumerate() {
-            let addr = spec.addr;
-            let bind = |what: &str, e: std::io::Error| {
-                std::io::Error::new(
-                    e.kind(),
-                    format!("{} {what} on {}: {e}", spec.name, addr.ip),
-                )
-            };
-            let navdata = UdpSocket::bind(addr.navdata_addr())
-                .await
-                .map_err(|e| bind("navdata", e))?;
-            let at = UdpSocket::bind(addr.at_addr())
-                .await
-                .map_err(|e| bind("AT", e))?;
-            let video = TcpListener::bind(addr.video_addr())
-                .await
-                .map_err(|e| bind("video", e))?;
-            let control = TcpListener::bind(addr.control_addr())
-                .await
-                .map_err(|e| bind("control", e))?;
-            sockets.push((Arc::new(navdata), at, video, control));
+            sockets.push(Bound::bind(&spec.name, spec.addr, config.telnet_port).await?);
             let mut rng = seeds.fork(i as u64);
             drones.push(SimDrone {
                 name: spec.name.clone(),
-                addr,
+                addr: spec.addr,
                 firmware: Firmware::new(config.firmware.clone(), now, rng.next_u64()),
                 body: spec.start,
                 faults: Faults::default(),
@@ -244,6 +380,7 @@ impl Simulator {
                 rng,
                 watching: Arc::new(AtomicBool::new(false)),
                 keyframe_wanted: Arc::new(AtomicBool::new(false)),
+                shell: ShellEmulator::new(config.networks.clone()),
             });
         }
         let scene = Arc::new(Scene::new(config.environment, config.seed));
@@ -257,49 +394,50 @@ impl Simulator {
             now,
         }));
         let stop = Arc::new(AtomicBool::new(false));
-        let mut tasks = Vec::new();
-        let nav_sockets: Vec<Arc<UdpSocket>> = sockets.iter().map(|s| s.0.clone()).collect();
-        tasks.push(tokio::spawn(physics(world.clone(), nav_sockets, truth)));
-        for (i, (navdata, at, video, control)) in sockets.into_iter().enumerate() {
-            tasks.push(tokio::spawn(serve_navdata(world.clone(), i, navdata)));
-            tasks.push(tokio::spawn(serve_at(world.clone(), i, at)));
-            let dumps = world.clone();
-            tasks.push(tokio::spawn(serve_control(control, move || {
-                lock(&dumps).drones[i].firmware.take_dump()
-            })));
-            if config.video {
-                let (frames_tx, frames_rx) = mpsc::channel(8);
-                let flags = {
-                    let w = lock(&world);
-                    (
-                        w.drones[i].watching.clone(),
-                        w.drones[i].keyframe_wanted.clone(),
-                    )
-                };
-                tasks.push(tokio::spawn(serve_video(
-                    world.clone(),
-                    i,
-                    video,
-                    frames_rx,
-                    flags,
-                )));
-                let (world, stop) = (world.clone(), stop.clone());
-                std::thread::Builder::new()
-                    .name(format!("sim-video-{i}"))
-                    .spawn(move || video_thread(&world, i, &frames_tx, &stop))?;
+        let mut frames = Vec::new();
+        for i in 0..config.drones.len() {
+            if !config.video {
+                frames.push(None);
+                continue;
             }
+            let (frames_tx, frames_rx) = mpsc::channel(8);
+            frames.push(Some(Arc::new(tokio::sync::Mutex::new(frames_rx))));
+            let (world, stop) = (world.clone(), stop.clone());
+            std::thread::Builder::new()
+                .name(format!("sim-video-{i}"))
+                .spawn(move || video_thread(&world, i, &frames_tx, &stop))?;
         }
-        let addrs = config.drones.iter().map(|d| d.addr).collect();
+        let wiring = Arc::new(Wiring {
+            world: world.clone(),
+            ports: Mutex::new(
+                config
+                    .drones
+                    .iter()
+                    .map(|d| DronePorts {
+                        addr: d.addr,
+                        tasks: Vec::new(),
+                    })
+                    .collect(),
+            ),
+            nav_sockets: Mutex::new(vec![None; config.drones.len()]),
+            frames,
+            telnet_port: config.telnet_port,
+        });
+        for (i, bound) in sockets.into_iter().enumerate() {
+            wiring.serve(i, config.drones[i].addr, bound);
+        }
+        let tasks = vec![tokio::spawn(physics(world.clone(), wiring.clone(), truth))];
         Ok(Self {
             world,
-            addrs,
+            wiring,
             tasks,
             stop,
         })
     }
 
-    pub fn addrs(&self) -> &[DroneAddr] {
-        &self.addrs
+    /// Where each drone answers now (a `wifi join` moves one).
+    pub fn addrs(&self) -> Vec<DroneAddr> {
+        lock(&self.wiring.ports).iter().map(|p| p.addr).collect()
     }
 
     /// Runs `f` on the world (poses, firmware, faults) under its lock.
@@ -339,7 +477,7 @@ impl Simulator {
 /// Steps the world at 200 Hz in real time and sends navdata as it falls due.
 async fn physics(
     world: Arc<Mutex<World>>,
-    nav_sockets: Vec<Arc<UdpSocket>>,
+    wiring: Arc<Wiring>,
     mut truth: Option<std::io::BufWriter<std::fs::File>>,
 ) {
     let mut tick = tokio::time::interval(Duration::from_millis(5));
@@ -402,8 +540,13 @@ async fn physics(
                 let _ = log.flush();
             }
         }
-        for (i, peer, packet) in outgoing.drain(..) {
-            let _ = nav_sockets[i].try_send_to(&packet, peer);
+        if !outgoing.is_empty() {
+            let sockets = lock(&wiring.nav_sockets).clone();
+            for (i, peer, packet) in outgoing.drain(..) {
+                if let Some(socket) = &sockets[i] {
+                    let _ = socket.try_send_to(&packet, peer);
+                }
+            }
         }
     }
 }
@@ -418,6 +561,33 @@ async fn serve_navdata(world: Arc<Mutex<World>>, i: usize, socket: Arc<UdpSocket
             // Navdata goes to whoever sent the latest wake-up.
             d.nav_peer = Some(from);
             d.firmware.wake_up(now);
+        }
+    }
+}
+
+/// The drone's telnet shell: one session per connection, each line run by
+/// the drone's [`ShellEmulator`] as it arrives.
+async fn serve_telnet(wiring: Arc<Wiring>, i: usize, listener: TcpListener) {
+    while let Ok((stream, _)) = listener.accept().await {
+        tokio::spawn(telnet_session(wiring.clone(), i, stream));
+    }
+}
+
+async fn telnet_session(wiring: Arc<Wiring>, i: usize, stream: tokio::net::TcpStream) {
+    use tokio::io::AsyncBufReadExt;
+    let (read, mut write) = stream.into_split();
+    let banner = lock(&wiring.world).drones[i].shell.banner();
+    if write.write_all(banner.as_bytes()).await.is_err() {
+        return;
+    }
+    let mut lines = tokio::io::BufReader::new(read).lines();
+    while let Ok(Some(line)) = lines.next_line().await {
+        let (shown, effect) = lock(&wiring.world).drones[i].shell.line(&line);
+        if let Some(Effect::Join { ssid, address }) = effect {
+            tokio::spawn(wiring.clone().join(i, ssid, address));
+        }
+        if write.write_all(shown.as_bytes()).await.is_err() {
+            return;
         }
     }
 }
@@ -437,9 +607,10 @@ async fn serve_video(
     world: Arc<Mutex<World>>,
     i: usize,
     listener: TcpListener,
-    mut frames: mpsc::Receiver<Vec<u8>>,
+    frames: EncodedFrames,
     (watching, keyframe_wanted): (Arc<AtomicBool>, Arc<AtomicBool>),
 ) {
+    let mut frames = frames.lock().await;
     while let Ok((mut stream, _)) = listener.accept().await {
         let _ = stream.set_nodelay(true);
         // Frames rendered before anyone watched are stale.

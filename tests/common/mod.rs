@@ -15,6 +15,17 @@ pub fn mrocs(args: &[&str]) -> Output {
         .unwrap()
 }
 
+/// [`mrocs`] off the runtime's worker threads, for tests whose drones (or
+/// simulator) this process serves.
+pub async fn mrocs_blocking(args: Vec<String>) -> Output {
+    tokio::task::spawn_blocking(move || {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        mrocs(&args)
+    })
+    .await
+    .unwrap()
+}
+
 /// A real capture from `tests/fixtures/`.
 pub fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -6,4 +6,5 @@ pub mod config;
 pub mod navdata;
 pub mod pave;
 pub mod session;
+pub mod shell;
 pub(crate) mod wire;

@@ -27,6 +27,9 @@ pub async fn run(args: DroneArgs) -> anyhow::Result<()> {
         control: args.control_port,
     };
     let timeout = Duration::from_secs_f64(args.timeout.max(0.1));
+    if let DroneCommand::Wifi { command } = args.command {
+        return super::wifi::run(addr, args.telnet_port, command, timeout).await;
+    }
     if let DroneCommand::Video {
         command: RecordCommand::Record { file, seconds },
     } = &args.command
@@ -83,7 +86,7 @@ pub async fn run(args: DroneArgs) -> anyhow::Result<()> {
         DroneCommand::Navdata {
             command: RecordCommand::Record { file, seconds },
         } => record_navdata(&drone, &file, seconds).await,
-        DroneCommand::Video { .. } => unreachable!("handled above"),
+        DroneCommand::Video { .. } | DroneCommand::Wifi { .. } => unreachable!("handled above"),
     }
 }
 

@@ -9,6 +9,7 @@ mod recognize;
 mod sim;
 pub(crate) use sim::{parse_faults, parse_pose};
 mod video;
+mod wifi;
 
 use crate::cli::{Cli, Command, MissionCommand, NavdataCommand, VideoCommand};
 

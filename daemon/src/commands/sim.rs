@@ -40,6 +40,7 @@ pub async fn run(args: SimArgs) -> anyhow::Result<()> {
     }
     config.truth_log = args.truth.clone();
     config.video = !args.no_video;
+    config.telnet_port = args.telnet_port;
     config.weather = args.wind.weather();
     let faults = args.faults.clone();
     if let Some((index, _)) = faults.iter().find(|(i, _)| *i >= args.drones) {
@@ -66,13 +67,14 @@ pub async fn run(args: SimArgs) -> anyhow::Result<()> {
     for d in &config.drones {
         let [x, y, z] = d.start.position;
         say!(
-            "  {:<9} {:<15} navdata udp/{} video tcp/{} at udp/{} control tcp/{}  start ({x:.2}, {y:.2}, {z:.2}) m, yaw {:.0}°",
+            "  {:<9} {:<15} navdata udp/{} video tcp/{} at udp/{} control tcp/{} telnet tcp/{}  start ({x:.2}, {y:.2}, {z:.2}) m, yaw {:.0}°",
             d.name,
             d.addr.ip,
             d.addr.navdata,
             d.addr.video,
             d.addr.at,
             d.addr.control,
+            config.telnet_port,
             d.start.yaw.to_degrees()
         );
     }
