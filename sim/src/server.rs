@@ -568,8 +568,12 @@ async fn serve_navdata(world: Arc<Mutex<World>>, i: usize, socket: Arc<UdpSocket
 /// The drone's telnet shell: one session per connection, each line run by
 /// the drone's [`ShellEmulator`] as it arrives.
 async fn serve_telnet(wiring: Arc<Wiring>, i: usize, listener: TcpListener) {
+    // Held here, so that the sessions end with the listener when the drone
+    // leaves its address, as a real drone's do when its network changes.
+    let mut sessions = tokio::task::JoinSet::new();
     while let Ok((stream, _)) = listener.accept().await {
-        tokio::spawn(telnet_session(wiring.clone(), i, stream));
+        while sessions.try_join_next().is_some() {}
+        sessions.spawn(telnet_session(wiring.clone(), i, stream));
     }
 }
 

@@ -133,6 +133,8 @@ async fn answers_at(addr: DroneAddr, wait: Duration) -> anyhow::Result<()> {
         if Drone::connect(addr, options).await.is_ok() {
             return Ok(());
         }
+        // Refused at once (nothing there yet): no hot loop.
+        tokio::time::sleep(Duration::from_millis(200)).await;
         if Instant::now() >= end {
             bail!(
                 "the drone did not answer on {} within {wait:?}: is this machine on the same network, \
