@@ -215,6 +215,8 @@ struct Wiring {
     /// The video thread's encoded frames, for whichever task serves the port.
     frames: Vec<Option<EncodedFrames>>,
     telnet_port: u16,
+    /// The simulator is gone: a join still pending binds nothing.
+    stop: Arc<AtomicBool>,
 }
 
 #[derive(Debug)]
@@ -310,6 +312,9 @@ impl Wiring {
     /// `address` if the ground station is on that network too, else gone.
     async fn join(self: Arc<Self>, i: usize, ssid: String, address: Ipv4Addr) {
         tokio::time::sleep(Duration::from_secs(1)).await;
+        if self.stop.load(Ordering::Relaxed) {
+            return;
+        }
         let (name, reachable) = {
             let w = lock(&self.world);
             let d = &w.drones[i];
@@ -422,6 +427,7 @@ impl Simulator {
             nav_sockets: Mutex::new(vec![None; config.drones.len()]),
             frames,
             telnet_port: config.telnet_port,
+            stop: stop.clone(),
         });
         for (i, bound) in sockets.into_iter().enumerate() {
             wiring.serve(i, config.drones[i].addr, bound);

@@ -68,8 +68,9 @@ impl Shell {
         }
     }
 
-    /// The bytes that run `command`, and its number.
+    /// The bytes that run `command` (one line), and its number.
     pub fn run(&mut self, command: &str) -> (u32, Vec<u8>) {
+        debug_assert!(!command.contains('\n'), "one command, one line");
         let id = self.next;
         self.next += 1;
         self.running.push_back((id, command.to_owned()));
