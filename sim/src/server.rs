@@ -302,6 +302,10 @@ impl Wiring {
     /// once no commands come).
     fn unplug(&self, i: usize) {
         lock(&self.nav_sockets)[i] = None;
+        // Its video client is cut off with it: stop rendering for nobody.
+        lock(&self.world).drones[i]
+            .watching
+            .store(false, Ordering::Relaxed);
         let ports = &mut lock(&self.ports)[i];
         for t in ports.tasks.drain(..) {
             t.abort();
