@@ -8,7 +8,7 @@
 mod common;
 
 use ardrone::proto::navdata::MajorState;
-use common::Rig;
+use common::secs;
 use mission::control::{Controller, Gains};
 use mission::plan::{FlightPlan, SetPoint, Shape};
 use sim::dynamics::Weather;
@@ -29,11 +29,11 @@ struct Flight {
 /// Flies `plan` and scores the flight.
 fn fly(plan: &FlightPlan, weather: Weather) -> Flight {
     plan.validate().unwrap();
-    let mut rig = Rig::new();
+    let mut rig = common::rig();
     rig.weather = weather;
-    rig.run_until(5.0, |r| r.session.is_ready());
+    rig.run_until(secs(5.0), |r| r.session.is_ready());
     rig.session.takeoff();
-    rig.run_until(10.0, |r| r.major() == Some(MajorState::Hovering));
+    rig.run_until(secs(10.0), |r| r.major() == Some(MajorState::Hovering));
     // The mission's origin is where the drone hovers after take-off (in wind it
     // has drifted from the pad by then).
     rig.estimate
@@ -48,7 +48,7 @@ fn fly(plan: &FlightPlan, weather: Weather) -> Flight {
         acceleration: [0.0; 3],
     };
     let mut settled_since = None;
-    rig.run_until(20.0, |r| {
+    rig.run_until(secs(20.0), |r| {
         if r.step() {
             let dt = r.t() - last_command;
             last_command = r.t();
@@ -84,7 +84,7 @@ fn fly(plan: &FlightPlan, weather: Weather) -> Flight {
         }
     }
     rig.session.land();
-    rig.run_until(15.0, |r| r.major() == Some(MajorState::Landed));
+    rig.run_until(secs(15.0), |r| r.major() == Some(MajorState::Landed));
     let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
     let max = errors.iter().cloned().fold(0.0, f64::max);
     let coverage = (0..(trajectory.duration() * 4.0) as usize)

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::Rig;
+use common::{Crew, Rig, secs};
 use mission::forager::{Abort, Forager, ForagerConfig, Phase};
 use mission::plan::{FlightPlan, Shape};
 use mission::safety::{GeoBox, Reason};
@@ -24,7 +24,7 @@ fn run(
     limit: f64,
     mut during: impl FnMut(&mut Rig, &Forager),
 ) -> f64 {
-    rig.run_until(5.0, |r| r.session.is_ready());
+    rig.run_until(secs(5.0), |r| r.session.is_ready());
     let mut errors = Vec::new();
     let end = rig.t() + limit;
     while rig.t() < end && *forager.phase() != Phase::Landed {
@@ -41,7 +41,7 @@ fn run(
 
 #[test]
 fn a_whole_mission_takes_off_dances_and_lands() {
-    let mut rig = Rig::new();
+    let mut rig = common::rig();
     let mut config = ForagerConfig::new(square());
     config.rounds = 2;
     let mut forager = Forager::new(config).unwrap();
@@ -60,7 +60,7 @@ fn a_whole_mission_takes_off_dances_and_lands() {
 
 #[test]
 fn a_cut_link_hovers_then_lands() {
-    let mut rig = Rig::new();
+    let mut rig = common::rig();
     let mut forager = Forager::new(ForagerConfig::new(square())).unwrap();
     let mut cut_at = None;
     let mut hovered = false;
@@ -81,7 +81,7 @@ fn a_cut_link_hovers_then_lands() {
 
 #[test]
 fn low_battery_returns_and_lands() {
-    let mut rig = Rig::new();
+    let mut rig = common::rig();
     let mut forager = Forager::new(ForagerConfig::new(square())).unwrap();
     let mut drained = false;
     run(&mut rig, &mut forager, 90.0, |r, f| {
@@ -100,7 +100,7 @@ fn low_battery_returns_and_lands() {
 
 #[test]
 fn a_geofence_breach_stops_and_lands() {
-    let mut rig = Rig::new();
+    let mut rig = common::rig();
     let mut config = ForagerConfig::new(square());
     // The square spans y -0.8..0.8: a fence at y 0.4 is crossed mid-dance.
     config.safety.geofence = Some(GeoBox {
@@ -120,7 +120,7 @@ fn a_geofence_breach_stops_and_lands() {
 
 /// Connects and flies the forager until its dance begins.
 fn fly_until_dancing(rig: &mut Rig, forager: &mut Forager) {
-    rig.run_until(5.0, |r| r.session.is_ready());
+    rig.run_until(secs(5.0), |r| r.session.is_ready());
     while !matches!(forager.phase(), Phase::Dancing { .. }) {
         assert!(rig.t() < 40.0, "never started dancing");
         let fresh = rig.fresh();
@@ -131,7 +131,7 @@ fn fly_until_dancing(rig: &mut Rig, forager: &mut Forager) {
 
 #[test]
 fn the_emergency_stop_cuts_the_motors_mid_dance() {
-    let mut rig = Rig::new();
+    let mut rig = common::rig();
     let mut forager = Forager::new(ForagerConfig::new(square())).unwrap();
     fly_until_dancing(&mut rig, &mut forager);
     let commands = forager.emergency_stop(rig.t());
@@ -148,7 +148,7 @@ fn the_emergency_stop_cuts_the_motors_mid_dance() {
 
 #[test]
 fn the_operator_lands_it_mid_dance_and_it_knows_where_it_is() {
-    let mut rig = Rig::new();
+    let mut rig = common::rig();
     let mut forager = Forager::new(ForagerConfig::new(square())).unwrap();
     fly_until_dancing(&mut rig, &mut forager);
     let commands = forager.land_now(rig.t());
@@ -176,7 +176,7 @@ fn the_operator_lands_it_mid_dance_and_it_knows_where_it_is() {
 fn a_drone_lagging_its_plan_closes_the_figure_before_it_lands() {
     // Fast for its size, in a crosswind: the drone falls behind the plan's
     // clock, and a circle cut off where the clock ran out is no message.
-    let mut rig = Rig::new();
+    let mut rig = common::rig();
     rig.weather = sim::dynamics::Weather::blowing(4.0, std::f64::consts::FRAC_PI_2);
     let plan = FlightPlan {
         speed: 1.2,

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::Rig;
+use common::{Crew, Rig, secs};
 use mission::follower::{Follower, FollowerConfig, FollowerPhase, Recruitment};
 use mission::safety::{GeoBox, SafetyPolicy};
 use mission::waggle::{Message, Protocol};
@@ -34,7 +34,7 @@ fn waggle(message: Message, runs: usize) -> Outcome {
 /// Flies a follower told `message` (after `runs` runs, then four) until it has
 /// landed; returns it and the rig.
 fn recruited(message: Message, runs: usize) -> (Follower, Rig) {
-    let mut rig = Rig::new();
+    let mut rig = common::rig();
     let mut follower = Follower::new(FollowerConfig {
         recruitment: Some(Recruitment::ahead(5.0)),
         safety: SafetyPolicy {
@@ -46,7 +46,7 @@ fn recruited(message: Message, runs: usize) -> (Follower, Rig) {
         },
         ..FollowerConfig::default()
     });
-    rig.run_until(5.0, |r| r.session.is_ready());
+    rig.run_until(secs(5.0), |r| r.session.is_ready());
     let end = rig.t() + 120.0;
     let mut watched = 0.0;
     while rig.t() < end && *follower.phase() != FollowerPhase::Landed {
@@ -100,9 +100,9 @@ fn a_waggle_reading_sends_the_follower_to_its_place() {
 
 #[test]
 fn without_recruitment_a_waggle_is_reported_where_it_was_watched() {
-    let mut rig = Rig::new();
+    let mut rig = common::rig();
     let mut follower = Follower::new(FollowerConfig::default());
-    rig.run_until(5.0, |r| r.session.is_ready());
+    rig.run_until(secs(5.0), |r| r.session.is_ready());
     let message = Message {
         bearing_deg: 200.0,
         distance_m: 6.0,

@@ -1,12 +1,15 @@
 //! The real client [`Session`] flying the simulated firmware and dynamics in
 //! virtual time, joined without sockets: a flight of minutes runs in
 //! milliseconds and does not depend on the machine's load. The one rig for the
-//! firmware's tests and the mission's flight tests.
+//! firmware's tests and the mission's flight tests, with the mission's dead
+//! reckoning riding along.
 
 use std::time::{Duration, Instant};
 
 use ardrone::proto::navdata::{MajorState, Navdata};
 use ardrone::proto::session::{Event, Port, Session, SessionConfig};
+
+use mission::estimate::DeadReckoning;
 
 use crate::dynamics::{Body, Weather};
 use crate::firmware::{Firmware, FirmwareConfig};
@@ -32,6 +35,9 @@ pub struct VirtualDrone {
     pub weather: Weather,
     gusts: Rng,
     last_sequence: u32,
+    /// The mission's dead reckoning, fed from every navdata packet the client
+    /// takes in: where a ground station would believe the drone is.
+    pub estimate: DeadReckoning,
 }
 
 impl Default for VirtualDrone {
@@ -57,6 +63,7 @@ impl VirtualDrone {
             weather: Weather::calm(),
             gusts: Rng::new(seed ^ 0xA1),
             last_sequence: 0,
+            estimate: DeadReckoning::new(),
         }
     }
 
@@ -92,9 +99,13 @@ impl VirtualDrone {
         while let Some(e) = self.session.poll_event() {
             self.events.push(e);
         }
+        let t = self.t();
         match self.session.latest() {
             Some(nav) if nav.sequence != self.last_sequence => {
                 self.last_sequence = nav.sequence;
+                if let Some(demo) = &nav.options.demo {
+                    self.estimate.update(t, demo);
+                }
                 true
             }
             _ => false,

@@ -1,68 +1,35 @@
-//! The simulator's virtual-time drone (`sim::virtual_drone`), with a
-//! dead-reckoning estimate on the side, and the flight plans the tests fly.
+//! The simulator's virtual-time drone (`sim::virtual_drone`), what the
+//! mission's tests do with it, and the flight plans they fly.
 
 #![allow(dead_code, clippy::unwrap_used)] // each test crate uses its own subset
 
-use std::ops::{Deref, DerefMut};
+use std::time::Duration;
 
 use ardrone::proto::navdata::Navdata;
 use ardrone::proto::session::SessionConfig;
-use mission::estimate::DeadReckoning;
 use mission::forager::Command;
 use mission::plan::{FlightPlan, Plane, Shape};
 use sim::firmware::FirmwareConfig;
 use sim::virtual_drone::VirtualDrone;
 
-/// The simulator's virtual-time drone, with the mission's dead reckoning fed
-/// from every navdata packet it takes in.
-pub struct Rig {
-    pub drone: VirtualDrone,
-    pub estimate: DeadReckoning,
+/// The simulator's virtual-time drone (its dead reckoning included).
+pub type Rig = VirtualDrone;
+
+/// A landed drone, its client not yet connected.
+pub fn rig() -> Rig {
+    VirtualDrone::new(FirmwareConfig::default(), SessionConfig::default(), 3)
 }
 
-impl Deref for Rig {
-    type Target = VirtualDrone;
-    fn deref(&self) -> &VirtualDrone {
-        &self.drone
-    }
-}
-
-impl DerefMut for Rig {
-    fn deref_mut(&mut self) -> &mut VirtualDrone {
-        &mut self.drone
-    }
-}
-
-impl Rig {
-    pub fn new() -> Self {
-        Self {
-            drone: VirtualDrone::new(FirmwareConfig::default(), SessionConfig::default(), 3),
-            estimate: DeadReckoning::new(),
-        }
-    }
-
-    /// Advances one step; returns true when a new navdata packet was taken in.
-    pub fn step(&mut self) -> bool {
-        if !self.drone.step() {
-            return false;
-        }
-        if let Some(demo) = self.drone.latest().and_then(|n| n.options.demo) {
-            let t = self.drone.t();
-            self.estimate.update(t, &demo);
-        }
-        true
-    }
-
-    pub fn run_until(&mut self, limit: f64, mut cond: impl FnMut(&mut Self) -> bool) {
-        let end = self.t() + limit;
-        while !cond(self) {
-            assert!(self.t() < end, "timed out; body {:?}", self.body);
-            self.step();
-        }
-    }
-
+/// What the mission's tests do with the rig beyond what it does itself.
+pub trait Crew {
     /// Hands a mission machine's commands to the session, as the daemon does.
-    pub fn apply(&mut self, commands: impl IntoIterator<Item = Command>) {
+    fn apply(&mut self, commands: impl IntoIterator<Item = Command>);
+    /// Steps once; the newest navdata if it arrived in that step.
+    fn fresh(&mut self) -> Option<Navdata>;
+}
+
+impl Crew for Rig {
+    fn apply(&mut self, commands: impl IntoIterator<Item = Command>) {
         for command in commands {
             match command {
                 Command::Takeoff => self.session.takeoff(),
@@ -77,14 +44,18 @@ impl Rig {
         }
     }
 
-    /// The newest navdata if it arrived in the last step.
-    pub fn fresh(&mut self) -> Option<Navdata> {
+    fn fresh(&mut self) -> Option<Navdata> {
         if self.step() {
             self.session.latest().cloned()
         } else {
             None
         }
     }
+}
+
+/// Seconds, as `run_until` takes them.
+pub fn secs(s: f64) -> Duration {
+    Duration::from_secs_f64(s)
 }
 
 /// One lap of `shape` at 1.9 m and 0.4 m/s, pausing 1 s at each vertex, in the
