@@ -122,6 +122,8 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
     ));
     let mut shown = String::new();
     let mut interrupted = false;
+    let interrupt = shutdown_signal();
+    tokio::pin!(interrupt);
     let summary = loop {
         tokio::select! {
             result = &mut task => break result.context("the mission task")??,
@@ -143,7 +145,7 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
                     shown = line;
                 }
             }
-            _ = shutdown_signal(), if !interrupted => {
+            () = &mut interrupt, if !interrupted => {
                 eprintln!("interrupted: landing both drones");
                 interrupted = true;
                 directive.send_replace(Directive::Shutdown);

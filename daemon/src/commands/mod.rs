@@ -87,16 +87,28 @@ fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
         .build()?)
 }
 
-/// Resolves on SIGINT or SIGTERM.
-pub(crate) async fn shutdown_signal() {
+/// Resolves on SIGINT or SIGTERM received from the moment it is called, not
+/// from its first poll: keep one and poll it again (a fresh one in each turn of
+/// a loop would miss a signal that comes between two turns). Call it inside
+/// the runtime.
+pub(crate) fn shutdown_signal() -> impl Future<Output = ()> {
     use tokio::signal::unix::{SignalKind, signal};
-    let Ok(mut term) = signal(SignalKind::terminate()) else {
-        let _ = tokio::signal::ctrl_c().await;
-        return;
-    };
-    tokio::select! {
-        _ = tokio::signal::ctrl_c() => {}
-        _ = term.recv() => {}
+    let listening = (
+        signal(SignalKind::interrupt()),
+        signal(SignalKind::terminate()),
+    );
+    async move {
+        match listening {
+            (Ok(mut interrupt), Ok(mut term)) => {
+                tokio::select! {
+                    _ = interrupt.recv() => {}
+                    _ = term.recv() => {}
+                }
+            }
+            _ => {
+                let _ = tokio::signal::ctrl_c().await;
+            }
+        }
     }
 }
 
@@ -119,5 +131,28 @@ pub(crate) fn print_line(line: &str) -> anyhow::Result<()> {
             Err(anyhow::Error::new(e).context("cannot write to stdout"))
         }
         _ => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The signal arrives before anything polls the listener (as one can
+    /// between two turns of a loop): it is kept, not lost, and does not kill
+    /// the process.
+    #[tokio::test]
+    async fn a_signal_before_the_first_poll_is_kept() {
+        let stop = shutdown_signal();
+        let me = std::process::id().to_string();
+        let sent = std::process::Command::new("kill")
+            .args(["-s", "TERM", &me])
+            .status()
+            .unwrap();
+        assert!(sent.success());
+        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+        tokio::time::timeout(std::time::Duration::from_secs(5), stop)
+            .await
+            .expect("the signal was kept");
     }
 }
