@@ -196,8 +196,8 @@ fn work(
         match job {
             Job::Frame(frame, attitude) => {
                 recognizer.push_with_attitude(&frame.frame.image, attitude);
-                // A fraction of a millisecond, and only once the last picture
-                // was taken: a slow page costs the recogniser nothing.
+                // Drawn only once the last picture was taken, so a slow or
+                // stalled page never makes the recogniser draw more.
                 if live.overlay_wanted() {
                     let mut picture = image::RgbImage::new(0, 0);
                     if recognizer.overlay(&mut picture) {
