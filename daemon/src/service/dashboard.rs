@@ -224,7 +224,8 @@ fn list_runs(dir: &Path) -> std::io::Result<Vec<RunEntry>> {
 
 fn read_small(path: &Path) -> Option<String> {
     let file = std::fs::File::open(path).ok()?;
-    if !file.metadata().ok()?.is_file() || file.metadata().ok()?.len() > SUMMARY_LIMIT {
+    let metadata = file.metadata().ok()?;
+    if !metadata.is_file() || metadata.len() > SUMMARY_LIMIT {
         return None;
     }
     std::io::read_to_string(file).ok()

@@ -47,12 +47,46 @@ pub struct EyeMeta {
 }
 
 /// A picture waiting to be encoded.
-#[derive(Debug, Clone)]
-struct Picture {
-    image: Arc<RgbImage>,
-    index: u64,
-    decoded_at: SystemTime,
-    source: &'static str,
+#[derive(Debug)]
+enum Picture {
+    /// The decoder's own picture, shared rather than copied.
+    Camera(Arc<DecodedFrame>),
+    /// What the recogniser drew of the frame decoded at `decoded_at`.
+    Recogniser {
+        image: RgbImage,
+        index: u64,
+        decoded_at: SystemTime,
+    },
+}
+
+impl Picture {
+    fn image(&self) -> &RgbImage {
+        match self {
+            Self::Camera(frame) => &frame.frame.image,
+            Self::Recogniser { image, .. } => image,
+        }
+    }
+
+    fn index(&self) -> u64 {
+        match self {
+            Self::Camera(frame) => frame.index,
+            Self::Recogniser { index, .. } => *index,
+        }
+    }
+
+    fn decoded_at(&self) -> SystemTime {
+        match self {
+            Self::Camera(frame) => frame.decoded_at,
+            Self::Recogniser { decoded_at, .. } => *decoded_at,
+        }
+    }
+
+    fn source(&self) -> &'static str {
+        match self {
+            Self::Camera(_) => "camera",
+            Self::Recogniser { .. } => "recogniser",
+        }
+    }
 }
 
 /// The drones' positions on the map, metres north and east of the follower's
@@ -84,7 +118,8 @@ struct Inner {
     /// Open eye streams.
     viewers: AtomicUsize,
     events: broadcast::Sender<Arc<str>>,
-    positions: watch::Sender<Positions>,
+    /// The drones' own estimates, as last published.
+    estimated: Mutex<Vec<(String, [f64; 3])>>,
     truth: Mutex<Option<Arc<TruthFn>>>,
 }
 
@@ -112,7 +147,7 @@ impl Live {
                 overlay_wanted: AtomicBool::new(true),
                 viewers: AtomicUsize::new(0),
                 events: broadcast::channel(EVENT_BACKLOG).0,
-                positions: watch::channel(Positions::default()).0,
+                estimated: Mutex::new(Vec::new()),
                 truth: Mutex::new(None),
             }),
         }
@@ -140,11 +175,10 @@ impl Live {
     /// The recogniser's picture of `frame` (see [`Live::overlay_wanted`]).
     pub fn overlay(&self, image: RgbImage, index: u64, decoded_at: SystemTime) {
         self.inner.overlay_wanted.store(false, Ordering::Relaxed);
-        *lock(&self.inner.overlay) = Some(Picture {
-            image: Arc::new(image),
+        *lock(&self.inner.overlay) = Some(Picture::Recogniser {
+            image,
             index,
             decoded_at,
-            source: "recogniser",
         });
         self.inner.overlay_ready.notify_one();
     }
@@ -159,26 +193,19 @@ impl Live {
         self.inner.events.subscribe()
     }
 
-    /// The estimated positions, with the truth if a simulator gives it.
+    /// The drones' estimated positions (every control tick: it only stores).
     pub fn set_estimated(&self, estimated: Vec<(String, [f64; 3])>) {
-        let truth = lock(&self.inner.truth)
-            .clone()
-            .map(|f| f())
-            .unwrap_or_default();
-        self.inner.positions.send_if_modified(|p| {
-            let new = Positions { estimated, truth };
-            let changed = *p != new;
-            *p = new;
-            changed
-        });
+        *lock(&self.inner.estimated) = estimated;
     }
 
+    /// The positions for the map: the estimates, and the truth (asked of the
+    /// simulator now, only when a page reads them) if there is one.
     pub fn positions(&self) -> Positions {
-        let mut now = self.inner.positions.borrow().clone();
-        if let Some(truth) = lock(&self.inner.truth).clone() {
-            now.truth = truth();
+        let truth = lock(&self.inner.truth).clone();
+        Positions {
+            estimated: lock(&self.inner.estimated).clone(),
+            truth: truth.map(|f| f()).unwrap_or_default(),
         }
-        now
     }
 
     /// Where the simulator says the drones truly are (the demo sets it).
@@ -202,13 +229,7 @@ impl Live {
                     let Some(frame) = newest.filter(|_| self.viewers() > 0 && !recent) else {
                         continue;
                     };
-                    Picture {
-                        // A copy of the picture, not of the decoder's buffer pool.
-                        image: Arc::new(frame.frame.image.clone()),
-                        index: frame.index,
-                        decoded_at: frame.decoded_at,
-                        source: "camera",
-                    }
+                    Picture::Camera(frame)
                 }
                 () = self.inner.overlay_ready.notified() => {
                     let Some(picture) = lock(&self.inner.overlay).take() else {
@@ -262,20 +283,20 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 }
 
 fn encode(picture: &Picture) -> image::ImageResult<EyeFrame> {
-    let (width, height) = picture.image.dimensions();
+    let (width, height) = picture.image().dimensions();
     let mut jpeg = Vec::with_capacity((width * height / 4) as usize);
     image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, JPEG_QUALITY)
-        .encode_image(picture.image.as_ref())?;
+        .encode_image(picture.image())?;
     let decoded_at_ms = picture
-        .decoded_at
+        .decoded_at()
         .duration_since(SystemTime::UNIX_EPOCH)
         .map_or(0.0, |d| d.as_secs_f64() * 1000.0);
     Ok(EyeFrame {
         jpeg: Bytes::from(jpeg),
         meta: EyeMeta {
-            index: picture.index,
+            index: picture.index(),
             decoded_at_ms,
-            source: picture.source,
+            source: picture.source(),
             width,
             height,
         },
@@ -317,14 +338,24 @@ mod tests {
         (json, image)
     }
 
-    #[tokio::test]
-    async fn a_viewer_sees_the_camera_then_the_recogniser_and_nothing_is_encoded_unwatched() {
+    /// A live view encoding the camera's pictures sent on the returned channel.
+    fn showing() -> (
+        Live,
+        watch::Sender<Option<Arc<DecodedFrame>>>,
+        tokio::task::JoinHandle<()>,
+    ) {
         let live = Live::new();
         let (tx, rx) = watch::channel(None);
         let shown = tokio::spawn({
             let live = live.clone();
             async move { live.show(rx).await }
         });
+        (live, tx, shown)
+    }
+
+    #[tokio::test]
+    async fn a_viewer_sees_the_camera_then_the_recogniser_and_nothing_is_encoded_unwatched() {
+        let (live, tx, shown) = showing();
         // Unwatched: nothing is encoded and the recogniser is not asked to draw.
         tx.send_replace(Some(decoded(1)));
         tokio::task::yield_now().await;
@@ -376,12 +407,7 @@ mod tests {
 
     #[tokio::test]
     async fn a_viewer_that_never_reads_holds_nothing_up() {
-        let live = Live::new();
-        let (tx, rx) = watch::channel(None);
-        let shown = tokio::spawn({
-            let live = live.clone();
-            async move { live.show(rx).await }
-        });
+        let (live, tx, shown) = showing();
         let stalled = live.view();
         // Pictures keep coming; the stalled viewer's channel keeps only the
         // newest, and the recogniser is asked to draw again after each encode.
