@@ -16,7 +16,7 @@ fuzz_target!(|data: &[u8]| {
     }
     let join = WifiJoin::new(
         "mrocs-field",
-        [192, 168, 50, 11].into(),
+        [127, 0, 50, 11].into(),
         [255, 255, 255, 0].into(),
         false,
     )

@@ -349,7 +349,7 @@ mod tests {
 
     #[test]
     fn a_join_is_checked_before_anything_is_sent() {
-        let ok = WifiJoin::new("field", mask("192.168.50.11"), mask("255.255.255.0"), false);
+        let ok = WifiJoin::new("field", mask("127.0.50.11"), mask("255.255.255.0"), false);
         assert!(ok.is_ok());
         for bad in [
             "",
@@ -362,17 +362,17 @@ mod tests {
         ] {
             assert!(
                 matches!(
-                    WifiJoin::new(bad, mask("10.0.0.2"), mask("255.0.0.0"), false),
+                    WifiJoin::new(bad, mask("127.0.0.12"), mask("255.0.0.0"), false),
                     Err(JoinRefused::Ssid(_))
                 ),
                 "{bad:?}"
             );
         }
         assert!(matches!(
-            WifiJoin::new("f", mask("10.0.0.2"), mask("255.0.255.0"), false),
+            WifiJoin::new("f", mask("127.0.0.12"), mask("255.0.255.0"), false),
             Err(JoinRefused::Netmask(_))
         ));
-        for address in ["192.168.50.0", "192.168.50.255"] {
+        for address in ["127.0.50.0", "127.0.50.255"] {
             assert!(matches!(
                 WifiJoin::new("f", mask(address), mask("255.255.255.0"), false),
                 Err(JoinRefused::Address { .. })
@@ -387,7 +387,7 @@ mod tests {
             Cell 02 - Address: 00:11:22:33:44:66\n  ESSID:\"home\"\n  Encryption key:on\n  IE: IEEE 802.11i/WPA2 Version 1\n\
             Cell 03 - Address: 00:11:22:33:44:77\n  ESSID:\"old\"\n  Encryption key:on\n";
         let join = |ssid: &str| {
-            WifiJoin::new(ssid, mask("10.0.0.2"), mask("255.255.255.0"), false).unwrap()
+            WifiJoin::new(ssid, mask("127.0.0.12"), mask("255.255.255.0"), false).unwrap()
         };
         assert_eq!(join("field").check_scan(scan), Ok(()));
         let err = join("home").check_scan(scan).unwrap_err();
@@ -410,10 +410,10 @@ mod tests {
     #[test]
     fn the_join_runs_in_the_background_and_persists_through_a_boot_script() {
         let join =
-            WifiJoin::new("field", mask("192.168.50.11"), mask("255.255.255.0"), true).unwrap();
+            WifiJoin::new("field", mask("127.0.50.11"), mask("255.255.255.0"), true).unwrap();
         assert_eq!(
             join.join_command(),
-            "(sleep 1; killall udhcpd; ifconfig ath0 down; iwconfig ath0 mode managed essid \"field\" ap any channel auto commit; ifconfig ath0 192.168.50.11 netmask 255.255.255.0 up) > /dev/null 2>&1 &"
+            "(sleep 1; killall udhcpd; ifconfig ath0 down; iwconfig ath0 mode managed essid \"field\" ap any channel auto commit; ifconfig ath0 127.0.50.11 netmask 255.255.255.0 up) > /dev/null 2>&1 &"
         );
         let commands = join.persist_commands();
         assert!(
