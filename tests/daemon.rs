@@ -14,6 +14,8 @@ use std::time::Duration;
 use common::daemon::{Daemon, Setup, config, ready_daemon, setup, until_status};
 use common::{json, one_line_error, scratch};
 use sim::firmware::Phase;
+use sim::render::Environment;
+use sim::{SimConfig, Simulator};
 
 #[tokio::test(flavor = "multi_thread")]
 async fn ready_status_token_reload_and_a_clean_stop() {
@@ -662,4 +664,150 @@ fn a_token_file_that_cannot_serve_is_named_by_its_key() {
     assert!(note.contains("does not exist here"), "{note}");
     let err = one_line_error(&common::mrocs(&["daemon", "--config", path]));
     assert!(err.contains("control.token_file: cannot read"), "{err}");
+}
+
+/// `examples/sim.toml` on this test's own addresses: drone `127.0.0.N` of the
+/// file becomes the `N - 2`th from `first`; the API on `first`, with a token;
+/// reports in `reports`.
+fn examples_sim_toml(first: Ipv4Addr, reports: &Path) -> String {
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/sim.toml"))
+            .unwrap();
+    let mut out = String::new();
+    for line in text.lines() {
+        let line = match line.trim().strip_prefix("address = \"127.0.0.") {
+            Some(rest) => {
+                let n: u32 = rest.trim_end_matches('"').parse().unwrap();
+                format!("address = \"{}\"", Ipv4Addr::from(u32::from(first) + n - 2))
+            }
+            None if line.starts_with("bind = ") => {
+                format!("bind = \"{first}:7411\"\ntoken = \"s3cret\"")
+            }
+            None if line.starts_with("dir = ") => format!("dir = \"{}\"", reports.display()),
+            None => line.to_owned(),
+        };
+        out.push_str(&line);
+        out.push('\n');
+    }
+    out
+}
+
+/// Seven simulated drones standing as `examples/sim.toml` places them (the
+/// simulator's fleet layout), on this test's `lane`, and a daemon flying that
+/// file with `extra` appended, ready; and its reports folder.
+async fn examples_daemon(tag: &str, lane: u8, extra: &str) -> (Simulator, PathBuf, Daemon) {
+    let first = common::fleet_base(lane);
+    let sim = Simulator::start(SimConfig::fleet(7, first, Environment::Indoor, 11))
+        .await
+        .unwrap();
+    let reports = scratch(tag, "reports");
+    let file = scratch(tag, "sim.toml");
+    std::fs::write(&file, examples_sim_toml(first, &reports) + extra).unwrap();
+    let daemon = Daemon::start(tag, &file, format!("{first}:7411"));
+    daemon.expect("READY=1", Duration::from_secs(20));
+    (sim, reports, daemon)
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn the_examples_competition_flies_through_the_daemon_and_names_its_choice() {
+    let (sim, reports, daemon) = examples_daemon("daemon-competition", 220, "").await;
+    let started = tokio::task::block_in_place(|| {
+        json(&daemon.cli(
+            &["mission", "start", "competition", "--json"],
+            Some("s3cret"),
+        ))
+    });
+    assert_eq!(started["forager"], "forager, rival", "{started}");
+    assert_eq!(started["follower"], "watcher-east", "{started}");
+    let status = until_status(&daemon, Duration::from_secs(240), |s| {
+        s["mission"]["state"] != "running" && s["mission_running"] == false
+    })
+    .await;
+    assert_eq!(status["mission"]["state"], "complete", "{status:#}");
+    let round = &status["mission"]["rounds"][0];
+    assert_eq!(round["rival"]["forager"], "rival", "{round:#}");
+    assert_eq!(round["rival"]["sent"], "circle", "{round:#}");
+    let read = round["recognized"].as_str().unwrap();
+    let whose = match read {
+        "triangle" => "forager",
+        "circle" => "rival",
+        other => panic!("read {other}, which neither forager danced: {round:#}"),
+    };
+    assert_eq!(round["choice"]["chosen"], whose, "{round:#}");
+    assert_eq!(round["correct"], true, "{round:#}");
+    // Every drone of the round is down, the others never flew.
+    for i in [0, 2, 6] {
+        assert_eq!(sim.phase(i), Phase::Landed, "drone {i}");
+    }
+    assert_eq!(sim.phase(1), Phase::Landed);
+    let run = run_dir(&reports, "competition");
+    let events = std::fs::read_to_string(run.join("events.jsonl")).unwrap();
+    assert!(
+        events.contains(r#""drone":"rival","phase":"Dancing(1)""#),
+        "{events}"
+    );
+    assert!(!events.contains(r#""drone":"relay-2""#), "{events}");
+    daemon.signal("TERM");
+    let (code, err) = tokio::task::block_in_place(|| daemon.wait(Duration::from_secs(60)));
+    assert_eq!(code, Some(0), "{err}");
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn missions_on_disjoint_drones_fly_at_once_and_a_shared_drone_is_refused() {
+    let side = r#"
+[mission.side]
+forager = "rival"
+follower = "watcher-east"
+rounds = [{ pattern = "circle", message = "area clear" }]
+"#;
+    let (sim, reports, daemon) = examples_daemon("daemon-concurrent", 224, side).await;
+    let start = |mission: &str| {
+        tokio::task::block_in_place(|| {
+            daemon.cli(&["mission", "start", mission, "--json"], Some("s3cret"))
+        })
+    };
+    assert!(start("paper").status.success());
+    assert!(start("side").status.success());
+    // A third that needs a drone of the first is refused, and says which.
+    let err = one_line_error(&start("competition"));
+    assert!(
+        err.contains(r#"drone "forager" flies mission "paper""#),
+        "{err}"
+    );
+    let err = one_line_error(&start("side"));
+    assert!(err.contains(r#"mission "side" is running"#), "{err}");
+    // Both in the air at once (a round takes far longer than this).
+    let status = until_status(&daemon, Duration::from_secs(30), |s| {
+        s["in_flight"].as_array().is_some_and(|m| m.len() == 2)
+            && [0, 1, 2, 6].iter().all(|&i| sim.phase(i).airborne())
+    })
+    .await;
+    assert_eq!(status["mission_running"], true);
+    assert!(
+        status["summary"]
+            .as_str()
+            .unwrap()
+            .contains("mission paper")
+            && status["summary"].as_str().unwrap().contains("mission side"),
+        "{status:#}"
+    );
+    // One landing stops both.
+    let landed =
+        tokio::task::block_in_place(|| json(&daemon.cli(&["land", "--json"], Some("s3cret"))));
+    assert_eq!(landed["mission_stopped"], "paper, side", "{landed}");
+    let status = until_status(&daemon, Duration::from_secs(60), |s| {
+        s["mission_running"] == false
+    })
+    .await;
+    assert_eq!(status["in_flight"], serde_json::json!([]));
+    for (mission, crew) in [("paper", [0, 1]), ("side", [6, 2])] {
+        let summary = read_json(&run_dir(&reports, mission).join("summary.json"));
+        assert_eq!(summary["state"], "landed", "{mission}: {summary:#}");
+        for i in crew {
+            assert_eq!(sim.phase(i), Phase::Landed, "{mission}: drone {i}");
+        }
+    }
+    daemon.signal("TERM");
+    let (code, err) = tokio::task::block_in_place(|| daemon.wait(Duration::from_secs(60)));
+    assert_eq!(code, Some(0), "{err}");
 }

@@ -150,7 +150,7 @@ async fn the_follower_sees_the_forager_where_it_really_is() {
         &Imaging {
             exposure: 1.0,
             noise: 0.0,
-            frame_seed: 0,
+            ..Imaging::default()
         },
         &mut empty,
     );

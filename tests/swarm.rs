@@ -55,7 +55,7 @@ rounds = [{{ pattern = "triangle", message = "victim found" }}]
         ip(1)
     );
     let config = Config::parse(&text, Path::new("swarm.toml")).unwrap();
-    let spec = MissionSpec::new(&config, "one", &config.missions["one"]);
+    let spec = MissionSpec::new(&config, "one", &config.missions["one"]).unwrap();
 
     // The passer-by takes off and sways left and right at its take-off height
     // (below the follower's eyes, so against the floor) for as long as the round
@@ -105,7 +105,7 @@ rounds = [{{ pattern = "triangle", message = "victim found" }}]
     };
     let (_directive, directives) = watch::channel(Directive::Fly);
     let (progress, _) = watch::channel(None);
-    let summary = runner::run(spec, forager, follower, directives, progress)
+    let summary = runner::run(spec, vec![forager, follower], directives, progress)
         .await
         .unwrap();
     sway.abort();

@@ -456,6 +456,7 @@ impl Driver {
     /// repeat every 30 ms, and UDP would lose it as easily).
     fn flush(&mut self) {
         let now = Instant::now().into_std();
+        let late = self.session.stats().at_late_ticks;
         while let Some(t) = self.session.poll_transmit(now) {
             let to = match t.port {
                 Port::Navdata => self.addr.navdata_addr(),
@@ -464,6 +465,14 @@ impl Driver {
             if let Err(e) = self.socket.try_send_to(&t.payload, to) {
                 tracing::debug!("send to {to}: {e}");
             }
+        }
+        if self.session.stats().at_late_ticks > late {
+            // This task was not run in time: something held the runtime.
+            tracing::warn!(
+                drone = %self.addr.ip,
+                gap_ms = self.session.last_tick_gap().as_millis(),
+                "a command tick went out late"
+            );
         }
     }
 

@@ -353,10 +353,11 @@ function showVerdict(current) {
 }
 
 const WARN = new Set(['abort', 'link', 'land_all', 'round_timeout', 'unconfirmed', 'round_failed', 'dashboard']);
-const BAD = new Set(['emergency', 'mission_failed']);
+const BAD = new Set(['emergency']);
 
 function showEvent(e) {
-  if (e.event === 'verdict') {
+  // The eye is the round's first follower's: so is the verdict beside it.
+  if (e.event === 'verdict' && !e.follower) {
     ui.verdict = e;
     showVerdict(ui.status && ui.status.mission ? ui.status.mission.current : null);
   }

@@ -129,6 +129,11 @@ pub struct DemoArgs {
     pub method: vision::Method,
     #[command(flatten)]
     pub wind: WindArgs,
+    /// Fly the swarm instead of the paper's pair (seven simulated drones):
+    /// one forager and three followers (`watchers`), a three-hop `relay`, two
+    /// foragers in `competition`, or `all` of them one after another.
+    #[arg(long, value_name = "PART", num_args = 0..=1, default_missing_value = "all", conflicts_with_all = ["pattern", "bearing", "distance"])]
+    pub swarm: Option<SwarmPart>,
     /// Serve the live dashboard while the demo flies (its URL is printed first).
     #[arg(long)]
     pub ui: bool,
@@ -136,6 +141,27 @@ pub struct DemoArgs {
     /// dashboard has no token.
     #[arg(long, default_value = "127.0.0.1:7412", value_name = "ADDR")]
     pub ui_addr: std::net::SocketAddr,
+}
+
+/// What `mrocs demo --swarm` flies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SwarmPart {
+    All,
+    Watchers,
+    Relay,
+    Competition,
+}
+
+impl SwarmPart {
+    /// The missions of examples/sim.toml it flies, in order.
+    pub fn missions(self) -> Vec<&'static str> {
+        match self {
+            Self::All => vec!["watchers", "relay", "competition"],
+            Self::Watchers => vec!["watchers"],
+            Self::Relay => vec!["relay"],
+            Self::Competition => vec!["competition"],
+        }
+    }
 }
 
 fn demo_distance(text: &str) -> Result<f64, String> {

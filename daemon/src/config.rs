@@ -89,7 +89,9 @@ pub struct VisionConfig {
     pub method: Method,
     /// A recognition counts at this confidence...
     pub min_confidence: f64,
-    /// ...seen in this many consecutive outcomes (one every `interval` seconds).
+    /// ...seen in this many outcomes naming the same shape (one every
+    /// `interval` seconds), none more than 6 s after the last and no other shape
+    /// between.
     pub confirmations: u32,
     pub interval: f64,
     /// The longest the follower watches before reporting `none`, seconds.
@@ -181,6 +183,11 @@ impl DanceConfig {
     /// frame, upright and facing the follower (which, seen from a forager that took
     /// off facing it, looks along 180°).
     pub fn plan(&self, pattern: Pattern, centre: [f64; 2]) -> Option<FlightPlan> {
+        self.plan_laps(pattern, centre, 1)
+    }
+
+    /// The same, flown `laps` times round.
+    pub fn plan_laps(&self, pattern: Pattern, centre: [f64; 2], laps: u32) -> Option<FlightPlan> {
         let shape = match pattern {
             Pattern::Triangle => Shape::Triangle {
                 side: self.triangle_side,
@@ -201,7 +208,7 @@ impl DanceConfig {
             centre,
             altitude: self.altitude,
             speed: self.speed,
-            laps: 1,
+            laps,
             vertex_hover: self.vertex_hover,
             plane: Plane::Vertical {
                 facing_yaw_deg: 180.0,
@@ -256,6 +263,13 @@ pub struct DroneConfig {
     pub address: IpAddr,
     #[serde(default)]
     pub ports: Ports,
+    /// Where it stands on the mission's map before take-off, metres north and
+    /// east of the (first) follower's spot; needed in crews of more than two.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub at: Option<[f64; 2]>,
+    /// Which way it faces there, degrees clockwise from north (default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub heading: Option<f64>,
 }
 
 impl DroneConfig {
@@ -297,7 +311,46 @@ pub struct MissionConfig {
     pub forager: Option<String>,
     /// The drone that watches; likewise.
     pub follower: Option<String>,
+    /// Two foragers dancing at once, each its own message (a round's `rival`
+    /// is the second's dance): the follower picks one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub foragers: Option<Vec<String>>,
+    /// Several followers (up to four) watching the same dance, each deciding on
+    /// its own video.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub followers: Option<Vec<String>>,
+    /// A chain: the first drone dances each round for the second, which then
+    /// dances what it read for the third, and so on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub relay: Option<Vec<String>>,
     pub rounds: Vec<RoundConfig>,
+}
+
+/// The most followers a round may have.
+pub const MAX_FOLLOWERS: usize = 4;
+/// The longest relay chain, drones.
+pub const MAX_RELAY: usize = 5;
+
+/// A mission's drones, resolved: who dances and who watches.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Crew {
+    /// By config name. The first `foragers` dance, the rest watch; in a relay
+    /// each dances for the next.
+    pub names: Vec<String>,
+    pub foragers: usize,
+    pub relay: bool,
+}
+
+impl Crew {
+    /// Its foragers' names, as one line (`forager, rival`).
+    pub fn forager_names(&self) -> String {
+        self.names[..self.foragers].join(", ")
+    }
+
+    /// Its followers' names (in a relay, every drone after the first).
+    pub fn follower_names(&self) -> String {
+        self.names[self.foragers..].join(", ")
+    }
 }
 
 /// One dance: the pattern flown and the message it carries; or a waggle dance
@@ -321,7 +374,16 @@ pub struct RoundConfig {
     /// Or its target, metres in the forager's take-off frame.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub target: Option<[f64; 2]>,
+    /// Times round the shape (default 1): a livelier dance, seen longer.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub laps: Option<u32>,
+    /// With two foragers: what the second dances at the same time.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rival: Option<Box<RoundConfig>>,
 }
+
+/// The most laps a round's dance may fly.
+pub const MAX_LAPS: u32 = 5;
 
 impl RoundConfig {
     /// A shape's round.
@@ -332,7 +394,14 @@ impl RoundConfig {
             bearing: None,
             distance: None,
             target: None,
+            laps: None,
+            rival: None,
         }
+    }
+
+    /// Every dance of the round, one per forager.
+    pub fn dances(&self) -> impl Iterator<Item = &RoundConfig> {
+        std::iter::once(self).chain(self.rival.as_deref())
     }
 
     /// A waggle dance's round saying `message`.
@@ -343,6 +412,8 @@ impl RoundConfig {
             bearing: Some(message.bearing_deg),
             distance: Some(message.distance_m),
             target: None,
+            laps: None,
+            rival: None,
         }
     }
 
@@ -594,16 +665,10 @@ impl Config {
                     ));
                 }
             }
-            for role in [Role::Forager, Role::Follower] {
-                self.pick(m, role).map_err(|message| {
-                    // At the naming key if there is one (named like the role).
-                    let mut path = at(&[]);
-                    if m.named(role).is_some() {
-                        path.push(name(role.name()));
-                    }
-                    problem(path, message)
-                })?;
-            }
+            let crew = self.crew(m).map_err(|(key, message)| {
+                problem(at(&key.map(name).into_iter().collect::<Vec<_>>()), message)
+            })?;
+            self.validate_crew_rounds(m, &crew, &at)?;
         }
         Ok(())
     }
@@ -813,18 +878,213 @@ impl Config {
         Ok(())
     }
 
+    /// Who flies `mission`, and in which part; or the key at fault and why.
+    pub fn crew(&self, mission: &MissionConfig) -> Result<Crew, (Option<&'static str>, String)> {
+        let m = mission;
+        let crew = match (&m.relay, &m.foragers, &m.followers) {
+            (Some(_), ..)
+                if m.forager.is_some()
+                    || m.follower.is_some()
+                    || m.foragers.is_some()
+                    || m.followers.is_some() =>
+            {
+                return Err((
+                    Some("relay"),
+                    "a relay names its whole chain: no forager or follower beside it".into(),
+                ));
+            }
+            (Some(chain), ..) => {
+                if !(2..=MAX_RELAY).contains(&chain.len()) {
+                    return Err((
+                        Some("relay"),
+                        format!("a relay is 2 to {MAX_RELAY} drones, not {}", chain.len()),
+                    ));
+                }
+                let roles = std::iter::once(Role::Forager)
+                    .chain(std::iter::repeat(Role::Follower))
+                    .zip(chain);
+                for (role, n) in roles {
+                    self.named_as(n, role).map_err(|e| (Some("relay"), e))?;
+                }
+                Crew {
+                    names: chain.clone(),
+                    foragers: 1,
+                    relay: true,
+                }
+            }
+            (None, foragers, followers) => {
+                let side = |one: &Option<String>,
+                            many: &Option<Vec<String>>,
+                            role: Role,
+                            most: usize,
+                            key: &'static str| {
+                    let names = match (one, many) {
+                        (Some(_), Some(_)) => {
+                            return Err((
+                                Some(key),
+                                format!("name the {}s either way, not both", role.name()),
+                            ));
+                        }
+                        (_, Some(many)) => many.clone(),
+                        (Some(_), None) | (None, None) => {
+                            let key = Some(role.name());
+                            vec![
+                                self.pick(m, role)
+                                    .map_err(|e| (key.filter(|_| one.is_some()), e))?
+                                    .name
+                                    .clone(),
+                            ]
+                        }
+                    };
+                    if !(1..=most).contains(&names.len()) {
+                        return Err((
+                            Some(key),
+                            format!("1 to {most} {}s, not {}", role.name(), names.len()),
+                        ));
+                    }
+                    for n in &names {
+                        self.named_as(n, role).map_err(|e| (Some(key), e))?;
+                    }
+                    Ok(names)
+                };
+                let foragers = side(&m.forager, foragers, Role::Forager, 2, "foragers")?;
+                let followers = side(
+                    &m.follower,
+                    followers,
+                    Role::Follower,
+                    MAX_FOLLOWERS,
+                    "followers",
+                )?;
+                Crew {
+                    foragers: foragers.len(),
+                    names: foragers.into_iter().chain(followers).collect(),
+                    relay: false,
+                }
+            }
+        };
+        let key = if crew.relay { "relay" } else { "followers" };
+        if let Some((i, n)) = crew
+            .names
+            .iter()
+            .enumerate()
+            .find(|(i, n)| crew.names[..*i].contains(n))
+        {
+            return Err((
+                Some(key),
+                format!("{n:?} is named twice (drone {i} of the crew)"),
+            ));
+        }
+        // Beyond the paper's pair the daemon cannot guess where each stands.
+        if crew.names.len() > 2
+            && let Some(n) = crew
+                .names
+                .iter()
+                .find(|n| self.drone(n).is_some_and(|d| d.at.is_none()))
+        {
+            return Err((
+                Some(key),
+                format!(
+                    "drone {n:?} needs `at = [north, east]` (where it stands) in a crew of more than two"
+                ),
+            ));
+        }
+        Ok(crew)
+    }
+
+    fn drone(&self, name: &str) -> Option<&DroneConfig> {
+        self.drones.iter().find(|d| d.name == name)
+    }
+
+    /// The drone named `name`, if it exists and has `role`.
+    fn named_as(&self, name: &str, role: Role) -> Result<&DroneConfig, String> {
+        match self.drone(name) {
+            Some(d) if d.role == role => Ok(d),
+            Some(d) => Err(format!(
+                "drone {name:?} is a {}, not a {}",
+                d.role.name(),
+                role.name()
+            )),
+            None => Err(format!("no drone is named {name:?}")),
+        }
+    }
+
+    /// What a crew's shape asks of each round: a rival's dance with two
+    /// foragers (and only then), shapes only beyond the paper's pair, laps in
+    /// range.
+    fn validate_crew_rounds(
+        &self,
+        m: &MissionConfig,
+        crew: &Crew,
+        at: &dyn Fn(&[Key]) -> Vec<Key>,
+    ) -> Result<(), Problem> {
+        let pair = crew.names.len() == 2 && !crew.relay;
+        for (i, r) in m.rounds.iter().enumerate() {
+            let round = |field: &str| at(&[name("rounds"), Key::Index(i), name(field)]);
+            match (&r.rival, crew.foragers) {
+                (None, 2) => {
+                    return Err(problem(
+                        round("rival"),
+                        "two foragers dance at once: give the second's dance as `rival`",
+                    ));
+                }
+                (Some(_), 1) => {
+                    return Err(problem(round("rival"), "a rival dance needs two foragers"));
+                }
+                (Some(rival), _) => {
+                    if rival.rival.is_some()
+                        || rival.pattern == Pattern::Waggle
+                        || rival.pattern == Pattern::None
+                    {
+                        return Err(problem(
+                            round("rival"),
+                            "a rival dances one shape: triangle, circle or rectangle",
+                        ));
+                    }
+                    if rival.pattern == r.pattern {
+                        return Err(problem(
+                            round("rival"),
+                            "the rivals dance different shapes, so that the follower's choice shows",
+                        ));
+                    }
+                    if rival.message.trim().is_empty() {
+                        return Err(problem(round("rival"), "the rival's dance needs a message"));
+                    }
+                    // The follower decodes a pattern into one meaning.
+                    let clash = m.rounds[..i]
+                        .iter()
+                        .flat_map(RoundConfig::dances)
+                        .find(|o| o.pattern == rival.pattern && o.message != rival.message);
+                    if let Some(other) = clash {
+                        return Err(problem(
+                            round("rival"),
+                            format!(
+                                "{} already means {:?} in this mission: one pattern, one message",
+                                rival.pattern, other.message
+                            ),
+                        ));
+                    }
+                }
+                (None, _) => {}
+            }
+            if r.pattern == Pattern::Waggle && !pair {
+                return Err(problem(
+                    round("pattern"),
+                    "a waggle dance recruits one follower: fly it with one forager and one follower",
+                ));
+            }
+            for (field, laps) in r.dances().map(|d| ("laps", d.laps)) {
+                if laps.is_some_and(|l| !(1..=MAX_LAPS).contains(&l)) {
+                    return Err(problem(round(field), format!("1 to {MAX_LAPS} laps")));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The drone a mission uses in `role`: the named one, or the only one.
     pub fn pick(&self, mission: &MissionConfig, role: Role) -> Result<&DroneConfig, String> {
         match mission.named(role) {
-            Some(n) => match self.drones.iter().find(|d| &d.name == n) {
-                Some(d) if d.role == role => Ok(d),
-                Some(d) => Err(format!(
-                    "drone {n:?} is a {}, not a {}",
-                    d.role.name(),
-                    role.name()
-                )),
-                None => Err(format!("no drone is named {n:?}")),
-            },
+            Some(n) => self.named_as(n, role),
             None => {
                 let mut them = self.drones.iter().filter(|d| d.role == role);
                 match (them.next(), them.next()) {
@@ -873,6 +1133,7 @@ impl MissionConfig {
         Vocabulary::new(
             self.rounds
                 .iter()
+                .flat_map(RoundConfig::dances)
                 .filter(|r| r.pattern != Pattern::Waggle)
                 .map(|r| (r.pattern, r.message.clone())),
         )
@@ -959,12 +1220,158 @@ rounds = [
         assert_eq!(m.vocabulary().message(Pattern::Circle), Some("area clear"));
     }
 
+    /// Seven drones placed on the map, and a mission of each swarm kind.
+    const SWARM: &str = r#"
+[[drone]]
+name = "alpha"
+role = "forager"
+address = "127.0.0.2"
+at = [5.0, 0.0]
+heading = 180
+
+[[drone]]
+name = "bravo"
+role = "follower"
+address = "127.0.0.3"
+at = [0.0, 0.0]
+
+[[drone]]
+name = "charlie"
+role = "follower"
+address = "127.0.0.4"
+at = [0.0, 1.5]
+
+[[drone]]
+name = "delta"
+role = "follower"
+address = "127.0.0.5"
+at = [0.0, -1.5]
+
+[[drone]]
+name = "echo"
+role = "forager"
+address = "127.0.0.6"
+at = [5.0, 2.5]
+heading = 180
+
+[mission.watch]
+forager = "alpha"
+followers = ["bravo", "charlie", "delta"]
+rounds = [{ pattern = "triangle", message = "victim found" }]
+
+[mission.chain]
+relay = ["alpha", "bravo", "charlie"]
+rounds = [{ pattern = "circle", message = "area clear" }]
+
+[mission.rivals]
+foragers = ["alpha", "echo"]
+follower = "bravo"
+rounds = [{ pattern = "triangle", message = "victim found", laps = 2, rival = { pattern = "circle", message = "area clear" } }]
+"#;
+
+    #[test]
+    fn swarm_missions_resolve_their_crews() {
+        let c = Config::parse(SWARM, Path::new("f.toml")).unwrap();
+        let crew = |m: &str| c.crew(&c.missions[m]).unwrap();
+        let names = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        assert_eq!(
+            crew("watch"),
+            Crew {
+                names: names(&["alpha", "bravo", "charlie", "delta"]),
+                foragers: 1,
+                relay: false
+            }
+        );
+        assert_eq!(
+            crew("chain"),
+            Crew {
+                names: names(&["alpha", "bravo", "charlie"]),
+                foragers: 1,
+                relay: true
+            }
+        );
+        assert_eq!(crew("rivals").foragers, 2);
+        let rivals = &c.missions["rivals"].rounds[0];
+        let dances: Vec<_> = rivals.dances().map(|d| (d.pattern, d.laps)).collect();
+        assert_eq!(
+            dances,
+            [(Pattern::Triangle, Some(2)), (Pattern::Circle, None)]
+        );
+        // The follower knows both rivals' messages.
+        let vocabulary = c.missions["rivals"].vocabulary();
+        assert_eq!(vocabulary.message(Pattern::Circle), Some("area clear"));
+    }
+
+    #[test]
+    fn a_swarm_mission_that_cannot_fly_is_refused_at_its_key() {
+        for (from, to, expected) in [
+            (
+                r#"followers = ["bravo", "charlie", "delta"]"#,
+                r#"followers = ["bravo", "charlie", "bravo"]"#,
+                "\"bravo\" is named twice",
+            ),
+            (
+                r#"followers = ["bravo", "charlie", "delta"]"#,
+                r#"followers = ["bravo", "echo"]"#,
+                "drone \"echo\" is a forager, not a follower",
+            ),
+            (
+                r#"followers = ["bravo", "charlie", "delta"]"#,
+                r#"followers = []"#,
+                "1 to 4 followers, not 0",
+            ),
+            (
+                r#"relay = ["alpha", "bravo", "charlie"]"#,
+                r#"relay = ["alpha"]"#,
+                "a relay is 2 to 5 drones, not 1",
+            ),
+            (
+                r#"relay = ["alpha", "bravo", "charlie"]"#,
+                r#"relay = ["alpha", "bravo", "charlie"]
+follower = "bravo""#,
+                "a relay names its whole chain",
+            ),
+            (
+                r#", laps = 2, rival = { pattern = "circle", message = "area clear" }"#,
+                "",
+                "give the second's dance as `rival`",
+            ),
+            (
+                r#"rival = { pattern = "circle""#,
+                r#"rival = { pattern = "triangle""#,
+                "the rivals dance different shapes",
+            ),
+            ("laps = 2", "laps = 9", "1 to 5 laps"),
+            (
+                r#"laps = 2, rival = { pattern = "circle", message = "area clear" } }]"#,
+                r#"rival = { pattern = "circle", message = "area clear" } },
+  { pattern = "rectangle", message = "go home", rival = { pattern = "circle", message = "all clear" } }]"#,
+                "circle already means \"area clear\"",
+            ),
+            (
+                r#"rounds = [{ pattern = "triangle", message = "victim found" }]"#,
+                r#"rounds = [{ dance = "waggle", bearing = 10, distance = 8 }]"#,
+                "a waggle dance recruits one follower",
+            ),
+            (
+                "at = [0.0, 1.5]\n",
+                "",
+                "drone \"charlie\" needs `at = [north, east]`",
+            ),
+        ] {
+            assert!(SWARM.contains(from), "{from}");
+            let e = err(&SWARM.replacen(from, to, 1));
+            assert!(e.contains(expected), "{from} -> {to}: {e}");
+            assert!(e.starts_with("f.toml:"), "located: {e}");
+        }
+    }
+
     #[test]
     fn unknown_keys_are_located() {
         let text = GOOD.replace("address = \"127.0.0.3\"", "adress = \"127.0.0.3\"");
         assert_eq!(
             err(&text),
-            "f.toml:13:1: drone[1].adress: unknown field `adress`, expected one of `name`, `role`, `address`, `ports`"
+            "f.toml:13:1: drone[1].adress: unknown field `adress`, expected one of `name`, `role`, `address`, `ports`, `at`, `heading`"
         );
         let text = GOOD.replace("[control]", "[control]\nport = 1");
         assert!(err(&text).starts_with("f.toml:3:1: control.port: unknown field `port`"));
@@ -1147,6 +1554,8 @@ rounds = [
                                 navdata: navdata_port,
                                 ..Ports::default()
                             },
+                            at: None,
+                            heading: None,
                         })
                         .collect();
                     let missions = missions
@@ -1160,6 +1569,9 @@ rounds = [
                             let mission = MissionConfig {
                                 forager: (foragers > 1).then(|| "forager0".to_owned()),
                                 follower: (followers > 1).then(|| format!("follower{foragers}")),
+                                foragers: None,
+                                followers: None,
+                                relay: None,
                                 rounds,
                             };
                             (format!("m{i}"), mission)

@@ -35,8 +35,14 @@ pub struct FollowerConfig {
     pub min_watch: f64,
     /// A recognition counts once it reaches this confidence...
     pub min_confidence: f64,
-    /// ...in this many consecutive outcomes.
+    /// ...in this many outcomes naming the same shape, each within
+    /// `confirm_within` seconds of the last. An outcome of `none` (or one not
+    /// confident enough) between them does not break the count: while a dance
+    /// is under way the recogniser's view of an unfinished loop flickers
+    /// ("crosses itself", "not closed") between readings of the whole one. A
+    /// different shape does.
     pub confirmations: u32,
+    pub confirm_within: f64,
     pub settle_distance: f64,
     pub settle_time: f64,
     /// Heading from the magnetometer rather than psi (see `ForagerConfig`).
@@ -92,6 +98,7 @@ impl Default for FollowerConfig {
             min_watch: 0.0,
             min_confidence: 0.55,
             confirmations: 2,
+            confirm_within: 6.0,
             // The recogniser takes out the sway; the follower need only be
             // roughly on its spot (in gusts it never holds 15 cm).
             settle_distance: 0.25,
@@ -164,7 +171,8 @@ pub struct Follower {
     seen: Observer,
     phase: FollowerPhase,
     phase_since: f64,
-    streak: (Pattern, u32),
+    /// The shape being confirmed, how many times, and when last.
+    streak: (Pattern, u32, f64),
     /// The newest verdict counted, and its confidence.
     last: Option<(Pattern, f64)>,
     report: Option<Report>,
@@ -181,7 +189,7 @@ impl Follower {
             seen: Observer::new(),
             phase: FollowerPhase::Start,
             phase_since: 0.0,
-            streak: (Pattern::None, 0),
+            streak: (Pattern::None, 0, 0.0),
             last: None,
             report: None,
             abort: None,
@@ -432,11 +440,13 @@ impl Follower {
                 self.hold(now, navdata.is_some(), &mut out);
                 if let Some(o) = outcome.filter(|_| in_phase >= self.config.min_watch) {
                     self.last = Some((o.pattern, o.confidence));
-                    let counts = self.countable(o);
-                    self.streak = match (counts, self.streak) {
-                        (true, (p, n)) if p == o.pattern => (p, n + 1),
-                        (true, _) => (o.pattern, 1),
-                        (false, _) => (Pattern::None, 0),
+                    let within = self.config.confirm_within;
+                    self.streak = match (self.countable(o), self.streak) {
+                        (true, (p, n, at)) if p == o.pattern && now - at <= within => {
+                            (p, n + 1, now)
+                        }
+                        (true, _) => (o.pattern, 1, now),
+                        (false, streak) => streak,
                     };
                     if self.streak.1 >= self.config.confirmations {
                         self.conclude(now, Conclusion::of(o), &mut out);
@@ -649,6 +659,49 @@ mod tests {
         assert_eq!(report.message.as_deref(), Some("victim found"));
         f.tick(t + 5.0, Some(&nav(MajorState::Landed, 0)), None);
         assert_eq!(*f.phase(), FollowerPhase::Landed);
+    }
+
+    /// A watching follower, its clock at the returned time.
+    fn watching() -> (Follower, f64) {
+        let mut f = Follower::new(FollowerConfig::default());
+        f.tick(0.0, None, None);
+        f.tick(0.1, Some(&nav(MajorState::Hovering, 1000)), None);
+        let mut t = 0.2;
+        while !f.watching() {
+            f.tick(t, Some(&nav(MajorState::Hovering, 1600)), None);
+            t += 0.066;
+            assert!(t < 5.0, "never settled");
+        }
+        (f, t)
+    }
+
+    #[test]
+    fn an_unsure_reading_between_two_agreeing_ones_does_not_break_the_count() {
+        let (mut f, t) = watching();
+        let hover = nav(MajorState::Hovering, 1600);
+        f.tick(t, Some(&hover), Some(&outcome(Pattern::Triangle, 0.99)));
+        f.tick(t + 0.5, Some(&hover), Some(&outcome(Pattern::None, 0.66)));
+        f.tick(t + 1.0, Some(&hover), Some(&outcome(Pattern::Circle, 0.3)));
+        assert!(f.watching());
+        let out = f.tick(
+            t + 3.0,
+            Some(&hover),
+            Some(&outcome(Pattern::Triangle, 0.99)),
+        );
+        assert!(out.contains(&Command::Land));
+        assert_eq!(f.report().unwrap().pattern, Pattern::Triangle);
+    }
+
+    #[test]
+    fn agreeing_readings_too_far_apart_do_not_confirm_each_other() {
+        let (mut f, t) = watching();
+        let hover = nav(MajorState::Hovering, 1600);
+        f.tick(t, Some(&hover), Some(&outcome(Pattern::Circle, 0.9)));
+        f.tick(t + 3.0, Some(&hover), Some(&outcome(Pattern::None, 0.9)));
+        f.tick(t + 6.5, Some(&hover), Some(&outcome(Pattern::Circle, 0.9)));
+        assert!(f.watching(), "6.5 s apart: a count of one again");
+        let out = f.tick(t + 7.0, Some(&hover), Some(&outcome(Pattern::Circle, 0.9)));
+        assert!(out.contains(&Command::Land));
     }
 
     #[test]

@@ -110,6 +110,17 @@ impl Camera {
         self.rays[i]
     }
 
+    /// The widest angle between the optical axis and a pixel's ray (a corner's),
+    /// radians: nothing farther off the axis is in the picture.
+    pub fn max_ray_angle(&self) -> f64 {
+        let (w, h) = (self.width as usize, self.height as usize);
+        [0, w - 1, (h - 1) * w, h * w - 1]
+            .into_iter()
+            .filter_map(|i| self.rays.get(i))
+            .map(|r| f64::from(r[2]).clamp(-1.0, 1.0).acos())
+            .fold(0.0, f64::max)
+    }
+
     pub fn pixels(&self) -> usize {
         self.rays.len()
     }

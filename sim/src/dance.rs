@@ -611,6 +611,7 @@ pub fn render_dance(
             exposure: ((1.0 + spec.exposure_swing * (t * 0.8 + phase).sin()) * flicker) as f32,
             noise: spec.noise,
             frame_seed: spec.seed.wrapping_mul(1_000_003).wrapping_add(i as u64),
+            every_ray: false,
         };
         render(&camera, &scene, &pose, &drones, &imaging, &mut image);
         on_frame(&image);

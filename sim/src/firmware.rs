@@ -119,6 +119,11 @@ pub struct FirmwareStats {
     pub config_gated: u64,
     pub navdata_sent: u64,
     pub flat_trims: u64,
+    /// The longest wait between two AT datagrams while flying, microseconds:
+    /// how late the ground's control loop ran...
+    pub at_gap_max_us: u64,
+    /// ...and how many waits were over 50 ms (the client sends every 30 ms).
+    pub at_gaps_over_50ms: u64,
 }
 
 /// One simulated drone's firmware.
@@ -136,6 +141,8 @@ pub struct Firmware {
     next_navdata: Option<Instant>,
     last_at_seq: u32,
     last_command_at: Instant,
+    /// When the last AT datagram came, for the gaps between them.
+    last_datagram: Option<Instant>,
     com_lost_since: Option<Instant>,
     last_ref: RefFlags,
     pcmd: Pcmd,
@@ -172,6 +179,7 @@ impl Firmware {
             next_navdata: None,
             last_at_seq: 0,
             last_command_at: now,
+            last_datagram: None,
             com_lost_since: None,
             last_ref: RefFlags::empty(),
             pcmd: Pcmd::HOVER,
@@ -307,6 +315,18 @@ impl Firmware {
 
     /// A datagram on the AT port.
     pub fn handle_at(&mut self, now: Instant, datagram: &[u8], body: &Body) {
+        if let Some(last) = self
+            .last_datagram
+            .replace(now)
+            .filter(|_| self.phase.airborne())
+        {
+            let gap = now.saturating_duration_since(last);
+            let us = u64::try_from(gap.as_micros()).unwrap_or(u64::MAX);
+            self.stats.at_gap_max_us = self.stats.at_gap_max_us.max(us);
+            if gap > Duration::from_millis(50) {
+                self.stats.at_gaps_over_50ms += 1;
+            }
+        }
         if datagram.len() > MAX_DATAGRAM {
             self.stats.at_oversized += 1;
             return;

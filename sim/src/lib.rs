@@ -27,4 +27,4 @@ pub mod server;
 pub mod shell;
 pub mod virtual_drone;
 
-pub use server::{DroneSpec, SimConfig, Simulator};
+pub use server::{DroneSpec, FLEET_LAYOUT, SimConfig, Simulator, fleet_start};

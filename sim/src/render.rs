@@ -1,8 +1,10 @@
 //! Rendering a drone's front-camera view by ray casting: a textured environment
 //! (an indoor room, or sky and ground outdoors), the other drones as true-size
 //! AR.Drone 2.0 bodies with their indoor hull and LEDs, then exposure and sensor
-//! noise. Every pixel's ray comes from the calibrated lens model, so distortion is
-//! exact and a drone appears where [`Camera::project`] says.
+//! noise. Every ray comes from the calibrated lens model, so distortion is exact
+//! and a drone appears where [`Camera::project`] says. Drones and pillars are
+//! ray cast pixel by pixel; the walls, floor and sky between them are cast at
+//! the corners of 8 × 8 blocks and interpolated inside (see [`render`]).
 
 use image::RgbImage;
 
@@ -70,15 +72,26 @@ const LED_RADIUS: f64 = 0.02;
 const BOUND: f64 = 0.3;
 
 /// Procedural textures, made once from the seed.
+///
+/// Texels are 8-bit RGB (padded to four bytes) stored in 4×4 tiles, one cache
+/// line a tile: a camera's rows run along the texture's rows or its columns
+/// depending on the heading, and in row-major order a step down a column is a
+/// cache miss. Rendering is the simulator's main cost, and it was mostly that.
 #[derive(Debug, Clone)]
 struct Texture {
     size: usize,
-    texels: Vec<[f32; 3]>,
+    texels: Vec<[u8; 4]>,
 }
+
+/// The side of a texture's tile, in texels.
+const TILE: usize = 4;
 
 impl Texture {
     fn generate(size: usize, rng: &mut Rng, f: impl Fn(f64, f64, f64) -> [f32; 3]) -> Self {
-        assert!(size.is_power_of_two(), "texture sizes are powers of two");
+        assert!(
+            size.is_power_of_two() && size >= TILE,
+            "texture sizes are powers of two, at least a tile"
+        );
         // Value noise on a coarse lattice, smoothly interpolated, tiling.
         let lattice: Vec<f64> = (0..64 * 64).map(|_| rng.unit()).collect();
         let noise = |x: f64, y: f64, cells: usize| {
@@ -92,29 +105,32 @@ impl Texture {
             let b = at(ix, iy + 1) + (at(ix + 1, iy + 1) - at(ix, iy + 1)) * s(tx);
             a + (b - a) * s(ty)
         };
-        let texels = (0..size * size)
-            .map(|i| {
-                let (x, y) = (
-                    (i % size) as f64 / size as f64,
-                    (i / size) as f64 / size as f64,
-                );
-                let n = 0.5 * noise(x, y, 4) + 0.3 * noise(x, y, 16) + 0.2 * noise(x, y, 64);
-                f(x, y, n)
-            })
-            .collect();
+        let mut texels = vec![[0; 4]; size * size];
+        for i in 0..size * size {
+            let (tx, ty) = (i % size, i / size);
+            let (x, y) = (tx as f64 / size as f64, ty as f64 / size as f64);
+            let n = 0.5 * noise(x, y, 4) + 0.3 * noise(x, y, 16) + 0.2 * noise(x, y, 64);
+            let [r, g, b] = f(x, y, n).map(|c| c.round().clamp(0.0, 255.0) as u8);
+            texels[Self::index(size, tx, ty)] = [r, g, b, 0];
+        }
         Self { size, texels }
     }
 
-    /// Sample at texture coordinates (wrapping), `scale` metres per tile.
-    fn at(&self, u: f64, v: f64, scale: f64) -> [f32; 3] {
-        // Sizes are powers of two, so wrapping is a mask (two's complement wraps
-        // negative coordinates correctly); a remainder per lookup costs more than
-        // the rest of the pixel.
-        let k = self.size as f64 / scale;
-        let mask = self.size as i64 - 1;
-        let x = (floor_i64(u * k) & mask) as usize;
-        let y = (floor_i64(v * k) & mask) as usize;
-        self.texels[y * self.size + x]
+    /// Where texel (x, y) is stored: its tile, then its place in the tile.
+    fn index(size: usize, x: usize, y: usize) -> usize {
+        let tile = (y / TILE) * (size / TILE) + x / TILE;
+        tile * TILE * TILE + (y % TILE) * TILE + x % TILE
+    }
+
+    /// Sample at texel coordinates (wrapping).
+    fn at(&self, u: f64, v: f64) -> [f32; 3] {
+        // Sizes are powers of two, so wrapping is a mask; a remainder per lookup
+        // costs more than the rest of the pixel.
+        let mask = self.size - 1;
+        let x = wrapped_floor(u) & mask;
+        let y = wrapped_floor(v) & mask;
+        let [r, g, b, _] = self.texels[Self::index(self.size, x, y)];
+        [r, g, b].map(f32::from)
     }
 }
 
@@ -242,7 +258,8 @@ impl Scene {
 
     /// The colour the static world shows along a world ray from `o`, and how far.
     fn background(&self, o: [f64; 3], d: [f64; 3]) -> ([f32; 3], f64) {
-        let (mut colour, mut depth) = self.environment_hit(o, d);
+        let (at, mut depth) = self.environment_at(o, d);
+        let mut colour = self.colour(&at);
         for pillar in &self.pillars {
             if let Some((t, c)) = pillar.hit(o, d)
                 && t < depth
@@ -253,8 +270,8 @@ impl Scene {
         (colour, depth)
     }
 
-    /// The room or the landscape along a world ray.
-    fn environment_hit(&self, o: [f64; 3], d: [f64; 3]) -> ([f32; 3], f64) {
+    /// Where a world ray meets the room or the landscape, and how far away.
+    fn environment_at(&self, o: [f64; 3], d: [f64; 3]) -> (SurfacePoint, f64) {
         match self.environment {
             Environment::Indoor => {
                 // The nearest wall, floor or ceiling hit from inside the room.
@@ -275,40 +292,167 @@ impl Scene {
                 }
                 let (t, axis) = best;
                 if !t.is_finite() {
-                    return ([0.0; 3], f64::INFINITY);
+                    return (SurfacePoint::VOID, f64::INFINITY);
                 }
                 let p = [o[0] + d[0] * t, o[1] + d[1] * t, o[2] + d[2] * t];
-                let color = match axis {
-                    2 if d[2] < 0.0 => self.floor.at(p[0], p[1], 4.0),
-                    2 => self.ceiling.at(p[0], p[1], 4.0),
-                    0 => self.wall.at(p[1], p[2], 6.0),
-                    _ => self.wall.at(p[0] + 3.0, p[2], 6.0),
+                let (surface, u, v) = match axis {
+                    2 if d[2] < 0.0 => (Surface::Floor, p[0], p[1]),
+                    2 => (Surface::Ceiling, p[0], p[1]),
+                    0 => (Surface::Wall(0, d[0] > 0.0), p[1], p[2]),
+                    _ => (Surface::Wall(1, d[1] > 0.0), p[0] + 3.0, p[2]),
                 };
-                // Darker towards the floor, as under ceiling lights.
-                let light = (0.75 + 0.25 * (p[2] / ROOM_MAX[2])) as f32;
-                (color.map(|c| c * light), t)
+                let k = self
+                    .texture(surface)
+                    .map_or(0.0, |(t, scale)| t.size as f64 / scale);
+                let at = SurfacePoint {
+                    surface,
+                    texel: [u * k, v * k],
+                    // Darker towards the floor, as under ceiling lights.
+                    shade: 0.75 + 0.25 * (p[2] / ROOM_MAX[2]),
+                };
+                (at, t)
             }
             Environment::Outdoor => {
                 if d[2] < -1e-6 {
                     let t = -o[2] / d[2];
-                    let p = [o[0] + d[0] * t, o[1] + d[1] * t];
-                    let c = self.floor.at(p[0], p[1], 8.0);
-                    // Haze towards the horizon.
-                    let haze = (t / 150.0).min(1.0) as f32;
-                    (
-                        std::array::from_fn(|i| {
-                            c[i] * (1.0 - haze) + [175.0, 195.0, 215.0][i] * haze
-                        }),
-                        t,
-                    )
+                    let k = self.floor.size as f64 / GROUND_SCALE;
+                    let at = SurfacePoint {
+                        surface: Surface::Ground,
+                        texel: [(o[0] + d[0] * t) * k, (o[1] + d[1] * t) * k],
+                        // Haze towards the horizon.
+                        shade: (t / 150.0).min(1.0),
+                    };
+                    (at, t)
                 } else {
                     let elevation = d[2].max(0.0);
-                    let c = self
-                        .sky
-                        .at(d[0] / (elevation + 0.2), d[1] / (elevation + 0.2), 3.0);
-                    (c, f64::INFINITY)
+                    let k = self.sky.size as f64 / SKY_SCALE;
+                    let at = SurfacePoint {
+                        surface: Surface::Sky,
+                        texel: [d[0] / (elevation + 0.2) * k, d[1] / (elevation + 0.2) * k],
+                        shade: 1.0,
+                    };
+                    (at, f64::INFINITY)
                 }
             }
+        }
+    }
+
+    /// A surface's texture and the metres one tile of it spans.
+    fn texture(&self, surface: Surface) -> Option<(&Texture, f64)> {
+        match surface {
+            Surface::Floor => Some((&self.floor, 4.0)),
+            Surface::Ceiling => Some((&self.ceiling, 4.0)),
+            Surface::Wall(..) => Some((&self.wall, 6.0)),
+            Surface::Ground => Some((&self.floor, GROUND_SCALE)),
+            Surface::Sky => Some((&self.sky, SKY_SCALE)),
+            Surface::Void => None,
+        }
+    }
+
+    /// The colour at a point of a surface.
+    fn colour(&self, at: &SurfacePoint) -> [f32; 3] {
+        let Some((texture, _)) = self.texture(at.surface) else {
+            return [0.0; 3];
+        };
+        shaded(
+            at.surface,
+            texture.at(at.texel[0], at.texel[1]),
+            at.shade as f32,
+        )
+    }
+
+    /// The colours of `n` pixels evenly spaced from `from` to `to` (both on the
+    /// same surface), each handed to `put` with its index: the texture walked in
+    /// even steps, the per-pixel work of a block.
+    fn shade_span(
+        &self,
+        from: &SurfacePoint,
+        to: &SurfacePoint,
+        n: u32,
+        mut put: impl FnMut(u32, [f32; 3]),
+    ) {
+        let Some((texture, _)) = self.texture(from.surface) else {
+            return (0..n).for_each(|k| put(k, [0.0; 3]));
+        };
+        let steps = f64::from(n.saturating_sub(1).max(1));
+        let [mut u, mut v] = from.texel;
+        let (du, dv) = ((to.texel[0] - u) / steps, (to.texel[1] - v) / steps);
+        let mut shade = from.shade as f32;
+        let ds = ((to.shade - from.shade) / steps) as f32;
+        for k in 0..n {
+            put(k, shaded(from.surface, texture.at(u, v), shade));
+            (u, v, shade) = (u + du, v + dv, shade + ds);
+        }
+    }
+}
+
+/// A texel's colour as lit on its surface: hazed towards the horizon outdoors
+/// on the ground, scaled by the light elsewhere.
+fn shaded(surface: Surface, c: [f32; 3], shade: f32) -> [f32; 3] {
+    match surface {
+        Surface::Ground => std::array::from_fn(|i| c[i] + (HAZE[i] - c[i]) * shade),
+        _ => c.map(|c| c * shade),
+    }
+}
+
+/// The colour of the far distance outdoors.
+const HAZE: [f32; 3] = [175.0, 195.0, 215.0];
+
+/// The metres a tile of the outdoor ground's texture spans, and of the sky's (in
+/// its projection: see [`Scene::environment_at`]).
+const GROUND_SCALE: f64 = 8.0;
+const SKY_SCALE: f64 = 3.0;
+
+/// One face of the static world, each with its own texture mapping.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Surface {
+    Floor,
+    Ceiling,
+    /// The wall facing along an axis (0 north–south, 1 east–west), on its
+    /// positive side or not.
+    Wall(u8, bool),
+    Ground,
+    Sky,
+    /// Nothing (a ray along a room's edge).
+    Void,
+}
+
+/// Where a ray meets the static world: which surface, where on its texture, in
+/// texels, and how it is lit (indoors: brightness; outdoors: haze). Over a face
+/// these vary smoothly across the picture, which is what lets [`render`]
+/// interpolate them within a block of pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SurfacePoint {
+    surface: Surface,
+    texel: [f64; 2],
+    shade: f64,
+}
+
+impl SurfacePoint {
+    const VOID: Self = Self {
+        surface: Surface::Void,
+        texel: [0.0; 2],
+        shade: 0.0,
+    };
+
+    /// How far apart two points' texture coordinates are, in texels along the
+    /// farther axis.
+    fn texel_distance(&self, other: &Self) -> f64 {
+        (self.texel[0] - other.texel[0])
+            .abs()
+            .max((self.texel[1] - other.texel[1]).abs())
+    }
+
+    /// Between `self` (at 0) and `other` (at 1) on the same surface.
+    fn lerp(&self, other: &Self, f: f64) -> Self {
+        let mix = |a: f64, b: f64| a + (b - a) * f;
+        Self {
+            surface: self.surface,
+            texel: [
+                mix(self.texel[0], other.texel[0]),
+                mix(self.texel[1], other.texel[1]),
+            ],
+            shade: mix(self.shade, other.shade),
         }
     }
 }
@@ -396,10 +540,12 @@ impl Placed<'_> {
     }
 }
 
-/// `x.floor() as i64` without the libm call that baseline x86-64 makes of `floor`.
-fn floor_i64(x: f64) -> i64 {
-    let t = x as i64;
-    if (t as f64) > x { t - 1 } else { t }
+/// `x.floor()` modulo 2³⁰, as a texel index: shifted positive by a multiple of
+/// every texture's size, where truncation is the floor. Baseline x86-64 makes
+/// a libm call of `floor`, and a correction of the truncation costs a branch.
+fn wrapped_floor(x: f64) -> usize {
+    const SHIFT: f64 = (1u64 << 30) as f64;
+    (x + SHIFT) as usize
 }
 
 /// Ray–axis-aligned-box intersection: the entry distance, if the ray hits.
@@ -454,6 +600,9 @@ pub struct Imaging {
     pub noise: f32,
     /// Seeds this frame's noise.
     pub frame_seed: u64,
+    /// Every pixel's ray cast, no block interpolated: the reference [`render`]'s
+    /// interpolation is checked and timed against.
+    pub every_ray: bool,
 }
 
 impl Default for Imaging {
@@ -462,11 +611,24 @@ impl Default for Imaging {
             exposure: 1.0,
             noise: 2.5,
             frame_seed: 0,
+            every_ray: false,
         }
     }
 }
 
+/// The side of the blocks [`render`] interpolates the background over, in
+/// pixels. Casting every pixel's ray against the room cost two thirds of the
+/// frame; over 8 pixels a face's texture coordinates bend little enough that
+/// nine blocks in ten pass [`smooth_block`]'s check.
+const BLOCK: u32 = 8;
+
 /// Renders one frame from `pose` into `out` (resized to the camera if needed).
+///
+/// Block by block: a block that may show no drone and no pillar, and whose
+/// corners and centre see one face of the world as a bilinear blend of the
+/// corners would (see [`smooth_block`]), has its texture coordinates and
+/// shading interpolated from the corners'; any other block is ray cast pixel by
+/// pixel.
 pub fn render(
     camera: &Camera,
     scene: &Scene,
@@ -496,52 +658,233 @@ pub fn render(
             ))
         })
         .collect();
-    let mut rng = Rng::new(imaging.frame_seed);
-    // A triangular variable on [−1, 1] has σ = 1/√6.
-    let sigma = imaging.noise * 6f32.sqrt();
+    let pillars: Vec<[u32; 4]> = scene
+        .pillars
+        .iter()
+        .filter_map(|p| pillar_bounds(camera, pose, p))
+        .collect();
+    let mut noise = Noise::new(imaging);
     let buf: &mut [u8] = out;
-    for y in 0..h {
-        for x in 0..w {
-            let i = (y * w + x) as usize;
-            let d = pose.to_world_dir(camera.ray(i));
-            let (mut color, depth) = scene.background(pose.origin, d);
-            let mut nearest = depth;
-            for (p, [x0, y0, x1, y1]) in &placed {
-                if x < *x0 || x > *x1 || y < *y0 || y > *y1 {
-                    continue;
-                }
-                if let Some((t, c)) = p.hit(pose.origin, d)
-                    && t < nearest
-                {
-                    nearest = t;
-                    color = c;
-                }
+    let surface_at = |x: u32, y: u32| {
+        let d = pose.to_world_dir(camera.ray((y * w + x) as usize));
+        scene.environment_at(pose.origin, d).0
+    };
+    for block in blocks(w, h) {
+        let [x0, y0, x1, y1] = block;
+        let mut crowded = placed.iter().map(|(_, b)| b).chain(&pillars);
+        let smooth = if imaging.every_ray || crowded.any(|b| overlap(b, &block)) {
+            None
+        } else {
+            smooth_block(&surface_at, block)
+        };
+        if let Some(corners) = smooth {
+            for y in y0..=y1 {
+                let (left, right) = block_row(&corners, block, y);
+                let row = (y * w) as usize;
+                scene.shade_span(&left, &right, x1 - x0 + 1, |k, colour| {
+                    noise.put(buf, row + (x0 + k) as usize, colour);
+                });
             }
-            // Sensor noise: a triangular distribution per channel (σ = `noise`) from
-            // one random word per pixel; a Gaussian per channel costs 5× the frame.
-            let bits = rng.next_u64();
-            for (k, c) in color.iter().enumerate() {
-                let a =
-                    ((bits >> (k * 20)) & 0x3FF) as f32 + ((bits >> (k * 20 + 10)) & 0x3FF) as f32;
-                let n = (a / 1023.0 - 1.0) * sigma;
-                buf[i * 3 + k] = (c * imaging.exposure + n).clamp(0.0, 255.0) as u8;
+            continue;
+        }
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let i = (y * w + x) as usize;
+                let d = pose.to_world_dir(camera.ray(i));
+                let (mut color, depth) = scene.background(pose.origin, d);
+                let mut nearest = depth;
+                for (p, [bx0, by0, bx1, by1]) in &placed {
+                    if x < *bx0 || x > *bx1 || y < *by0 || y > *by1 {
+                        continue;
+                    }
+                    if let Some((t, c)) = p.hit(pose.origin, d)
+                        && t < nearest
+                    {
+                        nearest = t;
+                        color = c;
+                    }
+                }
+                noise.put(buf, i, color);
             }
         }
     }
 }
 
+/// The most a block's interpolated texture coordinates may miss its centre
+/// pixel's exact ones: a quarter of a texel, or of the texels one pixel steps
+/// over where the texture is seen from afar (the exact picture samples one
+/// point of each pixel's footprint, no better than any other).
+const BLOCK_TOLERANCE: f64 = 0.25;
+
+/// The most texels one pixel steps over across a block, along either axis.
+fn texels_per_pixel(c: &[SurfacePoint; 4], [x0, y0, x1, y1]: [u32; 4]) -> f64 {
+    let step =
+        |a: &SurfacePoint, b: &SurfacePoint, n: u32| a.texel_distance(b) / f64::from(n.max(1));
+    step(&c[0], &c[1], x1 - x0)
+        .max(step(&c[2], &c[3], x1 - x0))
+        .max(step(&c[0], &c[2], y1 - y0))
+        .max(step(&c[1], &c[3], y1 - y0))
+}
+
+/// A block's four corners `[x0y0, x1y0, x0y1, x1y1]` as seen (`surface_at` a
+/// pixel), if the block's background can be interpolated from them: all on
+/// one face, and its centre pixel where they put it. A face's texture
+/// coordinates are a smooth function of the pixel, but not a linear one (least
+/// of all on the ground far out in front of a low camera), so the centre, where
+/// the bilinear guess strays most, is checked.
+fn smooth_block(
+    surface_at: &impl Fn(u32, u32) -> SurfacePoint,
+    [x0, y0, x1, y1]: [u32; 4],
+) -> Option<[SurfacePoint; 4]> {
+    let corners = [
+        surface_at(x0, y0),
+        surface_at(x1, y0),
+        surface_at(x0, y1),
+        surface_at(x1, y1),
+    ];
+    let face = corners[0].surface;
+    if face == Surface::Void || corners.iter().any(|c| c.surface != face) {
+        return None;
+    }
+    let (cx, cy) = ((x0 + x1) / 2, (y0 + y1) / 2);
+    let exact = surface_at(cx, cy);
+    let guess = lerp_block(&corners, [x0, y0, x1, y1], cx, cy);
+    let miss = guess.texel_distance(&exact);
+    let tolerance = BLOCK_TOLERANCE * texels_per_pixel(&corners, [x0, y0, x1, y1]).max(1.0);
+    (exact.surface == face && miss <= tolerance).then_some(corners)
+}
+
+/// The picture in blocks of [`BLOCK`] pixels a side, `[x0, y0, x1, y1]`
+/// inclusive (narrower at the right and bottom edges if the size is no
+/// multiple), row by row.
+fn blocks(w: u32, h: u32) -> impl Iterator<Item = [u32; 4]> {
+    (0..h).step_by(BLOCK as usize).flat_map(move |y0| {
+        (0..w).step_by(BLOCK as usize).map(move |x0| {
+            [
+                x0,
+                y0,
+                (x0 + BLOCK - 1).min(w - 1),
+                (y0 + BLOCK - 1).min(h - 1),
+            ]
+        })
+    })
+}
+
+/// Where `v` lies from `a` (0) to `b` (1).
+fn fraction(v: u32, a: u32, b: u32) -> f64 {
+    f64::from(v - a) / f64::from((b - a).max(1))
+}
+
+/// Row `y` of a block interpolated from its corners: its first and last pixel.
+fn block_row(
+    c: &[SurfacePoint; 4],
+    [_, y0, _, y1]: [u32; 4],
+    y: u32,
+) -> (SurfacePoint, SurfacePoint) {
+    let fy = fraction(y, y0, y1);
+    (c[0].lerp(&c[2], fy), c[1].lerp(&c[3], fy))
+}
+
+/// Pixel (x, y) of a block interpolated from its corners.
+fn lerp_block(c: &[SurfacePoint; 4], block: [u32; 4], x: u32, y: u32) -> SurfacePoint {
+    let (left, right) = block_row(c, block, y);
+    left.lerp(&right, fraction(x, block[0], block[2]))
+}
+
+/// Whether two pixel rectangles `[x0, y0, x1, y1]` (inclusive) share a pixel.
+fn overlap(a: &[u32; 4], b: &[u32; 4]) -> bool {
+    a[0] <= b[2] && b[0] <= a[2] && a[1] <= b[3] && b[1] <= a[3]
+}
+
+/// Exposure and sensor noise, written into the picture pixel by pixel.
+struct Noise {
+    rng: Rng,
+    exposure: f32,
+    /// The noise's distribution by quantile: a triangular one on
+    /// [−σ√6, σ√6] (σ = `noise`), looked up with 12 random bits a channel.
+    quantiles: Box<[f32; NOISE_LEVELS]>,
+}
+
+/// The noise table's size: 12 bits, three channels from one random word.
+const NOISE_LEVELS: usize = 1 << 12;
+
+impl Noise {
+    fn new(imaging: &Imaging) -> Self {
+        let half_width = imaging.noise * 6f32.sqrt();
+        let mut quantiles = Box::new([0.0; NOISE_LEVELS]);
+        for (j, q) in quantiles.iter_mut().enumerate() {
+            let p = (j as f32 + 0.5) / NOISE_LEVELS as f32;
+            let x = if p < 0.5 {
+                (2.0 * p).sqrt() - 1.0
+            } else {
+                1.0 - (2.0 * (1.0 - p)).sqrt()
+            };
+            *q = x * half_width;
+        }
+        Self {
+            rng: Rng::new(imaging.frame_seed),
+            exposure: imaging.exposure,
+            quantiles,
+        }
+    }
+
+    /// Pixel `i` of an RGB buffer: `colour`, exposed, with fresh noise.
+    fn put(&mut self, buf: &mut [u8], i: usize, colour: [f32; 3]) {
+        // One random word a pixel and a table lookup a channel: a Gaussian per
+        // channel cost 5× the frame, and even a sum of two uniforms a channel
+        // was a third of it.
+        let bits = self.rng.next_u64() as usize;
+        let pixel = &mut buf[i * 3..i * 3 + 3];
+        for (k, (out, c)) in pixel.iter_mut().zip(colour).enumerate() {
+            let n = self.quantiles[(bits >> (k * 12)) & (NOISE_LEVELS - 1)];
+            *out = (c * self.exposure + n).clamp(0.0, 255.0) as u8;
+        }
+    }
+}
+
+/// The pixel rectangle a pillar can cover, or `None` if it is out of view.
+fn pillar_bounds(camera: &Camera, pose: &Pose, pillar: &Pillar) -> Option<[u32; 4]> {
+    let [cx, cy] = pillar.centre;
+    let r = pillar.radius;
+    // Its box's vertical edges at five heights: the lens bows a long edge out
+    // past the line between its ends.
+    let corners = (0..20).map(|i| {
+        [
+            cx + if i & 1 == 0 { -r } else { r },
+            cy + if i & 2 == 0 { -r } else { r },
+            pillar.height * f64::from(i / 4) / 4.0,
+        ]
+    });
+    box_bounds(camera, pose, corners, None)
+}
+
 /// The pixel rectangle that can contain a drone centred at `centre`, or `None`
-/// if it is wholly behind the camera.
+/// if it is out of the picture.
 fn screen_bounds(camera: &Camera, pose: &Pose, centre: [f64; 3]) -> Option<[u32; 4]> {
-    let mut lo = [f64::INFINITY; 2];
-    let mut hi = [f64::NEG_INFINITY; 2];
-    let mut behind = 0;
-    for i in 0..8 {
-        let corner = [
+    let corners = (0..8).map(|i| {
+        [
             centre[0] + if i & 1 == 0 { -BOUND } else { BOUND },
             centre[1] + if i & 2 == 0 { -BOUND } else { BOUND },
             centre[2] + if i & 4 == 0 { -BOUND } else { BOUND },
-        ];
+        ]
+    });
+    box_bounds(camera, pose, corners, Some((centre, BOUND * 3f64.sqrt())))
+}
+
+/// The pixel rectangle that can contain a box given by its eight corners (and
+/// held in the sphere `around`, if given), or `None` if it is out of the
+/// picture.
+fn box_bounds(
+    camera: &Camera,
+    pose: &Pose,
+    corners: impl Iterator<Item = [f64; 3]>,
+    around: Option<([f64; 3], f64)>,
+) -> Option<[u32; 4]> {
+    let mut lo = [f64::INFINITY; 2];
+    let mut hi = [f64::NEG_INFINITY; 2];
+    let (mut behind, mut all) = (0, 0);
+    for corner in corners {
+        all += 1;
         match camera.project(pose.to_camera(corner)) {
             Some([u, v]) => {
                 lo = [lo[0].min(u), lo[1].min(v)];
@@ -550,11 +893,22 @@ fn screen_bounds(camera: &Camera, pose: &Pose, centre: [f64; 3]) -> Option<[u32;
             None => behind += 1,
         }
     }
-    if behind == 8 {
+    if behind == all {
         return None;
     }
     if behind > 0 {
-        // Straddling the camera plane: test the whole image.
+        // Straddling the camera plane. A drone beside the viewer (a swarm's
+        // neighbour) is out of the picture however it straddles: its bounding
+        // sphere lies wholly outside the widest ray. Otherwise test the whole
+        // image.
+        if let Some((centre, r)) = around {
+            let c = pose.to_camera(centre);
+            let d = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
+            if d > r && (c[2] / d).clamp(-1.0, 1.0).acos() - (r / d).asin() > camera.max_ray_angle()
+            {
+                return None;
+            }
+        }
         return Some([0, 0, camera.width - 1, camera.height - 1]);
     }
     let margin = 4.0;
@@ -644,6 +998,29 @@ mod tests {
     }
 
     #[test]
+    fn a_neighbour_beside_the_camera_is_culled_and_one_in_front_is_not() {
+        let camera = Camera::ardrone_front();
+        let viewer = Body::at([0.0, 0.0, 1.6], 0.0);
+        let pose = Pose::front_camera(&viewer);
+        // 1.5 m to the side, level with the camera: straddling its plane, out
+        // of its 92° view.
+        for beside in [[0.0, 1.5, 1.6], [0.1, -1.5, 0.0], [-0.2, 3.0, 1.6]] {
+            assert_eq!(screen_bounds(&camera, &pose, beside), None, "{beside:?}");
+        }
+        // Half a metre ahead and to the side, straddling too, but in view: the
+        // whole image is tested.
+        let near = screen_bounds(&camera, &pose, [0.2, 0.4, 1.6]);
+        assert_eq!(near, Some([0, 0, camera.width - 1, camera.height - 1]));
+        // Culling changes no pixel.
+        let scene = Scene::new(Environment::Indoor, 1);
+        let side = DroneLook::standard(Body::at([0.0, 1.5, 1.6], 0.0));
+        assert_eq!(
+            frame(&scene, &viewer, &[side], 0.0),
+            frame(&scene, &viewer, &[], 0.0)
+        );
+    }
+
+    #[test]
     fn apparent_size_shrinks_with_distance() {
         let scene = Scene::new(Environment::Indoor, 1);
         let viewer = Body::at([0.0, 0.0, 1.0], 0.0);
@@ -678,6 +1055,113 @@ mod tests {
         }
     }
 
+    /// Views of every face: level and tilted, near a wall and across the room,
+    /// indoors and out.
+    fn views() -> Vec<(Scene, Pose)> {
+        let mut out = Vec::new();
+        for env in [Environment::Indoor, Environment::Outdoor] {
+            for (at, yaw, pitch, roll) in [
+                ([0.0, 0.0, 1.0], 0.0, 0.0, 0.0),
+                ([10.5, 4.5, 3.2], 0.8, -0.3, 0.1),
+                ([-3.0, -5.0, 0.3], -2.4, 0.25, -0.2),
+                ([2.0, 1.0, 1.6], 1.7, -0.1, 0.3),
+            ] {
+                let mut body = Body::at(at, yaw);
+                (body.pitch, body.roll) = (pitch, roll);
+                out.push((Scene::new(env, 3), Pose::front_camera(&body)));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn an_interpolated_block_misses_no_exact_ray_by_half_a_texel_or_footprint() {
+        let camera = Camera::ardrone_front();
+        let (w, h) = (camera.width, camera.height);
+        // The worst miss, in texels or in pixels' footprints where those are wider.
+        let (mut worst, mut smooth, mut all) = (0.0f64, 0, 0);
+        for (scene, pose) in views() {
+            let at = |x: u32, y: u32| {
+                let d = pose.to_world_dir(camera.ray((y * w + x) as usize));
+                scene.environment_at(pose.origin, d).0
+            };
+            for block in blocks(w, h) {
+                all += 1;
+                let Some(corners) = smooth_block(&at, block) else {
+                    continue;
+                };
+                smooth += 1;
+                let footprint = texels_per_pixel(&corners, block).max(1.0);
+                let [x0, y0, x1, y1] = block;
+                for y in y0..=y1 {
+                    for x in x0..=x1 {
+                        let got = lerp_block(&corners, block, x, y);
+                        let exact = at(x, y);
+                        assert_eq!(got.surface, exact.surface, "({x}, {y})");
+                        worst = worst.max(got.texel_distance(&exact) / footprint);
+                    }
+                }
+            }
+        }
+        eprintln!("{smooth} of {all} blocks interpolated, worst miss {worst:.3}");
+        // Most of the picture is interpolated, and nowhere visibly off.
+        assert!(smooth * 10 > all * 8, "{smooth} of {all}");
+        assert!(worst < 0.5, "{worst}");
+    }
+
+    #[test]
+    fn the_interpolated_picture_is_the_exact_one_within_the_sensor_noise() {
+        let camera = Camera::ardrone_front();
+        let imaging = Imaging {
+            noise: 0.0,
+            ..Imaging::default()
+        };
+        let forager = [DroneLook::standard(Body::at([5.0, 0.5, 1.2], 3.0))];
+        let pillar = Pillar {
+            centre: [7.0, -1.0],
+            radius: 0.2,
+            height: 3.0,
+            colour: [90.0, 90.0, 100.0],
+        };
+        let mut standing = 0;
+        for (empty, pose) in views() {
+            let scene = empty.clone().with_pillars(vec![pillar]);
+            let shot = |scene: &Scene, drones: &[DroneLook], every_ray: bool| {
+                let mut out = RgbImage::new(1, 1);
+                let imaging = Imaging {
+                    every_ray,
+                    ..imaging
+                };
+                render(&camera, scene, &pose, drones, &imaging, &mut out);
+                out
+            };
+            let (fast, exact) = (shot(&scene, &forager, false), shot(&scene, &forager, true));
+            let close = fast
+                .pixels()
+                .zip(exact.pixels())
+                .filter(|(a, b)| a.0.iter().zip(b.0).all(|(u, v)| u.abs_diff(v) <= 2))
+                .count();
+            // Where a neighbouring texel is sampled instead, the colours differ
+            // like neighbouring texels; elsewhere not at all. The noise's σ is
+            // 2.5; far ground seen low is the most aliased (96 % there).
+            assert!(
+                close * 100 > 95 * 230_400,
+                "{close} of 230400 within 2 levels"
+            );
+            let mean = |img: &RgbImage| img.pixels().map(|p| f64::from(p.0[0])).sum::<f64>();
+            assert!((mean(&fast) / mean(&exact) - 1.0).abs() < 0.005);
+            // The drone and the pillar, wherever they show, are cast exactly.
+            let world = shot(&empty, &[], true);
+            for ((f, e), w) in fast.pixels().zip(exact.pixels()).zip(world.pixels()) {
+                if e != w {
+                    standing += 1;
+                    assert_eq!(f, e);
+                }
+            }
+        }
+        assert!(standing > 2000, "{standing}");
+    }
+
     #[test]
     fn noise_and_exposure_change_the_picture() {
         let scene = Scene::new(Environment::Indoor, 1);
@@ -690,6 +1174,7 @@ mod tests {
                 exposure,
                 noise: 3.0,
                 frame_seed,
+                every_ray: false,
             };
             render(&camera, &scene, &pose, &[], &imaging, &mut img);
             img

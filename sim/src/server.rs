@@ -75,24 +75,18 @@ pub struct SimConfig {
 
 impl SimConfig {
     /// `n` drones on consecutive addresses from `first`. The first is a forager 5 m
-    /// north of the second, a follower facing it; more drones stand in a row to the
-    /// east of the follower, facing north.
+    /// north of the second, a follower facing it; the rest stand as
+    /// [`FLEET_LAYOUT`] says.
     pub fn fleet(n: usize, first: Ipv4Addr, environment: Environment, seed: u64) -> Self {
         let base = u32::from(first);
         let drones = (0..n)
             .map(|i| {
                 let ip = Ipv4Addr::from(base + i as u32);
                 let (name, start) = match i {
-                    0 if n > 1 => (
-                        "forager".to_owned(),
-                        Body::at([5.0, 0.0, 0.0], std::f64::consts::PI),
-                    ),
+                    0 if n > 1 => ("forager".to_owned(), fleet_start(0)),
                     0 => ("drone-0".to_owned(), Body::at([0.0, 0.0, 0.0], 0.0)),
-                    1 => ("follower".to_owned(), Body::at([0.0, 0.0, 0.0], 0.0)),
-                    i => (
-                        format!("drone-{i}"),
-                        Body::at([0.0, 1.5 * (i - 1) as f64, 0.0], 0.0),
-                    ),
+                    1 => ("follower".to_owned(), fleet_start(1)),
+                    i => (format!("drone-{i}"), fleet_start(i)),
                 };
                 DroneSpec {
                     name,
@@ -113,6 +107,32 @@ impl SimConfig {
             telnet_port: SIM_TELNET_PORT,
         }
     }
+}
+
+/// Where a fleet's drones stand (metres north and east, heading in degrees
+/// clockwise from north), the layout of `examples/sim.toml`'s swarm missions:
+/// the forager 5 m north of the follower, facing it; two more watchers 1.5 m
+/// either side of the follower; a relay's next two hops 5 and 10 m behind it,
+/// facing the same way; a rival forager 2.5 m east of the first. Drones past
+/// these stand in pairs either side of the watchers.
+pub const FLEET_LAYOUT: [([f64; 2], f64); 7] = [
+    ([5.0, 0.0], 180.0),
+    ([0.0, 0.0], 0.0),
+    ([0.0, 1.5], 0.0),
+    ([0.0, -1.5], 0.0),
+    ([-5.0, 0.0], 0.0),
+    ([-10.0, 0.0], 0.0),
+    ([5.0, 2.5], 180.0),
+];
+
+/// Drone `i`'s place in a fleet (of more than one).
+pub fn fleet_start(i: usize) -> Body {
+    let ([x, y], heading) = FLEET_LAYOUT.get(i).copied().unwrap_or_else(|| {
+        let pair = (i - FLEET_LAYOUT.len()) / 2 + 2;
+        let side = if i % 2 == 1 { 1.0 } else { -1.0 };
+        ([0.0, side * 1.5 * pair as f64], 0.0)
+    });
+    Body::at([x, y, 0.0], heading.to_radians())
 }
 
 /// A simulated drone's whole state.
@@ -461,6 +481,11 @@ impl Simulator {
     }
 
     /// What drone `i`'s firmware is doing (on the ground, flying, landing...).
+    /// What drone `i`'s firmware counted.
+    pub fn stats(&self, i: usize) -> crate::firmware::FirmwareStats {
+        self.with_world(|w| w.drones[i].firmware.stats())
+    }
+
     pub fn phase(&self, i: usize) -> Phase {
         self.with_world(|w| w.drones[i].firmware.phase())
     }
@@ -706,6 +731,7 @@ fn video_thread(world: &Mutex<World>, i: usize, frames: &mpsc::Sender<Vec<u8>>, 
             exposure: (1.0 + 0.06 * (t * 0.9 + phase).sin() + 0.03 * (t * 2.3).sin()) as f32,
             noise: 2.5,
             frame_seed: frame ^ ((i as u64) << 40),
+            every_ray: false,
         };
         render(&camera, &scene, &pose, &others, &imaging, &mut image);
         frame += 1;

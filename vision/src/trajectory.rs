@@ -219,8 +219,40 @@ pub fn longest_loop(
     best.map(|(_, a, b)| seen[a]..=seen[b])
 }
 
+/// The loop that closes at the track's last point and began latest: what a
+/// follower watching live has just seen the dancer complete. Returns the index
+/// range into `track`, if a loop at least `min_share` of the visible path long
+/// closes there within 5 % of its own length. Where [`longest_loop`] takes
+/// the longest stretch that closes, this takes the shortest one ending now,
+/// which leaves out a loop the dancer flew arriving at its first vertex (that
+/// the longest stretch may start inside, and cross).
+pub fn latest_loop_to_end(
+    track: &[TrackPoint],
+    min_share: f64,
+) -> Option<std::ops::RangeInclusive<usize>> {
+    let seen: Vec<usize> = (0..track.len()).filter(|&i| track[i].visible).collect();
+    let last = *seen.last()?;
+    let end = [track[last].x, track[last].y];
+    // The path's length from each seen point to the end.
+    let mut to_end = vec![0.0; seen.len()];
+    for k in (0..seen.len().saturating_sub(1)).rev() {
+        let (a, b) = (&track[seen[k]], &track[seen[k + 1]]);
+        to_end[k] = to_end[k + 1] + dist([a.x, a.y], [b.x, b.y]);
+    }
+    let total = to_end.first().copied().unwrap_or(0.0);
+    (0..seen.len())
+        .rev()
+        .skip_while(|&k| to_end[k] < min_share * total)
+        .find(|&k| {
+            let p = &track[seen[k]];
+            dist([p.x, p.y], end) <= 0.05 * to_end[k]
+        })
+        .map(|k| seen[k]..=last)
+}
+
 /// [`classify`] the whole track, or, if that finds no shape, the longest closed
-/// loop inside it (see [`longest_loop`]), or what follows one of its last pauses.
+/// loop inside it (see [`longest_loop`]), the loop that just closed at its end
+/// (see [`latest_loop_to_end`]), or what follows one of its last pauses.
 pub fn classify_loop(track: &[TrackPoint], config: &ClassifierConfig) -> Classification {
     let whole = classify(track, config);
     if whole.pattern != Pattern::None {
@@ -231,7 +263,12 @@ pub fn classify_loop(track: &[TrackPoint], config: &ClassifierConfig) -> Classif
     // the track's end or to a later pause (a dancer settles on its first vertex
     // before it dances and holds its last before it leaves: the approach before,
     // overshoot and all, and the landing after are no part of the dance).
-    let loops = longest_loop(track, 0.4).filter(|r| r.clone().count() < track.len());
+    let loops = longest_loop(track, 0.4)
+        .into_iter()
+        // Most of the path: one lobe of a figure-eight (a decoy) also closes
+        // at its end, in half of it.
+        .chain(latest_loop_to_end(track, 0.6))
+        .filter(|r| r.clone().count() < track.len());
     let pauses = pauses(track, 4);
     let after_pauses = pauses.iter().flat_map(|&(_, end)| {
         let later_pauses = pauses

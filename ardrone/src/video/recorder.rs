@@ -6,7 +6,10 @@
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::sync::mpsc::{self, RecvTimeoutError};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::Duration;
 
 use ffmpeg_next as ffmpeg;
 
@@ -45,21 +48,72 @@ pub struct Recorder {
     skipped: u64,
     first_ts: Option<u32>,
     last_ts: u32,
-    last_sync: Instant,
+    syncer: Syncer,
 }
 
 /// How often the raw stream is forced to the disk (it is flushed to the OS on
 /// every frame, which survives a killed process; a sync survives a power cut).
 const SYNC_EVERY: Duration = Duration::from_secs(1);
 
+/// Forces the raw stream to the disk every [`SYNC_EVERY`], from a thread of its
+/// own. A sync waits for the file system's journal (ext4 commits every 5 s):
+/// done where the frames are written, on the task reading the drone's video, it
+/// held the async runtime, and with it every drone's command ticks, for up to
+/// 300 ms once the streams outnumbered its threads.
+#[derive(Debug)]
+struct Syncer {
+    /// Dropped to stop the thread; it exits after any sync under way.
+    stop: Option<mpsc::Sender<()>>,
+    thread: Option<JoinHandle<()>>,
+    failed: Arc<Mutex<Option<io::Error>>>,
+}
+
+impl Syncer {
+    fn start(file: File) -> io::Result<Self> {
+        let (stop, stopped) = mpsc::channel::<()>();
+        let failed = Arc::new(Mutex::new(None));
+        let report = failed.clone();
+        let thread = std::thread::Builder::new()
+            .name("recording-sync".into())
+            .spawn(move || {
+                while let Err(RecvTimeoutError::Timeout) = stopped.recv_timeout(SYNC_EVERY) {
+                    if let Err(e) = file.sync_data() {
+                        *report.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
+                        break;
+                    }
+                }
+            })?;
+        Ok(Self {
+            stop: Some(stop),
+            thread: Some(thread),
+            failed,
+        })
+    }
+
+    /// A sync that failed since the last call.
+    fn failure(&self) -> Option<io::Error> {
+        self.failed.lock().unwrap_or_else(|p| p.into_inner()).take()
+    }
+
+    /// Stops the thread and waits for it (blocking: a sync may be under way).
+    fn stop(&mut self) {
+        self.stop.take();
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
 impl Recorder {
     /// The raw stream goes to `<mp4>.h264` beside the MP4 it will become.
     pub fn create(mp4: &Path) -> Result<Self, RecordError> {
         let raw = raw_path(mp4);
-        let file = File::create(&raw).map_err(|cause| RecordError::Io {
+        let io = |cause| RecordError::Io {
             path: raw.clone(),
             cause,
-        })?;
+        };
+        let file = File::create(&raw).map_err(io)?;
+        let syncer = Syncer::start(file.try_clone().map_err(io)?).map_err(io)?;
         Ok(Self {
             mp4: mp4.to_owned(),
             raw,
@@ -68,7 +122,7 @@ impl Recorder {
             skipped: 0,
             first_ts: None,
             last_ts: 0,
-            last_sync: Instant::now(),
+            syncer,
         })
     }
 
@@ -96,9 +150,8 @@ impl Recorder {
         };
         self.out.write_all(&frame.payload).map_err(io)?;
         self.out.flush().map_err(io)?;
-        if self.last_sync.elapsed() >= SYNC_EVERY {
-            self.out.get_ref().sync_data().map_err(io)?;
-            self.last_sync = Instant::now();
+        if let Some(cause) = self.syncer.failure() {
+            return Err(io(cause));
         }
         self.first_ts.get_or_insert(frame.header.timestamp);
         self.last_ts = frame.header.timestamp;
@@ -125,6 +178,7 @@ impl Recorder {
             cause,
         };
         self.out.flush().map_err(io)?;
+        self.syncer.stop();
         self.out.get_ref().sync_all().map_err(io)?;
         if self.frames == 0 {
             return Err(RecordError::Empty);
@@ -198,4 +252,28 @@ pub fn remux_to_mp4(raw: &Path, mp4: &Path, fps: f64) -> Result<u64, RecordError
     }
     output.write_trailer().map_err(remux)?;
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_syncer_stops_when_asked_and_a_recorder_dropped_unfinished_keeps_its_stream() {
+        let dir = std::env::temp_dir().join(format!("mrocs-syncer-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = File::create(dir.join("raw")).unwrap();
+        let mut syncer = Syncer::start(file).unwrap();
+        assert!(syncer.failure().is_none());
+        // Stopping ends and joins the thread.
+        syncer.stop();
+        assert!(syncer.thread.is_none() && syncer.stop.is_none());
+        // Dropped without `finish` (a stream that failed): its thread ends on
+        // its own, and the raw stream stays.
+        let recorder = Recorder::create(&dir.join("x.mp4")).unwrap();
+        let raw = recorder.raw_path().to_owned();
+        drop(recorder);
+        assert!(raw.is_file());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

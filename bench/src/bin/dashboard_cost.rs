@@ -27,6 +27,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use browser::Browser;
+use mrocs_bench::{cpu_seconds, round3};
 use serde_json::{Value, json};
 
 fn main() {
@@ -149,21 +150,4 @@ fn fly(
             .map(|r| json!({ "sent": r["sent"], "recognized": r["recognized"], "confidence": r["confidence"] }))
             .collect::<Vec<_>>()),
     })
-}
-
-/// The process's user + system CPU seconds so far (`/proc/PID/stat`), if it
-/// is still there.
-fn cpu_seconds(pid: u32) -> Option<f64> {
-    let stat = std::fs::read_to_string(PathBuf::from(format!("/proc/{pid}/stat"))).ok()?;
-    // Fields after the command's closing parenthesis; utime and stime are the
-    // 14th and 15th of the whole line.
-    let rest = &stat[stat.rfind(')')? + 2..];
-    let fields: Vec<&str> = rest.split_whitespace().collect();
-    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
-    // The kernel's USER_HZ, 100 on every Linux this runs on.
-    Some(ticks / 100.0)
-}
-
-fn round3(x: f64) -> f64 {
-    (x * 1000.0).round() / 1000.0
 }

@@ -16,6 +16,7 @@ use tokio::sync::{mpsc, watch};
 use tokio_util::sync::CancellationToken;
 
 use crate::cli::DemoArgs;
+use crate::cli::SwarmPart;
 use crate::commands::control::round_line;
 use crate::commands::shutdown_signal;
 use crate::commands::sim::loopback_fleet;
@@ -23,7 +24,7 @@ use crate::config::Config;
 use crate::config::RoundConfig;
 use crate::service::fleet::{self, Slot};
 use crate::service::live::Live;
-use crate::service::report::{RunState, WaggleReport};
+use crate::service::report::{RunState, Summary, WaggleReport};
 use crate::service::runner::{self, Directive, Member, MissionSpec, MissionStatus};
 use crate::service::{self, DaemonStatus, Refusal, Request, api};
 use mission::waggle::Message;
@@ -34,44 +35,53 @@ const SIM_CONFIG: &str = include_str!("../../../examples/sim.toml");
 const SEED: u64 = 11;
 
 pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
-    // A forager and a follower, both on loopback.
-    loopback_fleet(args.addr, 2)?;
+    let swarm = args.swarm.map(SwarmPart::missions);
+    // The paper's pair, or the whole swarm layout of examples/sim.toml.
+    let drones = if swarm.is_some() { 7 } else { 2 };
+    loopback_fleet(args.addr, drones)?;
     let (environment, method) = (args.env, args.method);
     let mut config = Config::parse(SIM_CONFIG, Path::new("examples/sim.toml"))?;
-    let follower_ip = Ipv4Addr::from(u32::from(args.addr) + 1);
-    config.drones[0].address = IpAddr::V4(args.addr);
-    config.drones[1].address = IpAddr::V4(follower_ip);
+    config.drones.truncate(drones);
+    for (i, d) in config.drones.iter_mut().enumerate() {
+        d.address = IpAddr::V4(Ipv4Addr::from(u32::from(args.addr) + i as u32));
+    }
     config.reports.dir = args.out.clone();
     config.vision.method = method;
-    let mission = config
-        .missions
-        .get("paper")
-        .context("examples/sim.toml has no paper mission")?;
-    let mut spec = MissionSpec::new(&config, "demo", mission);
-    // The waggle round is asked for by name: `all` stays the paper's three
-    // shapes until the follower reads a dance the simulator flies in real time
-    // (issue 14).
-    if args.pattern == "waggle" {
-        spec.rounds = vec![RoundConfig::waggle(demo_place(args.bearing, args.distance))];
-    } else if args.pattern != "all" {
-        spec.rounds.retain(|r| r.pattern.name() == args.pattern);
-    }
+    let missions = match &swarm {
+        Some(names) => names
+            .iter()
+            .map(|name| {
+                let mission = config
+                    .missions
+                    .get(*name)
+                    .with_context(|| format!("examples/sim.toml has no {name} mission"))?;
+                MissionSpec::new(&config, name, mission)
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?,
+        None => vec![paper_spec(&config, &args)?],
+    };
 
     let live = Live::new();
-    spec.live = live.clone();
     // The dashboard first, so that its address is the first thing said.
-    let (requests_tx, mut requests) = mpsc::channel(32);
+    let (requests_tx, requests) = mpsc::channel(32);
     let dashboard = if args.ui {
         Some(serve_dashboard(args.ui_addr, requests_tx, live.clone(), &args.out).await?)
     } else {
         None
     };
     let t0 = Instant::now();
-    eprintln!(
-        "mrocs demo: simulating a forager on {} and a follower on {follower_ip}, 5 m apart",
-        args.addr
-    );
-    let mut sim_config = SimConfig::fleet(2, args.addr, environment, SEED);
+    match swarm {
+        Some(_) => eprintln!(
+            "mrocs demo: simulating {drones} drones on {} to {} (examples/sim.toml's swarm)",
+            args.addr,
+            config.drones.last().map_or(args.addr.into(), |d| d.address)
+        ),
+        None => eprintln!(
+            "mrocs demo: simulating a forager on {} and a follower on {}, 5 m apart",
+            args.addr, config.drones[1].address
+        ),
+    }
+    let mut sim_config = SimConfig::fleet(drones, args.addr, environment, SEED);
     sim_config.weather = args.wind.weather();
     let sim = Arc::new(
         Simulator::start(sim_config)
@@ -90,73 +100,173 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
         }
     });
     let slots = fleet::connect_all(&config.drones).await;
-    let mut crew = Vec::new();
     for slot in &slots {
-        let Some(drone) = slot.drone.clone() else {
+        if slot.drone.is_none() {
             bail!(
                 "simulated drone {} did not answer: {}",
                 slot.config.name,
                 slot.error.as_deref().unwrap_or("?")
             );
-        };
-        crew.push(Member {
-            name: slot.config.name.clone(),
-            drone,
-        });
-    }
-    let (Some(follower), Some(forager)) = (crew.pop(), crew.pop()) else {
-        bail!("the demo needs two drones");
-    };
-
-    let (directive, directives) = watch::channel(Directive::Fly);
-    let (progress_tx, mut progress) = watch::channel(None);
-    // Where the simulated follower stood after each waggle round, for its true
-    // arrival error (the report's is by its own dead reckoning).
-    let mut arrivals: Vec<(usize, [f64; 3])> = Vec::new();
-    let mut task = tokio::spawn(runner::run(
-        spec,
-        forager,
-        follower,
-        directives,
-        progress_tx,
-    ));
-    let mut shown = String::new();
-    let mut interrupted = false;
-    let interrupt = shutdown_signal();
-    tokio::pin!(interrupt);
-    let summary = loop {
-        tokio::select! {
-            result = &mut task => break result.context("the mission task")??,
-            Some(request) = requests.recv() => {
-                let ground = Ground { config: &config, slots: &slots, progress: &progress, started: t0 };
-                ground.answer(request, &directive).await;
-            }
-            Ok(()) = progress.changed() => {
-                if let Some(status) = progress.borrow().as_ref() {
-                    for r in &status.summary.rounds {
-                        if r.waggle.is_some() && !arrivals.iter().any(|(i, _)| *i == r.round) {
-                            arrivals.push((r.round, sim.body(1).position));
-                        }
-                    }
-                }
-                let line = progress.borrow_and_update().as_ref().and_then(live_line);
-                if let Some(line) = line.filter(|l| *l != shown) {
-                    eprintln!("[{:6.1} s] {line}", t0.elapsed().as_secs_f64());
-                    shown = line;
-                }
-            }
-            () = &mut interrupt, if !interrupted => {
-                eprintln!("interrupted: landing both drones");
-                interrupted = true;
-                directive.send_replace(Directive::Shutdown);
-            }
         }
+    }
+    let mut stage = Stage {
+        config: &config,
+        slots: &slots,
+        sim: &sim,
+        requests,
+        live,
+        started: t0,
+        interrupted: false,
     };
+    let mut flown = Vec::new();
+    for spec in missions {
+        let name = spec.name.clone();
+        let flight = stage.fly(spec).await?;
+        let interrupted = flight.summary.state == RunState::Interrupted;
+        flown.push((name, flight));
+        if interrupted {
+            break;
+        }
+    }
     drop(sim);
     drop(dashboard);
 
     let seconds = t0.elapsed().as_secs_f64();
-    if args.json {
+    if swarm.is_some() {
+        tell_swarm(&flown, seconds, args.json)?;
+    } else if let Some((_, flight)) = flown.first() {
+        tell_paper(flight, &config, seconds, args.json)?;
+    }
+    for (name, flight) in &flown {
+        let summary = &flight.summary;
+        match summary.state {
+            RunState::Failed => bail!(
+                "the {name} mission failed; see {}",
+                summary.dir.join("events.jsonl").display()
+            ),
+            RunState::Interrupted => bail!(
+                "interrupted; the drones landed, the report so far is in {}",
+                summary.dir.display()
+            ),
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// The demo's pair mission: examples/sim.toml's paper mission, or the rounds
+/// asked for.
+fn paper_spec(config: &Config, args: &DemoArgs) -> anyhow::Result<MissionSpec> {
+    let mission = config
+        .missions
+        .get("paper")
+        .context("examples/sim.toml has no paper mission")?;
+    let mut spec = MissionSpec::new(config, "demo", mission)?;
+    // The waggle round is asked for by name: `all` stays the paper's three
+    // shapes until the follower reads a dance the simulator flies in real time
+    // (issue 14).
+    if args.pattern == "waggle" {
+        spec.rounds = vec![RoundConfig::waggle(demo_place(args.bearing, args.distance))];
+    } else if args.pattern != "all" {
+        spec.rounds.retain(|r| r.pattern.name() == args.pattern);
+    }
+    Ok(spec)
+}
+
+/// The demo's world: the simulated drones, connected, and what the dashboard
+/// asks.
+struct Stage<'a> {
+    config: &'a Config,
+    slots: &'a [Slot],
+    sim: &'a Simulator,
+    requests: mpsc::Receiver<Request>,
+    live: Live,
+    started: Instant,
+    interrupted: bool,
+}
+
+/// A flown mission: its summary, and where the simulated follower stood after
+/// each waggle round (for its true arrival error; the report's is by its own
+/// dead reckoning).
+struct Flown {
+    summary: Summary,
+    /// Its drones, as the mission's crew lists them.
+    crew: Vec<String>,
+    arrivals: Vec<(usize, [f64; 3])>,
+}
+
+impl Stage<'_> {
+    /// Flies `spec` with its crew, saying how it goes, answering the dashboard,
+    /// landing everything on Ctrl-C.
+    async fn fly(&mut self, mut spec: MissionSpec) -> anyhow::Result<Flown> {
+        spec.live = self.live.clone();
+        let mut crew = Vec::new();
+        for name in &spec.crew.names {
+            let drone = self
+                .slots
+                .iter()
+                .find(|s| &s.config.name == name)
+                .and_then(|s| s.drone.clone())
+                .with_context(|| format!("drone {name} is not connected"))?;
+            crew.push(Member {
+                name: name.clone(),
+                drone,
+            });
+        }
+        // The follower of a pair: the simulator's drone 1.
+        let pair_follower = crew.get(1).map(|m| m.name.clone());
+        let names = spec.crew.names.clone();
+        let (directive, directives) = watch::channel(Directive::Fly);
+        let (progress_tx, mut progress) = watch::channel(None);
+        let mut arrivals: Vec<(usize, [f64; 3])> = Vec::new();
+        let mut task = tokio::spawn(runner::run(spec, crew, directives, progress_tx));
+        if self.interrupted {
+            directive.send_replace(Directive::Shutdown);
+        }
+        let mut shown = String::new();
+        let interrupt = shutdown_signal();
+        tokio::pin!(interrupt);
+        let summary = loop {
+            tokio::select! {
+                result = &mut task => break result.context("the mission task")??,
+                Some(request) = self.requests.recv() => {
+                    let ground = Ground { config: self.config, slots: self.slots, progress: &progress, started: self.started };
+                    ground.answer(request, &directive).await;
+                }
+                Ok(()) = progress.changed() => {
+                    if let Some(status) = progress.borrow().as_ref() {
+                        for r in &status.summary.rounds {
+                            if r.waggle.is_some() && !arrivals.iter().any(|(i, _)| *i == r.round) {
+                                let at = self.config.drones.iter().position(|d| Some(&d.name) == pair_follower.as_ref());
+                                arrivals.push((r.round, self.sim.body(at.unwrap_or(1)).position));
+                            }
+                        }
+                    }
+                    let line = progress.borrow_and_update().as_ref().and_then(live_line);
+                    if let Some(line) = line.filter(|l| *l != shown) {
+                        eprintln!("[{:6.1} s] {line}", self.started.elapsed().as_secs_f64());
+                        shown = line;
+                    }
+                }
+                () = &mut interrupt, if !self.interrupted => {
+                    eprintln!("interrupted: landing the drones");
+                    self.interrupted = true;
+                    directive.send_replace(Directive::Shutdown);
+                }
+            }
+        };
+        Ok(Flown {
+            summary,
+            crew: names,
+            arrivals,
+        })
+    }
+}
+
+/// The paper demo's summary: a line per round, or one JSON object.
+fn tell_paper(flight: &Flown, config: &Config, seconds: f64, json: bool) -> anyhow::Result<()> {
+    let summary = &flight.summary;
+    if json {
         let rounds: Vec<_> = summary
             .rounds
             .iter()
@@ -167,7 +277,8 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
                     "seconds": r.seconds, "recording": r.recording, "report": r.dir,
                 });
                 if let Some(w) = &r.waggle {
-                    let truth = arrivals
+                    let truth = flight
+                        .arrivals
                         .iter()
                         .find(|(i, _)| *i == r.round)
                         .map(|(_, at)| true_arrival_error(w, *at, config.dance.standoff));
@@ -210,17 +321,171 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
             summary.dir.display()
         );
     }
-    match summary.state {
-        RunState::Failed => bail!(
-            "the mission failed; see {}",
-            summary.dir.join("events.jsonl").display()
-        ),
-        RunState::Interrupted => bail!(
-            "interrupted; both drones landed, the report so far is in {}",
-            summary.dir.display()
-        ),
-        _ => Ok(()),
+    Ok(())
+}
+
+/// The swarm demo's summary: what each part showed, as lines or one JSON
+/// object with `watchers`, `relay` and `competition`.
+fn tell_swarm(flown: &[(String, Flown)], seconds: f64, json: bool) -> anyhow::Result<()> {
+    let part = |name: &str| {
+        flown
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, f)| &f.summary)
+    };
+    let crew = |name: &str| {
+        flown
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, f)| f.crew.clone())
+            .unwrap_or_default()
+    };
+    let watchers = part("watchers").map(|s| {
+        s.rounds
+            .iter()
+            .map(|r| {
+                let followers: Vec<_> = r
+                    .followers
+                    .iter()
+                    .map(|w| {
+                        json!({
+                            "name": w.name, "recognized": w.recognized, "confidence": w.confidence,
+                            "seconds_watched": w.seconds_watched,
+                            "frames_recorded": w.frames_recorded, "frames_skipped": w.frames_skipped,
+                        })
+                    })
+                    .collect();
+                json!({
+                    "sent": r.sent, "followers": followers, "consensus": r.consensus,
+                    "recognized": r.recognized, "correct": r.correct, "seconds": r.seconds,
+                    "report": r.dir,
+                })
+            })
+            .collect::<Vec<_>>()
+    });
+    let relay = part("relay").map(|s| {
+        let hops: Vec<_> = s
+            .rounds
+            .iter()
+            .map(|r| {
+                let hop = r.hop.as_ref();
+                json!({
+                    "from": hop.map(|h| &h.from), "to": hop.map(|h| &h.to),
+                    "sent": r.sent, "recognized": r.recognized, "confidence": r.confidence,
+                    "seconds": r.seconds,
+                })
+            })
+            .collect();
+        let first = s.rounds.first().map(|r| r.sent);
+        let last = s.rounds.last().and_then(|r| r.recognized);
+        json!({
+            "hops": hops,
+            "sent": first,
+            "delivered": last,
+            "correct": first.is_some() && first == last && s.rounds.len() == s.rounds_planned,
+        })
+    });
+    let competition = part("competition").and_then(|s| s.rounds.first()).map(|r| {
+        let first = crew("competition").into_iter().next();
+        let mut foragers = vec![json!({"name": first, "sent": r.sent, "message": r.message_sent})];
+        if let Some(rival) = &r.rival {
+            foragers.push(
+                json!({"name": rival.forager, "sent": rival.sent, "message": rival.message_sent}),
+            );
+        }
+        json!({
+            "foragers": foragers,
+            "recognized": r.recognized,
+            "confidence": r.confidence,
+            "chosen": r.choice.as_ref().and_then(|c| c.chosen.clone()),
+            "why": r.choice.as_ref().map(|c| c.why.clone()),
+        })
+    });
+    if json {
+        say!(
+            "{}",
+            json!({
+                "watchers": watchers,
+                "relay": relay,
+                "competition": competition,
+                "reports": flown.iter().map(|(_, f)| &f.summary.dir).collect::<Vec<_>>(),
+                "seconds": seconds,
+            })
+        );
+        return Ok(());
     }
+    for r in part("watchers").map_or(&[][..], |s| &s.rounds[..]) {
+        let readings: Vec<String> = r
+            .followers
+            .iter()
+            .map(|w| match w.recognized {
+                Some(p) => format!("{} {p} {:.2}", w.name, w.confidence.unwrap_or(0.0)),
+                None => format!("{} nothing", w.name),
+            })
+            .collect();
+        let consensus =
+            r.consensus
+                .as_ref()
+                .map_or("no consensus".to_owned(), |c| match c.pattern {
+                    Some(p) => format!("consensus {p} {}/{}", c.votes, c.of),
+                    None => format!("no consensus ({} tied)", c.tied.len()),
+                });
+        say!(
+            "watchers, round {}: {} -> {}; {consensus}{}",
+            r.round,
+            r.sent,
+            readings.join(", "),
+            if r.correct == Some(true) {
+                " ok"
+            } else {
+                " WRONG"
+            }
+        );
+    }
+    if let Some(s) = part("relay") {
+        for r in &s.rounds {
+            let (from, to) = r
+                .hop
+                .as_ref()
+                .map_or(("?", "?"), |h| (h.from.as_str(), h.to.as_str()));
+            say!(
+                "relay, hop {}: {from} danced {} for {to}, which read {} ({:.0} s)",
+                r.hop.as_ref().map_or(0, |h| h.hop),
+                r.sent,
+                r.recognized.map_or("nothing".to_owned(), |p| p.to_string()),
+                r.seconds
+            );
+        }
+        if let Some(relay) = &relay {
+            say!(
+                "relay: sent {}, delivered {}{}",
+                relay["sent"].as_str().unwrap_or("?"),
+                relay["delivered"].as_str().unwrap_or("nothing"),
+                if relay["correct"] == true {
+                    " ok"
+                } else {
+                    " WRONG"
+                }
+            );
+        }
+    }
+    if let Some(c) = &competition {
+        say!(
+            "competition: the follower read {} and chose {}: {}",
+            c["recognized"].as_str().unwrap_or("nothing"),
+            c["chosen"].as_str().unwrap_or("neither"),
+            c["why"].as_str().unwrap_or("")
+        );
+    }
+    say!(
+        "the swarm flew in {seconds:.0} s; the reports are in {}",
+        flown
+            .iter()
+            .map(|(_, f)| f.summary.dir.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    Ok(())
 }
 
 /// The waggle round's place: as given, or random (a bearing anywhere, 8 to 15 m).
@@ -305,7 +570,7 @@ struct Ground<'a> {
 
 impl Ground<'_> {
     async fn answer(&self, request: Request, directive: &watch::Sender<Directive>) {
-        let mission = Some(("demo".to_owned(), directive.clone()));
+        let mission = vec![("demo".to_owned(), directive.clone())];
         match request {
             Request::Status(reply) => {
                 let _ = reply.send(self.status());
@@ -343,6 +608,11 @@ impl Ground<'_> {
             mission_running: mission
                 .as_ref()
                 .is_some_and(|m| m.summary.state == RunState::Running),
+            in_flight: mission
+                .iter()
+                .filter(|m| m.summary.state == RunState::Running)
+                .cloned()
+                .collect(),
             mission,
             geofence: self.config.safety.geofence,
         }

@@ -35,15 +35,8 @@ pub async fn run(
             let join = WifiJoin::new(&ssid, address, netmask, persist)?;
             refuse_if_flying(addr, timeout).await?;
             let mut shell = DroneShell::connect(shell_addr, COMMAND_LIMIT).await?;
-            let scan = shell.run(SCAN).await?;
-            if scan.status != 0 {
-                bail!(
-                    "the drone cannot scan for networks ({}): {}",
-                    scan.status,
-                    scan.output.trim()
-                );
-            }
-            join.check_scan(&scan.output)?;
+            let scan = run_ok(&mut shell, SCAN, "cannot scan for networks").await?;
+            join.check_scan(&scan)?;
             run_all(&mut shell, &[join.join_command()]).await?;
             drop(shell);
             say!(
@@ -83,16 +76,19 @@ pub async fn run(
 /// Runs each command, stopping at the first that fails.
 async fn run_all(shell: &mut DroneShell, commands: &[String]) -> anyhow::Result<()> {
     for command in commands {
-        let ran = shell.run(command).await?;
-        if ran.status != 0 {
-            bail!(
-                "the drone refused `{command}` ({}): {}",
-                ran.status,
-                ran.output.trim()
-            );
-        }
+        run_ok(shell, command, &format!("refused `{command}`")).await?;
     }
     Ok(())
+}
+
+/// Runs `command` and returns its output; if it fails, the error says the
+/// drone `failed` (with its status and output).
+async fn run_ok(shell: &mut DroneShell, command: &str, failed: &str) -> anyhow::Result<String> {
+    let ran = shell.run(command).await?;
+    if ran.status != 0 {
+        bail!("the drone {failed} ({}): {}", ran.status, ran.output.trim());
+    }
+    Ok(ran.output)
 }
 
 /// A drone in the air would lose its ground station mid-flight.

@@ -132,7 +132,7 @@ type Delivery = Result<(Drone, tokio::time::Instant), String>;
 
 /// Sends a command to every connected drone (each driver sends it on its next
 /// tick).
-pub async fn send_all<F, Fut>(slots: &[Slot], command: F) -> Sent
+pub async fn send_all<'a, F, Fut>(slots: impl IntoIterator<Item = &'a Slot>, command: F) -> Sent
 where
     F: Fn(Drone) -> Fut,
     Fut: std::future::Future<Output = Result<(), ardrone::DroneError>>,
@@ -260,6 +260,10 @@ pub struct DroneStatus {
     pub navdata_sequence: Option<u32>,
     pub navdata_accepted: u64,
     pub link_losses: u64,
+    /// The longest time between two command ticks this daemon sent the drone
+    /// (ms; every 30 ms when all is well), and how many were over 50 ms.
+    pub at_tick_gap_max_ms: Option<f64>,
+    pub at_late_ticks: u64,
 }
 
 impl DroneStatus {
@@ -282,6 +286,11 @@ impl DroneStatus {
             navdata_sequence: nav.map(|n| n.sequence),
             navdata_accepted: telemetry.map_or(0, |t| t.stats.navdata_accepted),
             link_losses: telemetry.map_or(0, |t| t.stats.link_losses),
+            at_tick_gap_max_ms: telemetry
+                .map(|t| t.stats.at_tick_gap_max_us)
+                .filter(|&us| us > 0)
+                .map(|us| us as f64 / 1000.0),
+            at_late_ticks: telemetry.map_or(0, |t| t.stats.at_late_ticks),
         }
     }
 }

@@ -25,7 +25,7 @@ use tokio::sync::{mpsc, oneshot, watch};
 use tokio::task::{JoinHandle, JoinSet};
 use tokio_util::sync::CancellationToken;
 
-use crate::config::{Config, DroneConfig, Role};
+use crate::config::{Config, DroneConfig};
 use fleet::{DroneStatus, Slot};
 use live::Live;
 use report::Summary;
@@ -55,9 +55,11 @@ pub struct DaemonStatus {
     pub drones: Vec<DroneStatus>,
     /// The missions the config defines.
     pub missions: Vec<String>,
-    /// The mission in flight, or the last one.
+    /// The mission in flight (the last started, if several fly), or the last one.
     pub mission: Option<MissionStatus>,
     pub mission_running: bool,
+    /// Every mission in flight: missions on disjoint drones fly at once.
+    pub in_flight: Vec<MissionStatus>,
     /// The safety box the drones keep to, metres (the dashboard's map).
     pub geofence: Option<mission::safety::GeoBox>,
 }
@@ -115,16 +117,29 @@ const LAND_LIMIT: Duration = Duration::from_secs(20);
 /// Missing drones are retried this often.
 const RECONNECT_EVERY: Duration = Duration::from_secs(10);
 
-/// Lands every drone and tells the mission (named, with its directives) to
-/// end: sent at once; the future is what the drones' navdata then confirms.
+/// Tells each mission in flight (named, with its directives) to end with
+/// `directive`; their names, or none.
+fn stop_missions(
+    missions: Vec<(String, watch::Sender<Directive>)>,
+    directive: Directive,
+) -> Option<String> {
+    let names: Vec<String> = missions
+        .into_iter()
+        .map(|(name, directives)| {
+            directives.send_replace(directive);
+            name
+        })
+        .collect();
+    (!names.is_empty()).then(|| names.join(", "))
+}
+
+/// Lands every drone and tells the missions in flight to end: sent at once;
+/// the future is what the drones' navdata then confirms.
 pub async fn land_all(
     slots: &[Slot],
-    mission: Option<(String, watch::Sender<Directive>)>,
+    missions: Vec<(String, watch::Sender<Directive>)>,
 ) -> impl Future<Output = Action> + use<> {
-    let mission_stopped = mission.map(|(name, directive)| {
-        directive.send_replace(Directive::Land);
-        name
-    });
+    let mission_stopped = stop_missions(missions, Directive::Land);
     let sent = fleet::send_all(slots, |d| async move { d.land().await }).await;
     async move {
         let drones = fleet::confirm_all(sent, fleet::shows_landing).await;
@@ -140,13 +155,10 @@ pub async fn land_all(
 /// drones' navdata then confirms.
 pub async fn emergency(
     slots: &[Slot],
-    mission: Option<(String, watch::Sender<Directive>)>,
+    missions: Vec<(String, watch::Sender<Directive>)>,
 ) -> impl Future<Output = Action> + use<> {
     let sent = fleet::send_all(slots, |d| async move { d.emergency().await }).await;
-    let mission_stopped = mission.map(|(name, directive)| {
-        directive.send_replace(Directive::Emergency);
-        name
-    });
+    let mission_stopped = stop_missions(missions, Directive::Emergency);
     async move {
         let drones = fleet::confirm_all(sent, fleet::shows_motors_cut).await;
         tracing::error!("EMERGENCY: motors cut: {}", told_line(&drones));
@@ -159,6 +171,8 @@ pub async fn emergency(
 
 struct Active {
     name: String,
+    /// Its drones: no other mission may fly them meanwhile.
+    crew: Vec<String>,
     directive: watch::Sender<Directive>,
     progress: watch::Receiver<Option<MissionStatus>>,
     task: JoinHandle<anyhow::Result<Summary>>,
@@ -170,7 +184,8 @@ struct Daemon {
     slots: Vec<Slot>,
     notifier: Notifier,
     started: Instant,
-    mission: Option<Active>,
+    /// The missions in flight, in the order they started.
+    missions: Vec<Active>,
     last_mission: Option<MissionStatus>,
     reconnects: JoinSet<(DroneConfig, Result<Drone, ardrone::DroneError>)>,
     last_retry: Instant,
@@ -234,7 +249,7 @@ pub async fn serve(config_path: &Path) -> anyhow::Result<()> {
         slots,
         notifier: Notifier::default(),
         started: Instant::now(),
-        mission: None,
+        missions: Vec::new(),
         last_mission: None,
         reconnects: JoinSet::new(),
         last_retry: Instant::now(),
@@ -253,19 +268,24 @@ pub async fn serve(config_path: &Path) -> anyhow::Result<()> {
             .min(Duration::from_secs(1)),
     );
     loop {
-        let mission_end = async {
-            match daemon.mission.as_mut() {
-                Some(active) => (&mut active.task).await,
-                None => std::future::pending().await,
+        // Whichever mission ends first.
+        let mission_end = std::future::poll_fn(|cx| {
+            for (i, active) in daemon.missions.iter_mut().enumerate() {
+                if let std::task::Poll::Ready(result) =
+                    std::pin::Pin::new(&mut active.task).poll(cx)
+                {
+                    return std::task::Poll::Ready((i, result));
+                }
             }
-        };
+            std::task::Poll::Pending
+        });
         tokio::select! {
             intent = signals.next() => match intent {
                 Intent::Shutdown => break,
                 Intent::Reload => daemon.reload().await,
             },
             Some(request) = requests.recv() => daemon.handle(request).await,
-            result = mission_end => daemon.mission_ended(result).await,
+            (i, result) = mission_end => daemon.mission_ended(i, result).await,
             Some(Ok((config, result))) = daemon.reconnects.join_next(), if !daemon.reconnects.is_empty() => {
                 // A reload may have replaced the entry meanwhile: then this is stale.
                 if let Some(slot) = daemon.slots.iter_mut().find(|s| s.config == config) {
@@ -298,23 +318,33 @@ impl Daemon {
         // A drone whose link is lost is not connected, whatever the socket says.
         let up = self.slots.iter().filter(|s| s.linked()).count();
         let drones = format!("{up}/{} drones connected", self.slots.len());
-        match &self.mission {
-            None => format!("idle, {drones}"),
-            Some(active) => match active.progress.borrow().as_ref() {
+        if self.missions.is_empty() {
+            return format!("idle, {drones}");
+        }
+        let each: Vec<String> = self
+            .missions
+            .iter()
+            .map(|active| match active.progress.borrow().as_ref() {
                 Some(p) => format!(
-                    "mission {}: round {}/{} ({} recognised so far), {drones}",
+                    "mission {}: round {}/{} ({} recognised so far)",
                     active.name,
                     p.round.max(1),
                     p.summary.rounds_planned,
                     p.summary.correct()
                 ),
-                None => format!("mission {}: starting, {drones}", active.name),
-            },
-        }
+                None => format!("mission {}: starting", active.name),
+            })
+            .collect();
+        format!("{}, {drones}", each.join("; "))
     }
 
     fn status(&self) -> DaemonStatus {
-        let mission = match &self.mission {
+        let in_flight: Vec<MissionStatus> = self
+            .missions
+            .iter()
+            .filter_map(|active| active.progress.borrow().clone())
+            .collect();
+        let mission = match self.missions.last() {
             Some(active) => active.progress.borrow().clone(),
             None => self.last_mission.clone(),
         };
@@ -326,7 +356,8 @@ impl Daemon {
             drones: self.slots.iter().map(Slot::status).collect(),
             missions: self.config.missions.keys().cloned().collect(),
             mission,
-            mission_running: self.mission.is_some(),
+            mission_running: !self.missions.is_empty(),
+            in_flight,
             geofence: self.config.safety.geofence,
         }
     }
@@ -368,10 +399,10 @@ impl Daemon {
         let Some(mission) = self.config.missions.get(name) else {
             return Err(refuse(404, format!("no mission is named {name:?}")));
         };
-        if let Some(active) = &self.mission {
+        if self.missions.iter().any(|a| a.name == name) {
             return Err(refuse(
                 409,
-                format!("mission {:?} is running: land it first", active.name),
+                format!("mission {name:?} is running: land it first"),
             ));
         }
         // Before anything flies: a mission that cannot keep its report does not start.
@@ -382,48 +413,49 @@ impl Daemon {
                 format!("cannot write reports to {}: {e}", reports.display()),
             ));
         }
+        let mut spec = MissionSpec::new(&self.config, name, mission)
+            .map_err(|e| refuse(409, format!("{e:#}")))?;
+        spec.live = self.live.clone();
+        // Missions fly at once on disjoint drones only.
+        for active in &self.missions {
+            if let Some(busy) = spec.crew.names.iter().find(|n| active.crew.contains(n)) {
+                return Err(refuse(
+                    409,
+                    format!(
+                        "drone {busy:?} flies mission {:?}: land it first, or start a mission on other drones",
+                        active.name
+                    ),
+                ));
+            }
+        }
         let mut crew = Vec::new();
-        for role in [Role::Forager, Role::Follower] {
-            // Validated at load time, so the pick succeeds.
-            let drone = self
-                .config
-                .pick(mission, role)
-                .map_err(|e| refuse(409, e))?;
-            match self.member(&drone.name) {
+        for (i, drone) in spec.crew.names.iter().enumerate() {
+            match self.member(drone) {
                 Some(m) => crew.push(m),
                 None => {
-                    return Err(refuse(
-                        409,
-                        format!("{} {:?} is not connected", role.name(), drone.name),
-                    ));
+                    let role = if i < spec.crew.foragers {
+                        "forager"
+                    } else {
+                        "follower"
+                    };
+                    return Err(refuse(409, format!("{role} {drone:?} is not connected")));
                 }
             }
         }
-        let (Some(follower), Some(forager)) = (crew.pop(), crew.pop()) else {
-            unreachable!("two members were pushed")
-        };
-        let spec = MissionSpec {
-            live: self.live.clone(),
-            ..MissionSpec::new(&self.config, name, mission)
-        };
         let started = Started {
             mission: name.to_owned(),
-            forager: forager.name.clone(),
-            follower: follower.name.clone(),
+            forager: spec.crew.forager_names(),
+            follower: spec.crew.follower_names(),
             rounds: spec.rounds.len(),
         };
         let (directive, directives) = watch::channel(Directive::Fly);
         let (progress_tx, progress) = watch::channel(None);
-        let task = tokio::spawn(runner::run(
-            spec,
-            forager,
-            follower,
-            directives,
-            progress_tx,
-        ));
+        let names = spec.crew.names.clone();
+        let task = tokio::spawn(runner::run(spec, crew, directives, progress_tx));
         tracing::info!(mission = name, "mission started by the control API");
-        self.mission = Some(Active {
+        self.missions.push(Active {
             name: name.to_owned(),
+            crew: names,
             directive,
             progress,
             task,
@@ -433,11 +465,13 @@ impl Daemon {
 
     async fn mission_ended(
         &mut self,
+        i: usize,
         result: Result<anyhow::Result<Summary>, tokio::task::JoinError>,
     ) {
-        let Some(active) = self.mission.take() else {
+        if i >= self.missions.len() {
             return;
-        };
+        }
+        let active = self.missions.remove(i);
         self.last_mission = active.progress.borrow().clone();
         let failure = match result {
             Ok(Ok(summary)) => {
@@ -456,8 +490,13 @@ impl Daemon {
         };
         tracing::error!(mission = active.name, "{failure}");
         // The runner is gone, perhaps mid-flight: the drivers still repeat its last
-        // command, which may be a move. Land everything.
-        let sent = fleet::send_all(&self.slots, |d| async move { d.land().await }).await;
+        // command, which may be a move. Land its drones (another mission flies
+        // its own).
+        let crew = self
+            .slots
+            .iter()
+            .filter(|s| active.crew.contains(&s.config.name));
+        let sent = fleet::send_all(crew, |d| async move { d.land().await }).await;
         let drones = fleet::confirm_all(sent, fleet::shows_landing).await;
         tracing::warn!("landing after the mission's end: {}", told_line(&drones));
     }
@@ -470,20 +509,21 @@ impl Daemon {
     /// Tells every drone to land, and the mission to end; what the drones'
     /// navdata then confirms.
     async fn land_all(&mut self) -> impl Future<Output = Action> + use<> {
-        land_all(&self.slots, self.mission_directive()).await
+        land_all(&self.slots, self.mission_directives()).await
     }
 
     /// Cuts every drone's motors, then ends the mission; what the drones'
     /// navdata then confirms.
     async fn emergency(&mut self) -> impl Future<Output = Action> + use<> {
-        emergency(&self.slots, self.mission_directive()).await
+        emergency(&self.slots, self.mission_directives()).await
     }
 
-    /// The running mission's name and where its directives go.
-    fn mission_directive(&self) -> Option<(String, watch::Sender<Directive>)> {
-        self.mission
-            .as_ref()
+    /// Each running mission's name and where its directives go.
+    fn mission_directives(&self) -> Vec<(String, watch::Sender<Directive>)> {
+        self.missions
+            .iter()
             .map(|m| (m.name.clone(), m.directive.clone()))
+            .collect()
     }
 
     fn retry_missing(&mut self) {
@@ -513,7 +553,7 @@ impl Daemon {
 
     /// SIGHUP: a new config, unless a mission is flying (it would change under it).
     async fn reload(&mut self) {
-        if let Some(active) = &self.mission {
+        if let Some(active) = self.missions.first() {
             tracing::warn!("SIGHUP ignored: mission {:?} is running", active.name);
             return;
         }
@@ -556,14 +596,17 @@ impl Daemon {
     }
 
     async fn shutdown(&mut self) {
-        if let Some(mut active) = self.mission.take() {
+        for active in &self.missions {
             active.directive.send_replace(Directive::Shutdown);
-            match tokio::time::timeout(MISSION_SHUTDOWN_LIMIT, &mut active.task).await {
-                Ok(result) => {
-                    self.mission = Some(active);
-                    self.mission_ended(result).await;
-                }
+        }
+        // All land at once; each is waited for within the one limit.
+        let deadline = tokio::time::Instant::now() + MISSION_SHUTDOWN_LIMIT;
+        while !self.missions.is_empty() {
+            let result = tokio::time::timeout_at(deadline, &mut self.missions[0].task).await;
+            match result {
+                Ok(result) => self.mission_ended(0, result).await,
                 Err(_) => {
+                    let active = self.missions.remove(0);
                     tracing::error!("mission {:?} did not end in time", active.name);
                     active.task.abort();
                 }

@@ -72,6 +72,130 @@ pub struct RoundReport {
     /// A waggle round: the place said and the place read.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub waggle: Option<WaggleReport>,
+    /// A round with several followers: each one's reading. The round's own
+    /// `recognized`, `message` and `correct` are then their consensus.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub followers: Vec<WatcherReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub consensus: Option<Consensus>,
+    /// A round with two foragers: the second's dance, and which the follower
+    /// took.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rival: Option<RivalReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub choice: Option<Choice>,
+    /// A relay's hop: who danced for whom.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hop: Option<Hop>,
+}
+
+/// One follower's part in a round with several.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WatcherReport {
+    pub name: String,
+    pub recognized: Option<Pattern>,
+    pub confidence: Option<f64>,
+    pub message: Option<String>,
+    pub correct: Option<bool>,
+    pub seconds_watched: Option<f64>,
+    pub phase: String,
+    pub abort: Option<String>,
+    /// Frames of its recording (what the drone delivered), and how many of
+    /// those its recogniser, behind, passed over.
+    pub frames_recorded: Option<u64>,
+    pub frames_skipped: Option<u64>,
+}
+
+impl WatcherReport {
+    pub fn new(name: &str) -> Self {
+        Self {
+            name: name.to_owned(),
+            recognized: None,
+            confidence: None,
+            message: None,
+            correct: None,
+            seconds_watched: None,
+            phase: "Start".into(),
+            abort: None,
+            frames_recorded: None,
+            frames_skipped: None,
+        }
+    }
+}
+
+/// What most followers read: `pattern` with `votes` of `of`; on a tie, no
+/// pattern, and the tied ones named.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Consensus {
+    pub pattern: Option<Pattern>,
+    pub votes: usize,
+    pub of: usize,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub tied: Vec<Pattern>,
+}
+
+impl Consensus {
+    /// The majority of `readings` (a follower that read nothing votes for
+    /// nothing).
+    pub fn of(readings: impl IntoIterator<Item = Option<Pattern>>) -> Self {
+        let mut votes: Vec<(Pattern, usize)> = Vec::new();
+        let mut of = 0;
+        for p in readings {
+            of += 1;
+            let Some(p) = p else { continue };
+            match votes.iter_mut().find(|(q, _)| *q == p) {
+                Some((_, n)) => *n += 1,
+                None => votes.push((p, 1)),
+            }
+        }
+        let most = votes.iter().map(|(_, n)| *n).max().unwrap_or(0);
+        let top: Vec<Pattern> = votes
+            .iter()
+            .filter(|(_, n)| *n == most)
+            .map(|(p, _)| *p)
+            .collect();
+        match top.as_slice() {
+            [one] => Self {
+                pattern: Some(*one),
+                votes: most,
+                of,
+                tied: Vec::new(),
+            },
+            _ => Self {
+                pattern: None,
+                votes: most,
+                of,
+                tied: top,
+            },
+        }
+    }
+}
+
+/// The second forager's dance in a competition.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RivalReport {
+    pub forager: String,
+    pub sent: Pattern,
+    pub message_sent: String,
+    pub phase: String,
+    pub abort: Option<String>,
+}
+
+/// Which forager's dance the follower took, and why.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Choice {
+    /// The forager whose dance it read; `None` if it read neither.
+    pub chosen: Option<String>,
+    pub why: String,
+}
+
+/// A relay's hop: `from` danced for `to`, the `hop`th (from 1) of `hops`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Hop {
+    pub hop: usize,
+    pub hops: usize,
+    pub from: String,
+    pub to: String,
 }
 
 /// A waggle round's message against the follower's reading of it, and how close
@@ -102,6 +226,11 @@ impl WaggleReport {
 }
 
 impl RoundReport {
+    /// Whether `pattern` was danced this round (by the forager, or its rival).
+    pub fn is_sent(&self, pattern: Pattern) -> bool {
+        pattern == self.sent || self.rival.as_ref().is_some_and(|r| r.sent == pattern)
+    }
+
     /// A round about to start: nothing recognised, both drones on the ground.
     pub fn new(round: usize, sent: Pattern, message: &str, dir: PathBuf) -> Self {
         Self {
@@ -124,6 +253,11 @@ impl RoundReport {
             recording_error: None,
             seconds: 0.0,
             waggle: None,
+            followers: Vec::new(),
+            consensus: None,
+            rival: None,
+            choice: None,
+            hop: None,
         }
     }
 }
@@ -457,14 +591,19 @@ pub fn recover(root: &Path) -> io::Result<Recovered> {
         return Ok(out);
     };
     for run in runs.flatten().map(|e| e.path()).filter(|p| p.is_dir()) {
-        for round in std::fs::read_dir(&run)?.flatten().map(|e| e.path()) {
-            let raw = ardrone::video::recorder::raw_path(&round.join("follower.mp4"));
-            let mp4 = round.join("follower.mp4");
-            if raw.is_file() && !mp4.exists() {
-                // The drone streams at 30 fps; the raw stream has no timestamps.
-                match ardrone::video::recorder::remux_to_mp4(&raw, &mp4, 30.0) {
-                    Ok(_) => out.recordings.push(mp4),
-                    Err(e) => tracing::warn!("could not recover {}: {e}", raw.display()),
+        let rounds = std::fs::read_dir(&run)?.flatten().map(|e| e.path());
+        for round in rounds.filter(|p| p.is_dir()) {
+            // Every follower's: `follower.mp4` and `follower-NAME.mp4`.
+            for raw in std::fs::read_dir(&round)?.flatten().map(|e| e.path()) {
+                let Some(mp4) = recording_of_raw(&raw) else {
+                    continue;
+                };
+                if raw.is_file() && !mp4.exists() {
+                    // The drone streams at 30 fps; the raw stream has no timestamps.
+                    match ardrone::video::recorder::remux_to_mp4(&raw, &mp4, 30.0) {
+                        Ok(_) => out.recordings.push(mp4),
+                        Err(e) => tracing::warn!("could not recover {}: {e}", raw.display()),
+                    }
                 }
             }
         }
@@ -483,6 +622,13 @@ pub fn recover(root: &Path) -> io::Result<Recovered> {
         }
     }
     Ok(out)
+}
+
+/// The recording a follower's raw stream (`follower*.mp4.h264`) is of.
+fn recording_of_raw(raw: &Path) -> Option<PathBuf> {
+    let name = raw.file_name()?.to_str()?;
+    let mp4 = name.strip_suffix(".h264")?;
+    (mp4.starts_with("follower") && mp4.ends_with(".mp4")).then(|| raw.with_file_name(mp4))
 }
 
 #[cfg(test)]
@@ -616,5 +762,41 @@ mod tests {
             Recovered::default()
         );
         std::fs::remove_dir_all(&root).unwrap();
+    }
+
+    #[test]
+    fn every_followers_raw_stream_is_recovered_and_nothing_else() {
+        let of = |name: &str| recording_of_raw(&Path::new("/r/round-1").join(name));
+        assert_eq!(
+            of("follower.mp4.h264"),
+            Some("/r/round-1/follower.mp4".into())
+        );
+        assert_eq!(
+            of("follower-watcher-east.mp4.h264"),
+            Some("/r/round-1/follower-watcher-east.mp4".into())
+        );
+        for other in [
+            "follower.mp4",
+            "telemetry.h264",
+            "follower.h264",
+            "x.mp4.h264",
+        ] {
+            assert_eq!(of(other), None, "{other}");
+        }
+    }
+
+    #[test]
+    fn the_consensus_is_the_majority_and_a_tie_is_named() {
+        use Pattern::{Circle, Triangle};
+        let c = Consensus::of([Some(Circle), Some(Triangle), Some(Circle)]);
+        assert_eq!((c.pattern, c.votes, c.of), (Some(Circle), 2, 3));
+        assert!(c.tied.is_empty());
+        let tie = Consensus::of([Some(Circle), Some(Triangle), None, None]);
+        assert_eq!((tie.pattern, tie.votes, tie.of), (None, 1, 4));
+        assert_eq!(tie.tied, [Circle, Triangle]);
+        // Readings of nothing elect nothing.
+        let nobody = Consensus::of([None, None]);
+        assert_eq!((nobody.pattern, nobody.votes), (None, 0));
+        assert!(nobody.tied.is_empty());
     }
 }

@@ -1,4 +1,4 @@
-//! One round's flight, sans-IO: the forager's and the follower's machines, the
+//! One round's flight, sans-IO: the foragers' and the followers' machines, the
 //! operator's directives, the round's and the landing's time limits, and when
 //! the recogniser is asked. The runner feeds each [`Round::step`] the round's
 //! time, fresh navdata, how long each link has been silent and the verdict the
@@ -55,8 +55,10 @@ pub enum RoundEvent {
     LandAll { why: &'static str },
     /// [`ROUND_LIMIT`] passed.
     RoundTimeout,
-    /// A verdict of the recogniser while the follower watched.
+    /// A verdict of a follower's recogniser while it watched (the follower
+    /// by its place in the round, from 0).
     Verdict {
+        follower: usize,
         pattern: Pattern,
         confidence: f64,
         reason: Option<&'static str>,
@@ -64,57 +66,67 @@ pub enum RoundEvent {
     },
 }
 
-/// What the runner senses before a step.
+/// What the runner senses before a step. The drones are in the round's order:
+/// its foragers, then its followers.
 #[derive(Debug, Clone)]
 pub struct Sensed<'a> {
     /// Seconds since the round began.
     pub t: f64,
     pub directive: Directive,
-    /// Navdata that arrived since the last step.
-    pub forager: Option<&'a Navdata>,
-    pub follower: Option<&'a Navdata>,
-    /// Seconds since each drone (forager, follower) last sent navdata.
-    pub silence: [f64; 2],
-    /// What the recogniser concluded since the last step, if it was watching.
-    pub verdict: Option<Outcome>,
+    /// Navdata that arrived since the last step, per forager...
+    pub foragers: Vec<Option<&'a Navdata>>,
+    /// ...and per follower.
+    pub followers: Vec<Option<&'a Navdata>>,
+    /// Seconds since each drone last sent navdata.
+    pub silence: Vec<f64>,
+    /// What each follower's recogniser concluded since the last step, if it
+    /// was watching.
+    pub verdicts: Vec<Option<Outcome>>,
 }
 
 /// How a round ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Ending {
-    /// Both machines are down; the mission ends in this state if the operator
+    /// Every machine is down; the mission ends in this state if the operator
     /// ended it.
     Landed(Option<RunState>),
     /// Told to land, the drones did not report it within [`LANDING_LIMIT`].
     LandingLimit(RunState),
-    /// Told to land, neither drone has said anything for [`SILENT_LANDING_LIMIT`].
+    /// Told to land, no drone has said anything for [`SILENT_LANDING_LIMIT`].
     Silent(RunState),
 }
 
-/// What the runner must do after a step.
+/// What the runner must do after a step, per drone in the round's order.
 #[derive(Debug, Default)]
 pub struct Step {
-    pub forager: Vec<Command>,
-    pub follower: Vec<Command>,
-    /// Feed the recogniser (the follower watches).
-    pub watch: bool,
-    /// Ask the recogniser for a verdict now.
-    pub ask: bool,
+    pub foragers: Vec<Vec<Command>>,
+    pub followers: Vec<Vec<Command>>,
+    /// Feed each follower's recogniser (it watches).
+    pub watch: Vec<bool>,
+    /// Ask each follower's recogniser for a verdict now.
+    pub ask: Vec<bool>,
     pub events: Vec<RoundEvent>,
     pub end: Option<Ending>,
 }
 
-/// One round in flight.
+/// A follower's machine and its recogniser's course.
+#[derive(Debug)]
+struct Watcher {
+    follower: Follower,
+    next_verdict: f64,
+    /// The last verdict while it watched: what it concluded on (or gave up
+    /// after).
+    verdict: Option<Outcome>,
+}
+
+/// One round in flight: one forager or more dancing, one follower or more
+/// watching, each deciding on its own video.
 #[derive(Debug)]
 pub struct Round {
-    forager: Forager,
-    follower: Follower,
-    /// Seconds between verdicts while the follower watches.
+    foragers: Vec<Forager>,
+    watchers: Vec<Watcher>,
+    /// Seconds between verdicts while a follower watches.
     interval: f64,
-    next_verdict: f64,
-    /// The last verdict while the follower watched: what it concluded on (or
-    /// gave up after).
-    verdict: Option<Outcome>,
     /// When a landing was ordered, round time.
     landing_since: Option<f64>,
     /// The motors were cut: the machines get no more ticks.
@@ -123,44 +135,64 @@ pub struct Round {
 }
 
 impl Round {
-    pub fn new(forager: Forager, follower: Follower, interval: f64) -> Self {
+    pub fn new(foragers: Vec<Forager>, followers: Vec<Follower>, interval: f64) -> Self {
         Self {
-            forager,
-            follower,
+            foragers,
+            watchers: followers
+                .into_iter()
+                .map(|follower| Watcher {
+                    follower,
+                    next_verdict: 0.0,
+                    verdict: None,
+                })
+                .collect(),
             interval,
-            next_verdict: 0.0,
-            verdict: None,
             landing_since: None,
             stopped: false,
             ended: None,
         }
     }
 
-    pub fn forager(&self) -> &Forager {
-        &self.forager
+    pub fn foragers(&self) -> &[Forager] {
+        &self.foragers
     }
 
-    pub fn follower(&self) -> &Follower {
-        &self.follower
+    pub fn followers(&self) -> impl ExactSizeIterator<Item = &Follower> {
+        self.watchers.iter().map(|w| &w.follower)
     }
 
-    pub fn verdict(&self) -> Option<&Outcome> {
-        self.verdict.as_ref()
+    /// Follower `i`'s last verdict while it watched.
+    pub fn verdict(&self, i: usize) -> Option<&Outcome> {
+        self.watchers.get(i)?.verdict.as_ref()
     }
 
-    /// The machines and the last verdict, once the round is over.
-    pub fn into_parts(self) -> (Forager, Follower, Option<Outcome>) {
-        (self.forager, self.follower, self.verdict)
+    /// The machines and each follower's last verdict, once the round is over.
+    pub fn into_parts(self) -> (Vec<Forager>, Vec<(Follower, Option<Outcome>)>) {
+        let watchers = self
+            .watchers
+            .into_iter()
+            .map(|w| (w.follower, w.verdict))
+            .collect();
+        (self.foragers, watchers)
     }
 
     fn landed(&self) -> bool {
-        *self.forager.phase() == Phase::Landed && *self.follower.phase() == FollowerPhase::Landed
+        self.foragers.iter().all(|f| *f.phase() == Phase::Landed)
+            && self
+                .followers()
+                .all(|f| *f.phase() == FollowerPhase::Landed)
     }
 
     /// Advances the round to `sensed.t`.
     pub fn step(&mut self, sensed: Sensed<'_>) -> Step {
         let t = sensed.t;
-        let mut step = Step::default();
+        let mut step = Step {
+            foragers: vec![Vec::new(); self.foragers.len()],
+            followers: vec![Vec::new(); self.watchers.len()],
+            watch: vec![false; self.watchers.len()],
+            ask: vec![false; self.watchers.len()],
+            ..Step::default()
+        };
         // The operator first: a landing or an emergency overrides the plan.
         self.obey(sensed.directive, t, &mut step);
         if let Some(since) = self.landing_since {
@@ -170,9 +202,9 @@ impl Round {
                 return step;
             }
         }
-        // Told to land, and neither drone has said anything for a while: no
-        // point waiting out the limit for news that cannot come (the drivers
-        // keep repeating the landing should a link come back).
+        // Told to land, and no drone has said anything for a while: no point
+        // waiting out the limit for news that cannot come (the drivers keep
+        // repeating the landing should a link come back).
         if (self.landing_since.is_some() || self.stopped)
             && sensed.silence.iter().all(|&s| s > SILENT_LANDING_LIMIT)
         {
@@ -180,27 +212,43 @@ impl Round {
             return step;
         }
         if !self.stopped {
-            step.forager.extend(self.forager.tick(t, sensed.forager));
-            if *self.forager.phase() == Phase::Landed && self.forager.aborted().is_some() {
-                step.follower.extend(self.follower.stand_down(t));
+            for ((forager, nav), out) in self
+                .foragers
+                .iter_mut()
+                .zip(&sensed.foragers)
+                .zip(&mut step.foragers)
+            {
+                out.extend(forager.tick(t, *nav));
             }
-            let watching = self.follower.watching();
-            step.watch = watching;
-            if watching && t >= self.next_verdict {
-                self.next_verdict = t + self.interval;
-                step.ask = true;
-            }
-            let verdict = sensed.verdict.filter(|_| watching);
-            step.follower
-                .extend(self.follower.tick(t, sensed.follower, verdict.as_ref()));
-            if let Some(o) = verdict {
-                step.events.push(RoundEvent::Verdict {
-                    pattern: o.pattern,
-                    confidence: o.confidence,
-                    reason: o.reason,
-                    frames: o.frames,
-                });
-                self.verdict = Some(o);
+            // The followers wait for a dance while one may still come: once
+            // every forager is down and one gave up, there is none to see.
+            let no_dance = self.foragers.iter().all(|f| *f.phase() == Phase::Landed)
+                && self.foragers.iter().any(|f| f.aborted().is_some());
+            let mut verdicts = sensed.verdicts;
+            verdicts.resize(self.watchers.len(), None);
+            for (i, (watcher, verdict)) in self.watchers.iter_mut().zip(verdicts).enumerate() {
+                if no_dance {
+                    step.followers[i].extend(watcher.follower.stand_down(t));
+                }
+                let watching = watcher.follower.watching();
+                step.watch[i] = watching;
+                if watching && t >= watcher.next_verdict {
+                    watcher.next_verdict = t + self.interval;
+                    step.ask[i] = true;
+                }
+                let verdict = verdict.filter(|_| watching);
+                let nav = sensed.followers.get(i).copied().flatten();
+                step.followers[i].extend(watcher.follower.tick(t, nav, verdict.as_ref()));
+                if let Some(o) = verdict {
+                    step.events.push(RoundEvent::Verdict {
+                        follower: i,
+                        pattern: o.pattern,
+                        confidence: o.confidence,
+                        reason: o.reason,
+                        frames: o.frames,
+                    });
+                    watcher.verdict = Some(o);
+                }
             }
         }
         if self.landed() {
@@ -211,15 +259,14 @@ impl Round {
 
     /// Acts on `directive` once (and on the round's time limit).
     fn obey(&mut self, directive: Directive, t: f64, step: &mut Step) {
-        let (forager, follower) = match directive {
+        type Order = fn(&mut Forager, f64) -> Vec<Command>;
+        type Told = fn(&mut Follower, f64) -> Vec<Command>;
+        let (forager, follower): (Order, Told) = match directive {
             Directive::Emergency if !self.stopped => {
                 self.stopped = true;
                 self.ended = Some(RunState::Emergency);
                 step.events.push(RoundEvent::Emergency);
-                (
-                    self.forager.emergency_stop(t),
-                    self.follower.emergency_stop(t),
-                )
+                (Forager::emergency_stop, Follower::emergency_stop)
             }
             Directive::Land | Directive::Shutdown if self.landing_since.is_none() => {
                 self.landing_since = Some(t);
@@ -230,17 +277,21 @@ impl Round {
                     "shutdown"
                 };
                 step.events.push(RoundEvent::LandAll { why });
-                (self.forager.land_now(t), self.follower.land_now(t))
+                (Forager::land_now, Follower::land_now)
             }
             _ if t > ROUND_LIMIT && self.landing_since.is_none() => {
                 self.landing_since = Some(t);
                 step.events.push(RoundEvent::RoundTimeout);
-                (self.forager.land_now(t), self.follower.land_now(t))
+                (Forager::land_now, Follower::land_now)
             }
             _ => return,
         };
-        step.forager.extend(forager);
-        step.follower.extend(follower);
+        for (f, out) in self.foragers.iter_mut().zip(&mut step.foragers) {
+            out.extend(forager(f, t));
+        }
+        for (w, out) in self.watchers.iter_mut().zip(&mut step.followers) {
+            out.extend(follower(&mut w.follower, t));
+        }
     }
 }
 

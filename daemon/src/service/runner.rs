@@ -1,9 +1,10 @@
-//! One mission run: the I/O shell around the sans-IO forager and follower. Every
-//! 10 ms both machines are ticked with the newest navdata and their commands go to
-//! the driver; the follower's decoded video feeds the recogniser while it watches;
-//! and every phase change, navdata packet, round and recording goes to the report
-//! as it happens. No radio message passes between the drones: the daemon never
-//! tells the follower what the forager flies.
+//! One mission run: the I/O shell around the sans-IO foragers and followers.
+//! Every 10 ms each machine is ticked with its drone's newest navdata and its
+//! commands go to the driver; each follower's decoded video feeds its own
+//! recogniser while it watches; and every phase change, navdata packet, round and
+//! recording goes to the report as it happens. No radio message passes between
+//! the drones: the daemon never tells a follower what a forager flies, and in a
+//! relay the next hop dances what the last follower *read*.
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -24,16 +25,16 @@ use tokio_util::task::AbortOnDropHandle;
 use vision::stabilise::Attitude;
 use vision::{Outcome, Pattern, Recognizer};
 
-use crate::config::{Config, DanceConfig, MissionConfig, RoundConfig, VisionConfig};
+use crate::config::{Config, Crew, DanceConfig, MissionConfig, RoundConfig, VisionConfig};
 use crate::service::fleet::link_name;
 use crate::service::live::Live;
 use crate::service::report::{
-    ReportWriter, RoundReport, RunState, Summary, WaggleReport, utc_now, write_atomically,
-    write_debug_images,
+    Choice, Consensus, Hop, ReportWriter, RivalReport, RoundReport, RunState, Summary,
+    WaggleReport, WatcherReport, utc_now, write_atomically, write_debug_images,
 };
 use crate::service::sight::Sight;
 
-use super::campaign::{Campaign, Next, RoundEnd};
+use super::campaign::{Campaign, Next, RoundEnd, Spot};
 pub use super::round::Directive;
 use super::round::{Ending, LANDING_LIMIT, Round, SILENT_LANDING_LIMIT, Sensed};
 
@@ -42,9 +43,6 @@ use super::round::{Ending, LANDING_LIMIT, Round, SILENT_LANDING_LIMIT, Sensed};
 #[derive(Debug, Serialize)]
 #[serde(tag = "event", rename_all = "snake_case")]
 enum RunEvent<'a> {
-    MissionFailed {
-        why: String,
-    },
     MissionEnd {
         state: RunState,
     },
@@ -77,6 +75,7 @@ enum RunEvent<'a> {
         link: &'static str,
     },
     Recognized {
+        drone: &'a str,
         pattern: Pattern,
         confidence: f64,
         message: Option<&'a str>,
@@ -109,13 +108,36 @@ pub struct MissionSpec {
     /// The shortest dance of the mission, seconds: agreed beforehand like the
     /// vocabulary, so the follower may know it without a radio.
     pub shortest_dance: f64,
+    /// Who flies, in which part, and where each stands on the map.
+    pub crew: Crew,
+    pub spots: Vec<Spot>,
     /// Where the dashboard's live view is published.
     pub live: Live,
 }
 
 impl MissionSpec {
-    pub fn new(config: &Config, name: &str, mission: &MissionConfig) -> Self {
-        Self {
+    /// The mission `name` of `config`, its crew resolved (as validated when the
+    /// config was loaded).
+    pub fn new(config: &Config, name: &str, mission: &MissionConfig) -> anyhow::Result<Self> {
+        let crew = config
+            .crew(mission)
+            .map_err(|(_, why)| anyhow::anyhow!("mission {name:?}: {why}"))?;
+        let spots = crew
+            .names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| {
+                let drone = config.drones.iter().find(|d| &d.name == n);
+                match drone.and_then(|d| d.at) {
+                    Some(at) => Spot::new(at, drone.and_then(|d| d.heading).unwrap_or(0.0)),
+                    // The paper's pair: the forager `standoff` ahead, facing
+                    // the follower.
+                    None if i < crew.foragers => Spot::new([config.dance.standoff, 0.0], 180.0),
+                    None => Spot::new([0.0, 0.0], 0.0),
+                }
+            })
+            .collect();
+        Ok(Self {
             name: name.to_owned(),
             rounds: mission.rounds.clone(),
             vocabulary: mission.vocabulary(),
@@ -126,10 +148,22 @@ impl MissionSpec {
             shortest_dance: mission
                 .rounds
                 .iter()
+                .flat_map(RoundConfig::dances)
                 .filter_map(|r| plan_for(&config.dance, r, [0.0; 2]))
                 .map(|plan| plan.trajectory().duration())
                 .fold(f64::INFINITY, f64::min),
+            crew,
+            spots,
             live: Live::default(),
+        })
+    }
+
+    /// Hops per configured round: a relay flies its chain's, others one.
+    fn hops(&self) -> usize {
+        if self.crew.relay {
+            self.crew.names.len() - 1
+        } else {
+            1
         }
     }
 }
@@ -138,8 +172,17 @@ impl MissionSpec {
 fn plan_for(dance: &DanceConfig, round: &RoundConfig, centre: [f64; 2]) -> Option<FlightPlan> {
     match round.place() {
         Some(place) => Some(dance.waggle_plan(&place, centre)),
-        None => dance.plan(round.pattern, centre),
+        None => dance.plan_laps(round.pattern, centre, round.laps.unwrap_or(1)),
     }
+}
+
+/// Who dances and who watches in one round, by crew index, and what each
+/// forager dances.
+#[derive(Debug, Clone)]
+struct Cast {
+    foragers: Vec<(usize, RoundConfig)>,
+    followers: Vec<usize>,
+    hop: Option<Hop>,
 }
 
 /// A run as the status API shows it.
@@ -165,23 +208,29 @@ const FALL_LIMIT: Duration = Duration::from_secs(5);
 /// hold the mission.
 const RECORDING_LIMIT: Duration = Duration::from_secs(20);
 
-/// Flies the whole mission and returns its summary (also in the report directory).
-/// Progress is published on `progress` as it happens.
+/// Flies the whole mission with `crew` (the members in `spec.crew`'s order) and
+/// returns its summary (also in the report directory). Progress is published on
+/// `progress` as it happens.
 pub async fn run(
     spec: MissionSpec,
-    forager: Member,
-    follower: Member,
+    crew: Vec<Member>,
     mut directives: watch::Receiver<Directive>,
     progress: watch::Sender<Option<MissionStatus>>,
 ) -> anyhow::Result<Summary> {
+    anyhow::ensure!(
+        crew.len() == spec.crew.names.len(),
+        "the mission needs {} drones, {} were given",
+        spec.crew.names.len(),
+        crew.len()
+    );
     let summary = Summary {
         mission: spec.name.clone(),
         state: RunState::Running,
         started: utc_now(),
         finished: None,
-        forager: forager.name.clone(),
-        follower: follower.name.clone(),
-        rounds_planned: spec.rounds.len(),
+        forager: spec.crew.forager_names(),
+        follower: spec.crew.follower_names(),
+        rounds_planned: spec.rounds.len() * spec.hops(),
         rounds: Vec::new(),
         dir: PathBuf::new(),
         report_errors: 0,
@@ -190,38 +239,16 @@ pub async fn run(
     let mut report = ReportWriter::create(&spec.reports, summary)?;
     report.publish_to(spec.live.clone());
     tracing::info!(mission = %spec.name, report = %report.dir().display(), "mission started");
-    let video =
-        match VideoClient::connect(follower.drone.addr().video_addr(), VideoOptions::default()) {
-            Ok(video) => video,
-            Err(e) => {
-                tracing::error!("no video decoder for {}: {e}", follower.name);
-                let t = started.elapsed().as_secs_f64();
-                report.event(t, &RunEvent::MissionFailed { why: e.to_string() });
-                report.finish(RunState::Failed);
-                progress.send_replace(Some(MissionStatus {
-                    summary: report.summary().clone(),
-                    round: 0,
-                    current: None,
-                }));
-                return Ok(report.summary().clone());
-            }
-        };
-    let campaign = Campaign::new(spec.rounds.len(), spec.dance.standoff);
-    // The follower's eye on the dashboard, for as long as the mission runs.
-    let _eye = AbortOnDropHandle::new(tokio::spawn({
-        let (live, frames) = (spec.live.clone(), video.subscribe());
-        async move { live.show(frames).await }
-    }));
+    let campaign = Campaign::new(spec.rounds.len() * spec.hops(), spec.spots.clone());
     let mut run = Run {
+        links: vec![None; crew.len()],
         spec,
-        forager,
-        follower,
+        crew,
         report,
         started,
-        video,
         progress,
         campaign,
-        links: [None; 2],
+        relayed: None,
     };
     run.publish(0, None);
     let state = loop {
@@ -229,8 +256,11 @@ pub async fn run(
             Next::Round(index) => index,
             Next::End(state) => break state,
         };
-        let round = run.spec.rounds[index].clone();
-        let report = run.round(index + 1, &round, &mut directives).await;
+        let report = match run.cast(index) {
+            Ok(cast) => run.round(index + 1, cast, &mut directives).await,
+            Err(lost) => run.relay_broken(index + 1, lost),
+        };
+        run.relayed = report.recognized.filter(|p| *p != Pattern::None);
         run.report.finish_round(report);
         run.publish(index + 1, None);
     };
@@ -243,23 +273,39 @@ pub async fn run(
 
 struct Run {
     spec: MissionSpec,
-    forager: Member,
-    follower: Member,
+    crew: Vec<Member>,
     report: ReportWriter,
     /// The run's clock: the report's times and the rounds' are seconds since.
     started: Instant,
-    video: VideoClient,
     progress: watch::Sender<Option<MissionStatus>>,
     /// Which round is next, when the mission ends, where the drones stand.
     campaign: Campaign,
-    /// The forager's and the follower's link as last noted.
-    links: [Option<LinkState>; 2],
+    /// Each member's link as last noted.
+    links: Vec<Option<LinkState>>,
+    /// What the last round's follower read: a relay's next hop dances it.
+    relayed: Option<Pattern>,
 }
 
-/// One round's sans-IO machine and the follower's recogniser.
-struct Crew {
+/// One round's sans-IO machine and each follower's eye on the forager.
+struct Flight {
+    cast: Cast,
     round: Round,
+    eyes: Vec<Eye>,
+}
+
+/// A follower's video (for the round only: a drone streams, and the ground
+/// decodes, only while it watches), its recogniser and, for the first, the
+/// dashboard's view of its camera.
+struct Eye {
+    video: VideoClient,
     sight: Sight,
+    _shown: Option<AbortOnDropHandle<()>>,
+}
+
+/// A relay hop that cannot be flown: the follower before read nothing, so
+/// there is nothing to dance.
+struct Lost {
+    hop: Hop,
 }
 
 /// How long since `drone` last sent navdata (forever if it never did).
@@ -405,34 +451,108 @@ impl Run {
         }));
     }
 
+    /// Who flies the campaign's round `index` (from 0), and what they dance.
+    fn cast(&self, index: usize) -> Result<Cast, Lost> {
+        let hops = self.spec.hops();
+        let configured = &self.spec.rounds[index / hops];
+        if !self.spec.crew.relay {
+            let split = self.spec.crew.foragers;
+            return Ok(Cast {
+                foragers: configured.dances().cloned().enumerate().collect(),
+                followers: (split..self.crew.len()).collect(),
+                hop: None,
+            });
+        }
+        let k = index % hops;
+        let hop = Hop {
+            hop: k + 1,
+            hops,
+            from: self.crew[k].name.clone(),
+            to: self.crew[k + 1].name.clone(),
+        };
+        // The first hop dances the mission's message; every later one what the
+        // dancer itself read, right or wrong.
+        let dance = if k == 0 {
+            configured.clone()
+        } else {
+            let Some(read) = self.relayed else {
+                return Err(Lost { hop });
+            };
+            RoundConfig::shape(read, self.spec.vocabulary.message(read).unwrap_or(""))
+        };
+        Ok(Cast {
+            foragers: vec![(k, dance)],
+            followers: vec![k + 1],
+            hop: Some(hop),
+        })
+    }
+
+    /// The report of a relay hop not flown.
+    fn relay_broken(&mut self, index: usize, lost: Lost) -> RoundReport {
+        let why = format!(
+            "{} read no message in the hop before: nothing to dance for {}",
+            lost.hop.from, lost.hop.to
+        );
+        tracing::warn!("round {index}: {why}");
+        self.report
+            .event(self.t(), &RunEvent::RoundFailed { why: &why });
+        self.campaign.round_over(RoundEnd {
+            landed: Vec::new(),
+            ended: None,
+        });
+        let mut live = RoundReport::new(index, Pattern::None, "", self.report.dir().to_owned());
+        live.forager_phase = "Landed".into();
+        live.follower_phase = "Landed".into();
+        live.hop = Some(lost.hop);
+        live
+    }
+
     /// One round: checks, fresh machines, the flight, and its report.
     async fn round(
         &mut self,
         index: usize,
-        round: &RoundConfig,
+        cast: Cast,
         directives: &mut watch::Receiver<Directive>,
     ) -> RoundReport {
-        let dir = match self.report.round_dir(index, round.pattern) {
+        let dance = cast.foragers[0].1.clone();
+        let dir = match self.report.round_dir(index, dance.pattern) {
             Ok(dir) => dir,
             Err(e) => {
                 tracing::error!("round {index}: no folder for its report: {e}");
                 self.report
                     .dir()
-                    .join(format!("round-{index}-{}", round.pattern))
+                    .join(format!("round-{index}-{}", dance.pattern))
             }
         };
-        let mut live = RoundReport::new(index, round.pattern, &round.message(), dir.clone());
-        live.waggle = round.place().as_ref().map(WaggleReport::sent);
+        let mut live = RoundReport::new(index, dance.pattern, &dance.message(), dir.clone());
+        live.waggle = dance.place().as_ref().map(WaggleReport::sent);
+        live.hop = cast.hop.clone();
+        if let Some((i, rival)) = cast.foragers.get(1) {
+            live.rival = Some(RivalReport {
+                forager: self.crew[*i].name.clone(),
+                sent: rival.pattern,
+                message_sent: rival.message(),
+                phase: "Start".into(),
+                abort: None,
+            });
+        }
+        if cast.followers.len() > 1 {
+            live.followers = cast
+                .followers
+                .iter()
+                .map(|&i| WatcherReport::new(&self.crew[i].name))
+                .collect();
+        }
         self.report.event(
             self.t(),
             &RunEvent::RoundStart {
                 round: index,
-                pattern: round.pattern,
-                message: &round.message(),
+                pattern: dance.pattern,
+                message: &dance.message(),
             },
         );
-        let mut crew = match self.prepare(round).await {
-            Ok(crew) => crew,
+        let mut flight = match self.prepare(cast).await {
+            Ok(flight) => flight,
             Err(why) => {
                 tracing::error!("round {index} cannot start: {why}");
                 self.report
@@ -443,45 +563,93 @@ impl Run {
                 return live;
             }
         };
-        let not_recording = self.start_recording(index, &dir).await;
+        let recordings: Vec<PathBuf> = (0..flight.cast.followers.len())
+            .map(|k| match k {
+                0 => dir.join("follower.mp4"),
+                _ => dir.join(format!(
+                    "follower-{}.mp4",
+                    self.crew[flight.cast.followers[k]].name
+                )),
+            })
+            .collect();
+        let not_recording = self.start_recording(index, &flight, &recordings).await;
         let start = self.t();
         let ended = self
-            .fly(index, &mut crew, &mut live, directives, start)
+            .fly(index, &mut flight, &mut live, directives, start)
             .await;
         // The machines believe what they commanded; say so where no navdata
         // backs it (status shows the link lost, the report must not say Landed).
-        for (member, phase) in [
-            (&self.forager, &mut live.forager_phase),
-            (&self.follower, &mut live.follower_phase),
-        ] {
+        let members: Vec<usize> = flight
+            .cast
+            .foragers
+            .iter()
+            .map(|(i, _)| *i)
+            .chain(flight.cast.followers.iter().copied())
+            .collect();
+        for (k, &i) in members.iter().enumerate() {
             // Silent for a second, not a momentary flap of the link state.
-            if silent_for(&member.drone) > Duration::from_secs(1) {
+            if silent_for(&self.crew[i].drone) > Duration::from_secs(1) {
+                let name = self.crew[i].name.clone();
+                let (phase, _) = slots(&mut live, k, flight.cast.foragers.len());
                 *phase = format!("unknown (link lost; commanded {phase})");
-                tracing::error!(drone = %member.name, "round {index} ends with its link lost: {phase}");
+                tracing::error!(drone = %name, "round {index} ends with its link lost: {phase}");
+                let phase = phase.clone();
                 self.report.event(
                     self.t(),
                     &RunEvent::Unconfirmed {
-                        drone: &member.name,
-                        phase,
+                        drone: &name,
+                        phase: &phase,
                     },
                 );
             }
         }
-        let recorded = self.stop_recording(index).await;
-        let Crew { round, sight } = crew;
-        let (forager, follower, verdict) = round.into_parts();
-        live.frames_skipped = Some(sight.dropped());
-        keep_verdict(index, &dir, verdict.as_ref(), sight).await;
-        match recorded {
-            Ok((frames, mp4)) => {
+        let recorded = self.stop_recording(index, &flight).await;
+        let Flight { cast, round, eyes } = flight;
+        let (foragers, watchers) = round.into_parts();
+        for (k, ((eye, (_, verdict)), &member)) in eyes
+            .into_iter()
+            .zip(&watchers)
+            .zip(&cast.followers)
+            .enumerate()
+        {
+            let skipped = eye.sight.dropped();
+            if k == 0 {
+                live.frames_skipped = Some(skipped);
+            }
+            if let Some(w) = live.followers.get_mut(k) {
+                w.frames_skipped = Some(skipped);
+            }
+            // The first follower's images in the round's folder, the others' in
+            // one of their own.
+            let images = match k {
+                0 => dir.clone(),
+                _ => dir.join(&self.crew[member].name),
+            };
+            keep_verdict(index, &images, verdict.as_ref(), eye.sight).await;
+        }
+        for (w, r) in live.followers.iter_mut().zip(&recorded) {
+            w.frames_recorded = r.as_ref().ok().map(|(frames, _)| *frames);
+        }
+        match recorded.into_iter().next() {
+            Some(Ok((frames, mp4))) => {
                 live.frames_recorded = Some(frames);
                 live.recording = Some(mp4);
             }
-            Err(why) => live.recording_error = Some(not_recording.unwrap_or(why)),
+            Some(Err(why)) => {
+                live.recording_error = Some(not_recording.unwrap_or(why));
+            }
+            None => {}
         }
         live.seconds = self.t() - start;
-        live.forager_abort = abort_name(forager.aborted());
-        live.follower_abort = abort_name(follower.aborted());
+        live.forager_abort = abort_name(foragers[0].aborted());
+        live.follower_abort = abort_name(watchers[0].0.aborted());
+        if let Some(r) = live.rival.as_mut() {
+            r.abort = abort_name(foragers.get(1).and_then(Forager::aborted));
+        }
+        for (w, (follower, _)) in live.followers.iter_mut().zip(&watchers) {
+            w.abort = abort_name(follower.aborted());
+        }
+        let (forager, follower) = (cast.foragers[0].0, cast.followers[0]);
         if let Some(w) = live
             .waggle
             .as_mut()
@@ -491,15 +659,27 @@ impl Run {
                 bearing_deg: w.true_bearing_deg,
                 distance_m: w.true_distance_m,
             };
-            let place = sent.target(self.campaign.dance_from_follower(), 0.0);
-            let at = follower.position();
+            let place = sent.target(self.campaign.dance_seen_by(forager, follower), 0.0);
+            let at = watchers[0].0.position();
             w.arrival_error_m = Some((at[0] - place[0]).hypot(at[1] - place[1]));
         }
-        self.campaign.round_over(RoundEnd {
-            landed_at: [forager.position(), follower.position()].map(|p| [p[0], p[1]]),
-            aborts: [forager.aborted(), follower.aborted()],
-            ended,
-        });
+        if cast.foragers.len() > 1 {
+            live.choice = Some(choice(&live, &cast, &self.crew, watchers[0].1.as_ref()));
+        }
+        let landed = cast
+            .foragers
+            .iter()
+            .zip(&foragers)
+            .map(|((i, _), f)| (*i, f.position(), f.aborted()))
+            .chain(
+                cast.followers
+                    .iter()
+                    .zip(&watchers)
+                    .map(|(i, (f, _))| (*i, f.position(), f.aborted())),
+            )
+            .map(|(i, p, abort)| (i, [p[0], p[1]], abort))
+            .collect();
+        self.campaign.round_over(RoundEnd { landed, ended });
         self.report.event(
             self.t(),
             &RunEvent::RoundEnd {
@@ -513,99 +693,150 @@ impl Run {
         live
     }
 
-    /// Both drones ready, and the round's machines: the forager's plan shifted to
-    /// where it now stands, the follower's stand-off likewise.
-    async fn prepare(&self, round: &RoundConfig) -> Result<Crew, String> {
-        for member in [&self.forager, &self.follower] {
+    /// Every drone of `cast` ready, and the round's machines: each forager's
+    /// plan shifted to where it now stands, each follower's stand-off likewise,
+    /// and each follower's recogniser.
+    async fn prepare(&self, cast: Cast) -> Result<Flight, String> {
+        let members = cast
+            .foragers
+            .iter()
+            .map(|(i, _)| *i)
+            .chain(cast.followers.iter().copied());
+        for i in members {
+            let member = &self.crew[i];
             ready_to_fly(member)
                 .await
                 .map_err(|why| format!("{}: {why}", member.name))?;
         }
-        let centre = self.campaign.forager_centre();
-        let plan = plan_for(&self.spec.dance, round, centre)
-            .ok_or_else(|| format!("{} cannot be danced", round.pattern))?;
-        let forager = Forager::new(ForagerConfig {
-            safety: self.spec.safety,
-            ..ForagerConfig::new(plan)
-        })
-        .map_err(|e| e.to_string())?;
+        let mut foragers = Vec::new();
+        for (i, dance) in &cast.foragers {
+            let plan = plan_for(&self.spec.dance, dance, self.campaign.first_spot(*i))
+                .ok_or_else(|| format!("{} cannot be danced", dance.pattern))?;
+            foragers.push(
+                Forager::new(ForagerConfig {
+                    safety: self.spec.safety,
+                    ..ForagerConfig::new(plan)
+                })
+                .map_err(|e| e.to_string())?,
+            );
+        }
         let vision = self.spec.vision;
-        let follower = Follower::new(FollowerConfig {
-            standoff: {
-                let [x, y] = self.campaign.follower_spot();
-                [x, y, self.spec.dance.follower_altitude]
-            },
-            safety: self.spec.safety,
-            vocabulary: self.spec.vocabulary.clone(),
-            watch_timeout: vision.watch_timeout,
-            min_confidence: vision.min_confidence,
-            confirmations: vision.confirmations,
-            // No dance of the mission can have been seen whole before the
-            // shortest one could end. The paper's classifier names a shape for
-            // any silhouette; the robust one closed a loop out of the forager's
-            // wobbly approach 6 s into a watch (CI, under load), before its
-            // dance began.
-            min_watch: self.spec.shortest_dance,
-            // Told a place, it flies there: the dance is `standoff` ahead of
-            // where it first took off.
-            recruitment: round.place().map(|_| Recruitment {
-                dance_at: self.campaign.dance_from_follower(),
-                ..Recruitment::ahead(self.spec.dance.standoff)
-            }),
-            ..FollowerConfig::default()
-        });
-        let drone = self.follower.drone.clone();
-        let recognizer = Recognizer::expecting(vision.method, vision.expect_at);
-        let waggles = self
-            .spec
-            .rounds
-            .iter()
-            .any(|r| r.pattern == Pattern::Waggle);
-        let sight = Sight::feeding(
-            if waggles {
-                recognizer
+        let (first_forager, first_dance) = &cast.foragers[0];
+        let mut followers = Vec::new();
+        let mut eyes = Vec::new();
+        for (k, &i) in cast.followers.iter().enumerate() {
+            followers.push(Follower::new(FollowerConfig {
+                standoff: {
+                    let [x, y] = self.campaign.first_spot(i);
+                    [x, y, self.spec.dance.follower_altitude]
+                },
+                safety: self.spec.safety,
+                vocabulary: self.spec.vocabulary.clone(),
+                watch_timeout: vision.watch_timeout,
+                min_confidence: vision.min_confidence,
+                confirmations: vision.confirmations,
+                // No dance of the mission can have been seen whole before the
+                // shortest one could end. The paper's classifier names a shape
+                // for any silhouette; the robust one closed a loop out of the
+                // forager's wobbly approach 6 s into a watch (CI, under load),
+                // before its dance began.
+                min_watch: self.spec.shortest_dance,
+                // Told a place, it flies there: the dance is `standoff` ahead of
+                // where it first took off.
+                recruitment: first_dance.place().map(|_| Recruitment {
+                    dance_at: self.campaign.dance_seen_by(*first_forager, i),
+                    ..Recruitment::ahead(self.spec.dance.standoff)
+                }),
+                ..FollowerConfig::default()
+            }));
+            let video = VideoClient::connect(
+                self.crew[i].drone.addr().video_addr(),
+                VideoOptions::default(),
+            )
+            .map_err(|e| format!("no video decoder for {}: {e}", self.crew[i].name))?;
+            let drone = self.crew[i].drone.clone();
+            let recognizer = Recognizer::expecting(vision.method, vision.expect_at);
+            let waggles = self
+                .spec
+                .rounds
+                .iter()
+                .any(|r| r.pattern == Pattern::Waggle);
+            // The dashboard shows the first follower's eye.
+            let live = if k == 0 {
+                self.spec.live.clone()
             } else {
-                recognizer.without_waggles()
-            },
-            self.video.subscribe(),
-            move || camera_attitude(&drone),
-            self.spec.live.clone(),
-        )
-        .map_err(|e| format!("no thread for the recogniser: {e}"))?;
-        Ok(Crew {
-            round: Round::new(forager, follower, vision.interval),
-            sight,
+                Live::default()
+            };
+            let sight = Sight::feeding(
+                if waggles {
+                    recognizer
+                } else {
+                    recognizer.without_waggles()
+                },
+                video.subscribe(),
+                move || camera_attitude(&drone),
+                live.clone(),
+            )
+            .map_err(|e| format!("no thread for the recogniser: {e}"))?;
+            let shown = (k == 0).then(|| {
+                let frames = video.subscribe();
+                AbortOnDropHandle::new(tokio::spawn(async move { live.show(frames).await }))
+            });
+            eyes.push(Eye {
+                video,
+                sight,
+                _shown: shown,
+            });
+        }
+        Ok(Flight {
+            cast,
+            round: Round::new(foragers, followers, vision.interval),
+            eyes,
         })
     }
 
-    /// Steps the round every 10 ms until both drones have landed, feeding the
-    /// follower's verdicts in and carrying out what each step says; returns how
+    /// Steps the round every 10 ms until every drone has landed, feeding the
+    /// followers' verdicts in and carrying out what each step says; returns how
     /// the mission must end, if the operator (or a limit) ended it.
     async fn fly(
         &mut self,
         index: usize,
-        crew: &mut Crew,
+        flight: &mut Flight,
         live: &mut RoundReport,
         directives: &mut watch::Receiver<Directive>,
         start: f64,
     ) -> Option<RunState> {
-        let (mut last_f, mut last_w) = (0, 0);
-        let mut watching = false;
+        let foragers: Vec<usize> = flight.cast.foragers.iter().map(|(i, _)| *i).collect();
+        let followers = flight.cast.followers.clone();
+        let members: Vec<usize> = foragers.iter().chain(&followers).copied().collect();
+        let mut last = vec![0; members.len()];
+        let mut watching = vec![false; followers.len()];
         let mut tick = tokio::time::interval(TICK);
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         loop {
             tick.tick().await;
-            let nav_f = fresh(&self.forager.drone, &mut last_f);
-            let nav_w = fresh(&self.follower.drone, &mut last_w);
+            let navs: Vec<Option<Navdata>> = members
+                .iter()
+                .zip(&mut last)
+                .map(|(&i, last)| fresh(&self.crew[i].drone, last))
+                .collect();
             let now = self.t();
-            let step = crew.round.step(Sensed {
+            let (nav_f, nav_w) = navs.split_at(foragers.len());
+            let step = flight.round.step(Sensed {
                 t: now - start,
                 directive: *directives.borrow_and_update(),
-                forager: nav_f.as_ref(),
-                follower: nav_w.as_ref(),
-                silence: [&self.forager, &self.follower]
-                    .map(|m| silent_for(&m.drone).as_secs_f64()),
-                verdict: watching.then(|| crew.sight.take()).flatten(),
+                foragers: nav_f.iter().map(Option::as_ref).collect(),
+                followers: nav_w.iter().map(Option::as_ref).collect(),
+                silence: members
+                    .iter()
+                    .map(|&i| silent_for(&self.crew[i].drone).as_secs_f64())
+                    .collect(),
+                verdicts: flight
+                    .eyes
+                    .iter_mut()
+                    .zip(&watching)
+                    .map(|(eye, on)| on.then(|| eye.sight.take()).flatten())
+                    .collect(),
             });
             for event in &step.events {
                 self.report.event(now, event);
@@ -617,173 +848,322 @@ impl Run {
                 }
                 Some(Ending::Silent(state)) => {
                     tracing::error!(
-                        "neither drone has sent navdata for {SILENT_LANDING_LIMIT} s: the round ends unconfirmed"
+                        "no drone has sent navdata for {SILENT_LANDING_LIMIT} s: the round ends unconfirmed"
                     );
                     return Some(state);
                 }
                 _ => {}
             }
-            watching = step.watch;
-            crew.sight.watch(step.watch);
-            if step.ask {
-                crew.sight.ask();
+            for (k, eye) in flight.eyes.iter_mut().enumerate() {
+                watching[k] = step.watch[k];
+                eye.sight.watch(step.watch[k]);
+                if step.ask[k] {
+                    eye.sight.ask();
+                }
             }
-            apply(&self.forager.drone, step.forager).await;
-            apply(&self.follower.drone, step.follower).await;
-            self.spec.live.set_estimated(vec![
-                (
-                    self.forager.name.clone(),
-                    self.campaign
-                        .forager_on_map(crew.round.forager().position()),
-                ),
-                (
-                    self.follower.name.clone(),
-                    self.campaign
-                        .follower_on_map(crew.round.follower().position()),
-                ),
-            ]);
-            self.note(
-                now,
-                live,
-                index,
-                crew.round.forager(),
-                crew.round.follower(),
-                [nav_f.as_ref(), nav_w.as_ref()],
+            for (&i, commands) in members
+                .iter()
+                .zip(step.foragers.into_iter().chain(step.followers))
+            {
+                apply(&self.crew[i].drone, commands).await;
+            }
+            let positions = flight
+                .round
+                .foragers()
+                .iter()
+                .map(Forager::position)
+                .chain(flight.round.followers().map(Follower::position));
+            self.spec.live.set_estimated(
+                members
+                    .iter()
+                    .zip(positions)
+                    .map(|(&i, at)| (self.crew[i].name.clone(), self.campaign.on_map(i, at)))
+                    .collect(),
             );
+            self.note(now, live, index, flight, &navs);
             if let Some(Ending::Landed(state)) = step.end {
                 return state;
             }
         }
     }
 
-    /// Why the round is not recorded, if it is not.
-    async fn start_recording(&self, index: usize, dir: &Path) -> Option<String> {
-        let mp4 = dir.join("follower.mp4");
-        let why = match tokio::time::timeout(RECORDING_LIMIT, self.video.start_recording(mp4)).await
+    /// Starts each follower's recording; why the first is not recorded, if it
+    /// is not.
+    async fn start_recording(
+        &self,
+        index: usize,
+        flight: &Flight,
+        mp4s: &[PathBuf],
+    ) -> Option<String> {
+        let mut first = None;
+        for (k, ((eye, &i), mp4)) in flight
+            .eyes
+            .iter()
+            .zip(&flight.cast.followers)
+            .zip(mp4s)
+            .enumerate()
         {
-            Ok(Ok(())) => return None,
-            Ok(Err(e)) => e.to_string(),
-            Err(_) => "the video link is stuck".to_owned(),
-        };
-        tracing::warn!("round {index} is not recorded: {why}");
-        Some(why)
+            let why =
+                match tokio::time::timeout(RECORDING_LIMIT, eye.video.start_recording(mp4.clone()))
+                    .await
+                {
+                    Ok(Ok(())) => continue,
+                    Ok(Err(e)) => e.to_string(),
+                    Err(_) => "the video link is stuck".to_owned(),
+                };
+            tracing::warn!(
+                "round {index}: {} is not recorded: {why}",
+                self.crew[i].name
+            );
+            if k == 0 {
+                first = Some(why);
+            }
+        }
+        first
     }
 
-    /// Frames recorded and the MP4 if the recording finished, or why not.
-    async fn stop_recording(&self, index: usize) -> Result<(u64, PathBuf), String> {
-        let why = match tokio::time::timeout(RECORDING_LIMIT, self.video.stop_recording()).await {
-            Ok(Ok(r)) => return Ok((r.frames, r.mp4)),
-            Ok(Err(e)) => e.to_string(),
-            Err(_) => "the recording did not finish; its raw stream is kept".to_owned(),
-        };
-        tracing::warn!("round {index}: no recording: {why}");
-        Err(why)
+    /// Each follower's frames recorded and MP4 if its recording finished, or why
+    /// not.
+    async fn stop_recording(
+        &self,
+        index: usize,
+        flight: &Flight,
+    ) -> Vec<Result<(u64, PathBuf), String>> {
+        let mut recorded = Vec::new();
+        for (eye, &i) in flight.eyes.iter().zip(&flight.cast.followers) {
+            let why = match tokio::time::timeout(RECORDING_LIMIT, eye.video.stop_recording()).await
+            {
+                Ok(Ok(r)) => {
+                    recorded.push(Ok((r.frames, r.mp4)));
+                    continue;
+                }
+                Ok(Err(e)) => e.to_string(),
+                Err(_) => "the recording did not finish; its raw stream is kept".to_owned(),
+            };
+            tracing::warn!(
+                "round {index}: no recording of {}: {why}",
+                self.crew[i].name
+            );
+            recorded.push(Err(why));
+        }
+        recorded
     }
 
     /// Logs what changed this tick (at `t`, the run's seconds): telemetry rows,
-    /// phase changes, the verdict.
+    /// phase changes, the verdicts.
     fn note(
         &mut self,
         t: f64,
         live: &mut RoundReport,
         index: usize,
-        forager: &Forager,
-        follower: &Follower,
-        [nav_f, nav_w]: [Option<&Navdata>; 2],
+        flight: &Flight,
+        navs: &[Option<Navdata>],
     ) {
-        let phase_f = phase_name(forager.phase());
-        let phase_w = format!("{:?}", follower.phase());
-        if let Some(nav) = nav_f {
-            self.report
-                .telemetry(t, index, &self.forager.name, &phase_f, nav);
-        }
-        if let Some(nav) = nav_w {
-            self.report
-                .telemetry(t, index, &self.follower.name, &phase_w, nav);
-        }
+        let round = &flight.round;
+        // Each drone of the round: its crew index, phase and why it gave up.
+        let drones: Vec<(usize, String, Option<Abort>)> = flight
+            .cast
+            .foragers
+            .iter()
+            .zip(round.foragers())
+            .map(|((i, _), f)| (*i, phase_name(f.phase()), f.aborted()))
+            .chain(
+                flight
+                    .cast
+                    .followers
+                    .iter()
+                    .zip(round.followers())
+                    .map(|(i, f)| (*i, format!("{:?}", f.phase()), f.aborted())),
+            )
+            .collect();
         let mut changed = false;
-        if live.forager_phase != phase_f {
-            self.report.event(
-                t,
-                &RunEvent::Phase {
-                    drone: &self.forager.name,
-                    phase: &phase_f,
-                },
-            );
-            live.forager_phase = phase_f;
-            changed = true;
-        }
-        if live.follower_phase != phase_w {
-            self.report.event(
-                t,
-                &RunEvent::Phase {
-                    drone: &self.follower.name,
-                    phase: &phase_w,
-                },
-            );
-            live.follower_phase = phase_w;
-            changed = true;
-        }
-        // Every intervention and every link change, as it happens.
-        for (member, abort, noted) in [
-            (&self.forager, forager.aborted(), &mut live.forager_abort),
-            (&self.follower, follower.aborted(), &mut live.follower_abort),
-        ] {
-            if let (None, Some(why)) = (noted.as_ref(), abort_name(abort)) {
-                tracing::warn!(drone = %member.name, "round {index}: {why}");
+        for (k, ((i, phase, abort), nav)) in drones.iter().zip(navs).enumerate() {
+            let name = self.crew[*i].name.clone();
+            if let Some(nav) = nav {
+                self.report.telemetry(t, index, &name, phase, nav);
+            }
+            let foragers = flight.cast.foragers.len();
+            let (noted_phase, noted_abort) = slots(live, k, foragers);
+            let new_phase = noted_phase != phase;
+            if new_phase {
+                noted_phase.clone_from(phase);
+                self.report.event(
+                    t,
+                    &RunEvent::Phase {
+                        drone: &name,
+                        phase,
+                    },
+                );
+                changed = true;
+            }
+            // Every intervention and every link change, as it happens.
+            if let (None, Some(why)) = (noted_abort.as_ref(), abort_name(*abort)) {
+                tracing::warn!(drone = %name, "round {index}: {why}");
                 self.report.event(
                     t,
                     &RunEvent::Abort {
-                        drone: &member.name,
+                        drone: &name,
                         why: &why,
                     },
                 );
-                *noted = Some(why);
+                *noted_abort = Some(why);
                 changed = true;
             }
-        }
-        for (member, last) in [&self.forager, &self.follower]
-            .into_iter()
-            .zip(&mut self.links)
-        {
-            let link = member.drone.telemetry().borrow().link;
+            // The first follower's phase is the round's, and its own entry's.
+            if let (true, Some(w)) = (new_phase && k == foragers, live.followers.first_mut()) {
+                w.phase.clone_from(phase);
+            }
+            let link = self.crew[*i].drone.telemetry().borrow().link;
+            let last = &mut self.links[*i];
             if *last != Some(link) {
                 if last.is_some() {
-                    tracing::warn!(drone = %member.name, "link {}", link_name(link));
+                    tracing::warn!(drone = %name, "link {}", link_name(link));
                 }
+                *last = Some(link);
                 self.report.event(
                     t,
                     &RunEvent::Link {
-                        drone: &member.name,
+                        drone: &name,
                         link: link_name(link),
                     },
                 );
-                *last = Some(link);
             }
         }
-        if let (Some(r), None) = (follower.report(), live.recognized) {
-            live.recognized = Some(r.pattern);
-            live.confidence = Some(r.confidence);
-            live.message = r.message.clone();
-            live.correct = Some(r.pattern == live.sent);
-            if let (Some(w), Some(d)) = (live.waggle.as_mut(), r.waggle.as_ref()) {
-                w.decoded_bearing_deg = Some(d.message.bearing_deg);
-                w.decoded_distance_m = Some(d.message.distance_m);
-                w.runs_seen = Some(d.runs_seen);
+        for (k, follower) in round.followers().enumerate() {
+            let Some(r) = follower.report() else { continue };
+            let name = &self.crew[flight.cast.followers[k]].name;
+            let danced = live.is_sent(r.pattern);
+            let concluded = match live.followers.get_mut(k) {
+                Some(w) if w.recognized.is_none() => {
+                    w.recognized = Some(r.pattern);
+                    w.confidence = Some(r.confidence);
+                    w.message = r.message.clone();
+                    w.correct = Some(danced);
+                    w.seconds_watched = Some(r.watched);
+                    true
+                }
+                Some(_) => false,
+                None if live.recognized.is_none() => {
+                    live.recognized = Some(r.pattern);
+                    live.confidence = Some(r.confidence);
+                    live.message = r.message.clone();
+                    live.correct = Some(danced);
+                    if let (Some(w), Some(d)) = (live.waggle.as_mut(), r.waggle.as_ref()) {
+                        w.decoded_bearing_deg = Some(d.message.bearing_deg);
+                        w.decoded_distance_m = Some(d.message.distance_m);
+                        w.runs_seen = Some(d.runs_seen);
+                    }
+                    live.seconds_watched = Some(r.watched);
+                    true
+                }
+                None => false,
+            };
+            if concluded {
+                tracing::info!(drone = %name, "round {index}: read {} ({:.2})", r.pattern, r.confidence);
+                self.report.event(
+                    t,
+                    &RunEvent::Recognized {
+                        drone: name,
+                        pattern: r.pattern,
+                        confidence: r.confidence,
+                        message: r.message.as_deref(),
+                    },
+                );
+                changed = true;
             }
-            live.seconds_watched = Some(r.watched);
-            self.report.event(
-                t,
-                &RunEvent::Recognized {
-                    pattern: r.pattern,
-                    confidence: r.confidence,
-                    message: r.message.as_deref(),
-                },
-            );
+        }
+        // Several followers: once all have concluded, the round's reading is
+        // their majority.
+        if !live.followers.is_empty()
+            && live.consensus.is_none()
+            && live.followers.iter().all(|w| w.recognized.is_some())
+        {
+            let consensus = Consensus::of(live.followers.iter().map(|w| w.recognized));
+            live.recognized = consensus.pattern;
+            live.message = consensus
+                .pattern
+                .and_then(|p| self.spec.vocabulary.message(p))
+                .map(str::to_owned);
+            live.confidence = Some(consensus.votes as f64 / consensus.of as f64);
+            live.correct = Some(consensus.pattern.is_some_and(|p| live.is_sent(p)));
+            live.seconds_watched = live
+                .followers
+                .iter()
+                .filter_map(|w| w.seconds_watched)
+                .reduce(f64::max);
+            live.consensus = Some(consensus);
             changed = true;
         }
         if changed {
             self.publish(index, Some(live.clone()));
         }
+    }
+}
+
+/// Where the report keeps the phase of the round's drone `k` (its `foragers`,
+/// then its followers), and why it gave up: the round's own fields for the
+/// first of each, the rival's for the second forager; the other followers' in
+/// their own entries.
+fn slots(live: &mut RoundReport, k: usize, foragers: usize) -> (&mut String, &mut Option<String>) {
+    match (k, live.rival.as_mut()) {
+        (1, Some(rival)) if foragers > 1 => (&mut rival.phase, &mut rival.abort),
+        (k, _) if k < foragers => (&mut live.forager_phase, &mut live.forager_abort),
+        (k, _) if k == foragers => (&mut live.follower_phase, &mut live.follower_abort),
+        (k, _) => match live.followers.get_mut(k - foragers) {
+            Some(w) => (&mut w.phase, &mut w.abort),
+            None => (&mut live.follower_phase, &mut live.follower_abort),
+        },
+    }
+}
+
+/// Which rival's dance the follower read, and why it took that one: by the time
+/// it was sure of a dance, the one it had seen in more frames (as its recogniser
+/// weighed the paths; a recruit follows the dance it meets more of).
+fn choice(live: &RoundReport, cast: &Cast, crew: &[Member], verdict: Option<&Outcome>) -> Choice {
+    let dances: Vec<(&str, Pattern)> = cast
+        .foragers
+        .iter()
+        .map(|(i, d)| (crew[*i].name.as_str(), d.pattern))
+        .collect();
+    let Some(read) = live.recognized else {
+        return Choice {
+            chosen: None,
+            why: "the follower read nothing".into(),
+        };
+    };
+    // The frames the recogniser saw each dance's path in, if it weighed one.
+    let seen = |pattern: Pattern| {
+        verdict.and_then(|v| {
+            v.candidates
+                .iter()
+                .filter(|c| c.pattern == pattern)
+                .map(|c| c.seen)
+                .max()
+        })
+    };
+    let Some(&(chosen, _)) = dances.iter().find(|(_, p)| *p == read) else {
+        return Choice {
+            chosen: None,
+            why: format!("it read {read}, which neither forager danced"),
+        };
+    };
+    let others: Vec<String> = dances
+        .iter()
+        .filter(|(_, p)| *p != read)
+        .map(|(name, p)| match seen(*p) {
+            Some(n) => format!("{name}'s {p} in {n}"),
+            None => format!("{name}'s {p} not as a dance"),
+        })
+        .collect();
+    let why = match seen(read) {
+        Some(n) => format!(
+            "the dance it saw more of: {chosen}'s {read} in {n} frames, {}",
+            others.join(", ")
+        ),
+        None => format!("its verdict was {read}; {}", others.join(", ")),
+    };
+    Choice {
+        chosen: Some(chosen.to_owned()),
+        why,
     }
 }

@@ -429,3 +429,31 @@ fn reboot_returns_to_bootstrap_and_the_session_handshakes_again() {
     assert!(rig.nav().state.contains(DroneState::NAVDATA_DEMO));
     let _ = parse_datagram(b"");
 }
+
+#[test]
+fn the_gaps_between_at_datagrams_are_counted_only_while_flying() {
+    let mut rig = Rig::connected();
+    // On the ground, however late the client is, nothing is counted.
+    let body = rig.body;
+    let now = rig.now;
+    rig.firmware
+        .handle_at(now + Duration::from_millis(500), b"", &body);
+    assert_eq!(rig.firmware.stats().at_gaps_over_50ms, 0);
+    assert_eq!(rig.firmware.stats().at_gap_max_us, 0);
+    rig.airborne();
+    rig.run(Duration::from_secs(1));
+    // The session sends every 30 ms, well inside the limit.
+    let steady = rig.firmware.stats();
+    assert!(
+        (25_000..=50_000).contains(&steady.at_gap_max_us),
+        "{steady:?}"
+    );
+    assert_eq!(steady.at_gaps_over_50ms, 0);
+    // A client that stalls for 80 ms shows once.
+    let (body, now) = (rig.body, rig.now);
+    rig.firmware
+        .handle_at(now + Duration::from_millis(80), b"", &body);
+    let late = rig.firmware.stats();
+    assert_eq!(late.at_gaps_over_50ms, 1);
+    assert!(late.at_gap_max_us >= 80_000, "{late:?}");
+}

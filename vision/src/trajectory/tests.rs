@@ -433,12 +433,9 @@ fn the_dance_after_its_starting_pause_is_found_whatever_came_before() {
         [CENTRE[0] + r * a.cos(), CENTRE[1] + r * a.sin()]
     }));
     only_a_second_look_finds(Shape::Circle, &pts);
-    // Without the pause, nothing says where the dance began.
+    // Without the pause, the lap is still the loop that closes at the end.
     let no_pause: Vec<[f64; 2]> = pts[..85].iter().chain(&pts[115..]).copied().collect();
-    assert_eq!(
-        classify_loop(&track(&no_pause), &ClassifierConfig::default()).pattern,
-        Pattern::None
-    );
+    only_a_second_look_finds(Shape::Circle, &no_pause);
 }
 
 #[test]
@@ -484,6 +481,30 @@ fn an_arc_with_tails_is_still_none() {
 }
 
 /// The whole track is no shape; [`classify_loop`] finds `shape` inside it.
+#[test]
+fn the_lap_that_just_closed_is_found_without_the_loop_flown_arriving() {
+    // The swarm demo's forager, seen face-on: it came in from above, swung
+    // down through its first vertex, looped back over it while settling (never
+    // still enough for a pause) and flew one lap, which has just closed. The
+    // longest stretch that closes starts where the arrival first crossed the
+    // vertex, and takes in the loop.
+    let tri = Shape::Triangle.outline(CENTRE, 110.0, 0.0);
+    let v = tri[0];
+    let at = |dx: f64, dy: f64| [v[0] + dx, v[1] + dy];
+    let mut pts = line(at(60.0, -45.0), at(-20.0, 20.0), 45);
+    pts.extend(line(at(-20.0, 20.0), at(-40.0, -30.0), 25));
+    pts.extend(line(at(-40.0, -30.0), at(25.0, -40.0), 30));
+    pts.extend(line(at(25.0, -40.0), v, 25));
+    pts.extend(along(&tri, 300));
+    pts.push(v);
+    only_a_second_look_finds(Shape::Triangle, &pts);
+    // It begins on the lap's first leg, within 5 % of the lap of its end.
+    let t = track(&pts);
+    let lap = latest_loop_to_end(&t, 0.6).unwrap();
+    assert_eq!(*lap.end(), t.len() - 1);
+    assert!((125..145).contains(lap.start()), "{lap:?}");
+}
+
 fn only_a_second_look_finds(shape: Shape, points: &[[f64; 2]]) {
     let t = track(points);
     let config = ClassifierConfig::default();

@@ -149,7 +149,17 @@ pub struct SessionStats {
     pub wakeups: u64,
     pub link_losses: u64,
     pub config_retries: u64,
+    /// The longest time between two latched ticks sent (µs), and how many were
+    /// over [`LATE_TICK`]: what this side did, whatever the network or the drone
+    /// then made of it.
+    pub at_tick_gap_max_us: u64,
+    pub at_late_ticks: u64,
 }
+
+/// A tick this much after the one before it is late: the ticks are due every
+/// `at_interval` (30 ms), so a gap over 50 ms is one missed, the bar the swarm's
+/// scale goal sets.
+pub const LATE_TICK: Duration = Duration::from_millis(50);
 
 /// The link's state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -227,6 +237,10 @@ pub struct Session {
     /// The last REF sent: the firmware toggles on the rising edge of bit 8, so a new
     /// toggle right after another must first send the bit clear.
     last_ref_sent: Option<RefFlags>,
+    /// When the latches last went out on a tick, and how long after the tick
+    /// before it.
+    last_tick_sent: Option<Instant>,
+    last_tick_gap: Duration,
     /// One-shot command groups, in order; each group goes out in one datagram.
     outbox: VecDeque<Vec<AtCommand>>,
     configs: VecDeque<ConfigRequest>,
@@ -254,6 +268,8 @@ impl Session {
             pcmd: Pcmd::HOVER,
             emergency_toggle: None,
             last_ref_sent: None,
+            last_tick_sent: None,
+            last_tick_gap: Duration::ZERO,
             outbox: VecDeque::new(),
             configs: VecDeque::new(),
             active_config: None,
@@ -278,6 +294,11 @@ impl Session {
 
     pub fn latest(&self) -> Option<&Navdata> {
         self.latest.as_ref()
+    }
+
+    /// The time between the last two ticks sent.
+    pub fn last_tick_gap(&self) -> Duration {
+        self.last_tick_gap
     }
 
     pub fn stats(&self) -> SessionStats {
@@ -520,6 +541,13 @@ impl Session {
             }
             self.ref_dirty = false;
             if tick_due {
+                if let Some(last) = self.last_tick_sent.replace(now) {
+                    let gap = now.saturating_duration_since(last);
+                    self.last_tick_gap = gap;
+                    let us = u64::try_from(gap.as_micros()).unwrap_or(u64::MAX);
+                    self.stats.at_tick_gap_max_us = self.stats.at_tick_gap_max_us.max(us);
+                    self.stats.at_late_ticks += u64::from(gap > LATE_TICK);
+                }
                 // A fixed rate: lateness in one wake-up must not push every later
                 // tick back. After a long stall, start afresh rather than burst.
                 self.next_tick += self.config.at_interval;

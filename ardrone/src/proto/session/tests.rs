@@ -227,6 +227,26 @@ fn latches_are_resent_every_tick() {
 }
 
 #[test]
+fn a_late_tick_is_counted_where_it_was_sent() {
+    let mut h = Harness::connected(ScriptedDrone::new());
+    h.run(Duration::from_secs(1));
+    let steady = h.session.stats();
+    assert!(
+        (29_000..=31_000).contains(&steady.at_tick_gap_max_us),
+        "{steady:?}"
+    );
+    assert_eq!(steady.at_late_ticks, 0);
+    // The task that polls the session stalls for 120 ms: one late tick, then
+    // the ticks resume at their rate rather than in a burst.
+    h.now += Duration::from_millis(120);
+    h.run(Duration::from_millis(300));
+    let late = h.session.stats();
+    assert_eq!(late.at_late_ticks, 1, "{late:?}");
+    assert!(late.at_tick_gap_max_us >= 120_000, "{late:?}");
+    assert!(h.session.last_tick_gap() < Duration::from_millis(35));
+}
+
+#[test]
 fn commands_go_out_without_waiting_for_the_tick() {
     let mut h = Harness::connected(ScriptedDrone::new());
     h.run(Duration::from_millis(5));

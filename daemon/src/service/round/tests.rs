@@ -39,7 +39,22 @@ fn round() -> Round {
         .plan(Pattern::Circle, [0.0, 0.0])
         .unwrap();
     let forager = Forager::new(ForagerConfig::new(plan)).unwrap();
-    Round::new(forager, Follower::new(FollowerConfig::default()), 0.5)
+    Round::new(
+        vec![forager],
+        vec![Follower::new(FollowerConfig::default())],
+        0.5,
+    )
+}
+
+/// The pair round's two machines.
+impl Round {
+    fn forager(&self) -> &Forager {
+        &self.foragers[0]
+    }
+
+    fn follower(&self) -> &Follower {
+        &self.watchers[0].follower
+    }
 }
 
 /// Both drones as `state` says, every step: 10 ms steps, navdata every 70 ms
@@ -91,10 +106,10 @@ impl Flight {
         self.round.step(Sensed {
             t: self.t,
             directive,
-            forager: packets.as_ref().map(|p| &p[0]),
-            follower: packets.as_ref().map(|p| &p[1]),
-            silence,
-            verdict,
+            foragers: vec![packets.as_ref().map(|p| &p[0])],
+            followers: vec![packets.as_ref().map(|p| &p[1])],
+            silence: silence.to_vec(),
+            verdicts: vec![verdict],
         })
     }
 
@@ -137,8 +152,8 @@ const UP: [(MajorState, f64); 2] = [(MajorState::Hovering, 1.7), (MajorState::Ho
 fn commands(steps: &[Step]) -> (Vec<Command>, Vec<Command>) {
     let mut both = (Vec::new(), Vec::new());
     for s in steps {
-        both.0.extend(s.forager.iter().copied());
-        both.1.extend(s.follower.iter().copied());
+        both.0.extend(s.foragers[0].iter().copied());
+        both.1.extend(s.followers[0].iter().copied());
     }
     both
 }
@@ -151,8 +166,8 @@ fn events(steps: &[Step]) -> Vec<RoundEvent> {
 fn both_take_off_and_the_follower_watches() {
     let mut flight = Flight::new();
     let first = flight.step(Directive::Fly, DOWN);
-    assert_eq!(first.forager, vec![Command::Takeoff]);
-    assert_eq!(first.follower, vec![Command::Takeoff]);
+    assert_eq!(first.foragers[0], vec![Command::Takeoff]);
+    assert_eq!(first.followers[0], vec![Command::Takeoff]);
     flight.airborne();
 }
 
@@ -161,11 +176,11 @@ fn an_emergency_cuts_both_at_once_and_ends_the_round() {
     let mut flight = Flight::new();
     flight.airborne();
     let cut = flight.step(Directive::Emergency, UP);
-    assert_eq!(cut.forager, vec![Command::Emergency]);
-    assert_eq!(cut.follower, vec![Command::Emergency]);
+    assert_eq!(cut.foragers[0], vec![Command::Emergency]);
+    assert_eq!(cut.followers[0], vec![Command::Emergency]);
     assert_eq!(cut.events, vec![RoundEvent::Emergency]);
     assert_eq!(cut.end, Some(Ending::Landed(Some(RunState::Emergency))));
-    assert!(!cut.watch, "the recogniser stops");
+    assert!(!cut.watch[0], "the recogniser stops");
 }
 
 #[test]
@@ -173,8 +188,8 @@ fn the_operators_landing_ends_when_both_report_it() {
     let mut flight = Flight::new();
     flight.airborne();
     let ordered = flight.step(Directive::Land, UP);
-    assert_eq!(ordered.forager, vec![Command::Land]);
-    assert_eq!(ordered.follower, vec![Command::Land]);
+    assert_eq!(ordered.foragers[0], vec![Command::Land]);
+    assert_eq!(ordered.followers[0], vec![Command::Land]);
     assert_eq!(ordered.events, vec![RoundEvent::LandAll { why: "land" }]);
     // Told once, not every step.
     let landing = flight.run(1.0, Directive::Land, [(MajorState::Landing, 0.8); 2]);
@@ -255,11 +270,11 @@ fn verdicts_are_asked_each_interval_while_watching_and_the_last_is_kept() {
     let mut flight = Flight::new();
     flight.run(0.5, Directive::Fly, DOWN);
     let before = flight.run(0.2, Directive::Fly, UP);
-    assert!(before.iter().all(|s| !s.ask), "not while settling");
+    assert!(before.iter().all(|s| !s.ask[0]), "not while settling");
     flight.airborne();
     let watching = flight.run(2.0, Directive::Fly, UP);
-    assert!(watching.iter().all(|s| s.watch));
-    let asked = watching.iter().filter(|s| s.ask).count();
+    assert!(watching.iter().all(|s| s.watch[0]));
+    let asked = watching.iter().filter(|s| s.ask[0]).count();
     assert!((4..=5).contains(&asked), "{asked} asks in 2 s at 0.5 s");
     let seen = |pattern, confidence| Outcome {
         pattern,
@@ -274,7 +289,7 @@ fn verdicts_are_asked_each_interval_while_watching_and_the_last_is_kept() {
             ..
         }]
     ));
-    assert_eq!(flight.round.verdict().unwrap().confidence, 0.8);
+    assert_eq!(flight.round.verdict(0).unwrap().confidence, 0.8);
     // Two confident circles in a row: the follower concludes and lands.
     for _ in 0..2 {
         flight.step_with(
@@ -289,7 +304,7 @@ fn verdicts_are_asked_each_interval_while_watching_and_the_last_is_kept() {
     assert_eq!(*flight.round.follower().phase(), FollowerPhase::Landing);
     let later = flight.step_with(Directive::Fly, UP, [0.0; 2], Some(seen(Pattern::None, 0.9)));
     assert!(later.events.is_empty(), "no longer watching: ignored");
-    assert!(!later.watch);
+    assert!(!later.watch[0]);
 }
 
 #[test]
@@ -372,6 +387,7 @@ fn events_are_written_as_before() {
         r#"{"event":"round_timeout"}"#
     );
     let verdict = RoundEvent::Verdict {
+        follower: 0,
         pattern: Pattern::Circle,
         confidence: 0.5,
         reason: None,
@@ -379,6 +395,198 @@ fn events_are_written_as_before() {
     };
     assert_eq!(
         line(&verdict),
-        r#"{"event":"verdict","pattern":"circle","confidence":0.5,"reason":null,"frames":3}"#
+        r#"{"event":"verdict","follower":0,"pattern":"circle","confidence":0.5,"reason":null,"frames":3}"#
     );
+}
+
+/// A round of any crew, every drone as `states` says: 10 ms steps, navdata
+/// every 70 ms, links never silent.
+struct Swarm {
+    round: Round,
+    t: f64,
+    sequence: u32,
+    /// The drones (foragers, then followers) whose navdata says they cut
+    /// their motors.
+    cut: Vec<bool>,
+}
+
+impl Swarm {
+    fn new(foragers: usize, followers: usize) -> Self {
+        let plan = crate::config::DanceConfig::default()
+            .plan(Pattern::Circle, [0.0, 0.0])
+            .unwrap();
+        let foragers = (0..foragers)
+            .map(|_| Forager::new(ForagerConfig::new(plan.clone())).unwrap())
+            .collect();
+        let followers = (0..followers)
+            .map(|_| Follower::new(FollowerConfig::default()))
+            .collect();
+        let round = Round::new(foragers, followers, 0.5);
+        let drones = round.foragers.len() + round.watchers.len();
+        Self {
+            round,
+            t: 0.0,
+            sequence: 0,
+            cut: vec![false; drones],
+        }
+    }
+
+    fn step(&mut self, states: &[(MajorState, f64)], verdicts: Vec<Option<Outcome>>) -> Step {
+        self.t += 0.01;
+        let fresh = ((self.t * 100.0).round() as u64).is_multiple_of(7);
+        self.sequence += 1;
+        let packets: Vec<Navdata> = states
+            .iter()
+            .zip(&self.cut)
+            .map(|(&(major, altitude), &cut)| {
+                let mut packet = nav(self.sequence, major, altitude, 90);
+                if cut {
+                    packet.state |= DroneState::EMERGENCY;
+                }
+                packet
+            })
+            .collect();
+        let n = self.round.foragers.len();
+        let sensed = |i: usize| fresh.then(|| &packets[i]);
+        self.round.step(Sensed {
+            t: self.t,
+            directive: Directive::Fly,
+            foragers: (0..n).map(sensed).collect(),
+            followers: (n..packets.len()).map(sensed).collect(),
+            silence: vec![0.0; packets.len()],
+            verdicts,
+        })
+    }
+
+    fn run(&mut self, seconds: f64, states: &[(MajorState, f64)]) -> Vec<Step> {
+        let end = self.t + seconds;
+        let mut steps = Vec::new();
+        while self.t < end {
+            steps.push(self.step(states, Vec::new()));
+        }
+        steps
+    }
+
+    fn phases(&self) -> Vec<FollowerPhase> {
+        self.round.followers().map(|f| f.phase().clone()).collect()
+    }
+}
+
+fn seen(pattern: Pattern, confidence: f64) -> Option<Outcome> {
+    Some(Outcome {
+        pattern,
+        confidence,
+        ..Outcome::nothing(Method::Robust)
+    })
+}
+
+const HOVERING: (MajorState, f64) = (MajorState::Hovering, 1.6);
+const LANDED: (MajorState, f64) = (MajorState::Landed, 0.0);
+
+#[test]
+fn several_followers_each_decide_on_their_own_video() {
+    let mut swarm = Swarm::new(1, 3);
+    swarm.run(0.5, &[LANDED; 4]);
+    let steps = swarm.run(3.0, &[HOVERING; 4]);
+    assert!(
+        steps
+            .iter()
+            .all(|s| s.followers.len() == 3 && s.end.is_none())
+    );
+    assert!(swarm.phases().iter().all(|p| *p == FollowerPhase::Watching));
+    let watching = swarm.run(2.0, &[HOVERING; 4]);
+    assert!(watching.iter().all(|s| s.watch == [true; 3]));
+    // Each follower is asked for its own verdicts.
+    let asked: Vec<usize> = (0..3)
+        .map(|k| watching.iter().filter(|s| s.ask[k]).count())
+        .collect();
+    assert!(asked.iter().all(|n| (4..=5).contains(n)), "{asked:?}");
+
+    // The second follower sees two confident circles; the others see nothing
+    // yet, and watch on.
+    let (mut events, mut told) = (Vec::new(), Vec::new());
+    for _ in 0..2 {
+        let step = swarm.step(&[HOVERING; 4], vec![None, seen(Pattern::Circle, 0.9), None]);
+        events.extend(step.events);
+        told.push(step.followers);
+    }
+    // Only the one that concluded is told to land.
+    assert_eq!(told[1][1], [Command::Land]);
+    assert!(
+        told.iter()
+            .all(|t| !t[0].contains(&Command::Land) && !t[2].contains(&Command::Land))
+    );
+    assert!(
+        events
+            .iter()
+            .all(|e| matches!(e, RoundEvent::Verdict { follower: 1, .. })),
+        "{events:?}"
+    );
+    assert_eq!(
+        swarm.phases(),
+        [
+            FollowerPhase::Watching,
+            FollowerPhase::Landing,
+            FollowerPhase::Watching
+        ]
+    );
+    let step = swarm.step(&[HOVERING; 4], Vec::new());
+    assert_eq!(step.watch, [true, false, true]);
+
+    // The first reads a triangle (wrongly), the third a circle: each lands on
+    // its own reading.
+    for _ in 0..2 {
+        swarm.step(
+            &[HOVERING; 4],
+            vec![
+                seen(Pattern::Triangle, 0.9),
+                None,
+                seen(Pattern::Circle, 0.8),
+            ],
+        );
+    }
+    let readings: Vec<Pattern> = swarm
+        .round
+        .followers()
+        .map(|f| f.report().unwrap().pattern)
+        .collect();
+    assert_eq!(
+        readings,
+        [Pattern::Triangle, Pattern::Circle, Pattern::Circle]
+    );
+    // The round ends only once every drone is down.
+    let steps = swarm.run(1.0, &[HOVERING, LANDED, LANDED, LANDED]);
+    assert!(
+        steps.iter().all(|s| s.end.is_none()),
+        "the forager flies on"
+    );
+    assert!(swarm.round.verdict(2).is_some());
+}
+
+#[test]
+fn with_two_foragers_the_followers_wait_until_neither_can_dance() {
+    let mut swarm = Swarm::new(2, 1);
+    swarm.run(0.5, &[LANDED; 3]);
+    swarm.run(3.0, &[HOVERING; 3]);
+    // One forager cuts its motors: the other may still dance, so the
+    // follower watches on.
+    swarm.cut[0] = true;
+    swarm.run(1.0, &[LANDED, HOVERING, HOVERING]);
+    assert_eq!(
+        swarm.round.foragers()[0].aborted(),
+        Some(Abort::DroneEmergency)
+    );
+    assert_eq!(swarm.phases(), [FollowerPhase::Watching]);
+    // The other gives up too (its positioning times out): now the follower
+    // stands down.
+    let steps = swarm.run(30.0, &[LANDED, HOVERING, HOVERING]);
+    let landing: Vec<Command> = steps
+        .iter()
+        .flat_map(|s| s.foragers[1].iter().copied())
+        .collect();
+    assert!(landing.contains(&Command::Land));
+    swarm.run(2.0, &[LANDED, LANDED, HOVERING]);
+    assert_ne!(swarm.phases(), [FollowerPhase::Watching]);
+    let end = swarm.run(1.0, &[LANDED; 3]);
+    assert_eq!(end.last().unwrap().end, Some(Ending::Landed(None)));
 }
