@@ -307,6 +307,11 @@ impl Follower {
         if o.pattern == Pattern::None || o.confidence < self.config.min_confidence {
             return false;
         }
+        // A loop closed only across its unseen end may be three sides and a
+        // chord: the dancer is still flying, so wait to see it close.
+        if o.trajectory.is_some_and(|f| f.closed_unseen) && o.pattern != Pattern::Waggle {
+            return false;
+        }
         match (o.pattern, &o.waggle) {
             (Pattern::Waggle, Some(r)) => {
                 r.runs_seen >= self.config.recruitment.map_or(2, |rc| rc.min_runs)
@@ -690,6 +695,35 @@ mod tests {
         );
         assert!(out.contains(&Command::Land));
         assert_eq!(f.report().unwrap().pattern, Pattern::Triangle);
+    }
+
+    #[test]
+    fn a_loop_closed_only_across_its_unseen_end_does_not_count() {
+        let (mut f, t) = watching();
+        let hover = nav(MajorState::Hovering, 1600);
+        let unseen_close = Outcome {
+            trajectory: Some(vision::trajectory::Features {
+                closed_unseen: true,
+                ..Default::default()
+            }),
+            ..outcome(Pattern::Triangle, 0.99)
+        };
+        for k in 0..4 {
+            f.tick(t + 0.5 * k as f64, Some(&hover), Some(&unseen_close));
+        }
+        assert!(f.watching(), "four readings closed unseen confirm nothing");
+        f.tick(
+            t + 2.5,
+            Some(&hover),
+            Some(&outcome(Pattern::Rectangle, 0.99)),
+        );
+        let out = f.tick(
+            t + 3.0,
+            Some(&hover),
+            Some(&outcome(Pattern::Rectangle, 0.99)),
+        );
+        assert!(out.contains(&Command::Land));
+        assert_eq!(f.report().unwrap().pattern, Pattern::Rectangle);
     }
 
     #[test]

@@ -57,6 +57,11 @@ pub struct Features {
     pub body: f64,
     /// Distance from the last visible point to the first, over the perimeter.
     pub closure_gap: f64,
+    /// The loop closed only across its unseen end: its gap is wider than a path
+    /// watched to its end may leave, and allowed because the tracker coasted
+    /// there. A recording is judged by it; a live follower, with frames still
+    /// to come, waits for the loop to close in sight.
+    pub closed_unseen: bool,
     /// How far the closed path winds around its centroid, degrees.
     pub winding: f64,
     /// Path area over hull area.
@@ -69,6 +74,11 @@ pub struct Features {
     /// (90th percentile, over the square root of their area).
     pub triangle_residual: f64,
     pub quad_residual: f64,
+    /// The least share of a triangle that the inscribed quadrilateral leaves
+    /// out, over the triangles made by extending two of its sides past the side
+    /// between them (1 where no two such sides meet beyond it: a
+    /// parallelogram's never do, a trapezoid's far away).
+    pub corner_cut: f64,
     /// 90th percentile of the conic fit's normalised distance.
     pub ellipse_residual: f64,
     /// The axis-aligned Extent of the hull (the paper's feature, for reference).
@@ -131,8 +141,13 @@ pub struct ClassifierConfig {
     /// inscribed triangle cuts its rounded corners deeper).
     pub triangle_edge_residual: f64,
     /// A straight-sided quadrilateral at least this triangular is a triangle
-    /// with a corner cut off, not a rectangle.
+    /// with a corner cut off, not a rectangle...
     pub blunted_triangle: f64,
+    /// ...if its [`Features::corner_cut`] is at most this.
+    pub max_corner_cut: f64,
+    /// A stretch cut out of a longer track must span this many body lengths,
+    /// the body measured over the whole track (see [`classify_loop`]).
+    pub min_stretch_body_lengths: f64,
     /// The least [`Features::thickness`] of a dance.
     pub min_thickness: f64,
 }
@@ -171,6 +186,14 @@ impl Default for ClassifierConfig {
             edge_residual: 0.12,
             triangle_edge_residual: 0.17,
             blunted_triangle: 0.65,
+            // Development seeds: triangles with a corner cut off leave out
+            // 0.24 at most, rectangles (stretched to 0.67 triangular by the
+            // flight onto their first corner, live) 0.38 and more.
+            max_corner_cut: 0.3,
+            // A settling forager, half absorbed by the background model, shows
+            // blobs a sixth of its size: its own stretch's median would let a
+            // wobble pass as many body lengths.
+            min_stretch_body_lengths: 2.5,
             min_thickness: 0.2,
         }
     }
@@ -250,26 +273,29 @@ pub fn latest_loop_to_end(
         .map(|k| seen[k]..=last)
 }
 
-/// [`classify`] the whole track, or, if that finds no shape, the longest closed
-/// loop inside it (see [`longest_loop`]), the loop that just closed at its end
-/// (see [`latest_loop_to_end`]), or what follows one of its last pauses.
+/// [`classify`] the whole track, or, if that finds no shape (or one closed
+/// only across its unseen end), a stretch of it: the track without the
+/// take-off and landing it shares at both ends, the longest closed loop inside
+/// it (see [`longest_loop`]), the loop that just closed at its end (see
+/// [`latest_loop_to_end`]), or what follows one of its last pauses. A shape
+/// closed in sight is preferred to one closed unseen.
 pub fn classify_loop(track: &[TrackPoint], config: &ClassifierConfig) -> Classification {
     let whole = classify(track, config);
-    if whole.pattern != Pattern::None {
+    if whole.pattern != Pattern::None && !whole.features.closed_unseen {
         return whole;
     }
-    // Second chances, held to a higher standard: the longest stretch that
-    // closes on itself, then what follows each of the last few pauses, up to
-    // the track's end or to a later pause (a dancer settles on its first vertex
-    // before it dances and holds its last before it leaves: the approach before,
-    // overshoot and all, and the landing after are no part of the dance).
+    let body = body_of(track);
+    // Second chances, held to a higher standard: a stretch must close cleanly,
+    // and span more of the object's lengths, measured over the whole track
+    // (a dancer settles on its first vertex before it dances and holds its
+    // last before it leaves: the approach before, overshoot and all, and the
+    // landing after are no part of the dance).
     let loops = longest_loop(track, 0.4)
         .into_iter()
         // Most of the path: one lobe of a figure-eight (a decoy) also closes
         // at its end, in half of it.
-        .chain(latest_loop_to_end(track, 0.6))
-        .filter(|r| r.clone().count() < track.len());
-    let pauses = pauses(track, 4);
+        .chain(latest_loop_to_end(track, 0.6));
+    let pauses = pauses(track, body, 8);
     let after_pauses = pauses.iter().flat_map(|&(_, end)| {
         let later_pauses = pauses
             .iter()
@@ -278,25 +304,79 @@ pub fn classify_loop(track: &[TrackPoint], config: &ClassifierConfig) -> Classif
         let to_the_end = (end + 20 <= track.len()).then(|| end..=track.len() - 1);
         to_the_end.into_iter().chain(later_pauses)
     });
-    let strict = config.strict();
-    loops
+    let stretch = ClassifierConfig {
+        min_body_lengths: config.min_stretch_body_lengths,
+        ..config.strict()
+    };
+    let mut closed_unseen = (whole.pattern != Pattern::None).then(|| whole.clone());
+    for range in without_shared_tails(track, body)
         .into_iter()
+        .chain(loops)
         .chain(after_pauses)
-        .map(|range| classify(&track[range], &strict))
-        .find(|inner| inner.pattern != Pattern::None)
-        .unwrap_or(whole)
+        .filter(|r| r.clone().count() < track.len())
+    {
+        let inner = classify_sized(&track[range], &stretch, body);
+        if inner.pattern == Pattern::None {
+            continue;
+        }
+        if !inner.features.closed_unseen {
+            return inner;
+        }
+        closed_unseen.get_or_insert(inner);
+    }
+    closed_unseen.unwrap_or(whole)
 }
 
-/// The last `most` pauses of the track, latest first, as (first, last) frame:
-/// runs lasting at least [`PAUSE_FRAMES`] frames whose visible points all stay
-/// within a third of the object's size (or 5 px) of the run's first.
-fn pauses(track: &[TrackPoint], most: usize) -> Vec<(usize, usize)> {
-    let body = median(
+/// How big the object looked over the track: the median
+/// [`TrackPoint::span`] of its visible points that have one (0 if none has).
+fn body_of(track: &[TrackPoint]) -> f64 {
+    median(
         track
             .iter()
             .filter(|p| p.visible && p.span > 0.0)
             .map(|p| p.span),
-    );
+    )
+}
+
+/// The track without the path its two ends share: a drone that takes off and
+/// lands on one spot draws the same line up and down, which closes any shape
+/// flown in between into a loop with a tail. Walks in from both ends while
+/// they stay within half a body length of each other; returns what lies
+/// between, if the ends ran together for more than 1.5 body lengths.
+fn without_shared_tails(
+    track: &[TrackPoint],
+    body: f64,
+) -> Option<std::ops::RangeInclusive<usize>> {
+    let seen: Vec<usize> = (0..track.len()).filter(|&i| track[i].visible).collect();
+    let at = |k: usize| [track[seen[k]].x, track[seen[k]].y];
+    let near = (body / 2.0).max(5.0);
+    let (mut a, mut b) = (0, seen.len().checked_sub(1)?);
+    if dist(at(a), at(b)) > near {
+        return None;
+    }
+    // How far each end has walked in.
+    let (mut from_start, mut from_end) = (0.0, 0.0);
+    while a + 1 < b {
+        let (step_a, step_b) = (dist(at(a + 1), at(b)), dist(at(a), at(b - 1)));
+        if step_a.min(step_b) > near {
+            break;
+        }
+        if step_a <= step_b {
+            from_start += dist(at(a), at(a + 1));
+            a += 1;
+        } else {
+            from_end += dist(at(b), at(b - 1));
+            b -= 1;
+        }
+    }
+    let shared = f64::min(from_start, from_end);
+    (shared > 1.5 * body && b > a).then(|| seen[a]..=seen[b])
+}
+
+/// The last `most` pauses of the track, latest first, as (first, last) frame:
+/// runs lasting at least [`PAUSE_FRAMES`] frames whose visible points all stay
+/// within a third of the object's size, `body` (or 5 px), of the run's first.
+fn pauses(track: &[TrackPoint], body: f64, most: usize) -> Vec<(usize, usize)> {
     let radius = (body / 3.0).max(5.0);
     let mut runs = Vec::new();
     // The run so far: where it began, its first point, its last visible frame.
@@ -329,6 +409,11 @@ const PAUSE_FRAMES: usize = 20;
 
 /// Classifies a track.
 pub fn classify(track: &[TrackPoint], config: &ClassifierConfig) -> Classification {
+    classify_sized(track, config, body_of(track))
+}
+
+/// [`classify`], the object's size (see [`Features::body`]) given.
+fn classify_sized(track: &[TrackPoint], config: &ClassifierConfig, body: f64) -> Classification {
     let visible: Vec<[f64; 2]> = track
         .iter()
         .filter(|p| p.visible)
@@ -366,12 +451,7 @@ pub fn classify(track: &[TrackPoint], config: &ClassifierConfig) -> Classificati
     }
     let (lo, hi) = bounds(&visible);
     f.size = (hi[0] - lo[0]).hypot(hi[1] - lo[1]);
-    f.body = median(
-        track
-            .iter()
-            .filter(|p| p.visible && p.span > 0.0)
-            .map(|p| p.span),
-    );
+    f.body = body;
     let min_size = config.min_size.max(config.min_body_lengths * f.body);
     if f.size < min_size {
         return none(f, "too small: hovering", beyond(-f.size, -min_size, 0.0));
@@ -395,6 +475,7 @@ pub fn classify(track: &[TrackPoint], config: &ClassifierConfig) -> Classificati
             beyond(f.closure_gap, max_gap, 3.0 * max_gap),
         );
     }
+    f.closed_unseen = f.closure_gap > config.max_closure_gap;
     let smooth = smoothed(&resample(&visible, RESAMPLED), 0.012 * RESAMPLED as f64);
     f.winding = winding(&smooth).to_degrees();
     if f.winding.abs() < config.min_winding || f.winding.abs() > config.max_winding {
@@ -427,6 +508,7 @@ pub fn classify(track: &[TrackPoint], config: &ClassifierConfig) -> Classificati
     f.quadrilaterality = quad_area / hull_area;
     f.triangle_residual = edge_residual(&smooth, &tri, tri_area);
     f.quad_residual = edge_residual(&smooth, &quad, quad_area);
+    f.corner_cut = corner_cut(&quad);
     // Fit the conic to what was seen, not to chords drawn across occlusions.
     f.ellipse_residual = ellipse_residual(&smoothed(&resample(&visible, RESAMPLED), 2.0));
     let scaled = |v: f64, lo: f64, hi: f64| ((v - lo) / (hi - lo)).clamp(0.0, 1.0);
@@ -446,7 +528,7 @@ pub fn classify(track: &[TrackPoint], config: &ClassifierConfig) -> Classificati
         // triangularity under about 0.6 (a trapezoid's is its long side's share
         // of the two parallel ones); a triangle with a corner cut off (by a
         // pillar, or rounding) is a quadrilateral with a far higher one.
-        if f.triangularity >= config.blunted_triangle {
+        if f.triangularity >= config.blunted_triangle && f.corner_cut <= config.max_corner_cut {
             (Pattern::Triangle, scaled(f.triangularity, 0.6, 1.0))
         } else {
             (
@@ -720,6 +802,36 @@ fn max_inscribed_quad(hull: &[[f64; 2]]) -> (f64, Vec<[f64; 2]>) {
         }
     }
     best
+}
+
+/// See [`Features::corner_cut`]; `quad` in order around it.
+fn corner_cut(quad: &[[f64; 2]]) -> f64 {
+    if quad.len() != 4 {
+        return 1.0;
+    }
+    let area = polygon_area(quad).abs();
+    let cross = |u: [f64; 2], v: [f64; 2]| u[0] * v[1] - u[1] * v[0];
+    let sub = |a: [f64; 2], b: [f64; 2]| [a[0] - b[0], a[1] - b[1]];
+    (0..4)
+        .filter_map(|i| {
+            // The side cut: b to c; extend a->b past b and d->c past c.
+            let [a, b, c, d] = [0, 1, 2, 3].map(|k| quad[(i + k) % 4]);
+            let (u, v) = (sub(b, a), sub(c, d));
+            let denominator = cross(u, v);
+            if denominator.abs() < 1e-12 {
+                return None;
+            }
+            // b + s u = c + t v, both beyond the cut side (s, t > 0).
+            let w = sub(c, b);
+            let (s, t) = (cross(w, v) / denominator, cross(w, u) / denominator);
+            if s <= 0.0 || t <= 0.0 {
+                return None;
+            }
+            let apex = [b[0] + s * u[0], b[1] + s * u[1]];
+            let left_out = triangle_area(b, apex, c);
+            Some(left_out / (area + left_out))
+        })
+        .fold(1.0, f64::min)
 }
 
 /// How far the path strays from a polygon's edges: the 90th percentile of each

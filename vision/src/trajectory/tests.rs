@@ -545,3 +545,142 @@ fn a_loop_smaller_than_two_drones_is_no_dance() {
         Pattern::Triangle
     );
 }
+
+#[test]
+fn corner_cut_measures_what_a_quadrilateral_leaves_of_a_triangle() {
+    let square = [[0.0, 0.0], [100.0, 0.0], [100.0, 100.0], [0.0, 100.0]];
+    assert_eq!(corner_cut(&square), 1.0, "parallel sides never meet");
+    // A triangle with a quarter of two sides cut off one corner leaves out
+    // a sixteenth of it.
+    let (a, b, c) = ([0.0, 0.0], [200.0, 0.0], [100.0, 170.0]);
+    let toward = |from: [f64; 2], to: [f64; 2]| {
+        [
+            from[0] + 0.25 * (to[0] - from[0]),
+            from[1] + 0.25 * (to[1] - from[1]),
+        ]
+    };
+    let blunted = [a, b, toward(c, b), toward(c, a)];
+    assert!((corner_cut(&blunted) - 0.0625).abs() < 1e-9);
+    // A trapezoid whose top is half its base: the legs meet over a quarter.
+    let trapezoid = [[0.0, 0.0], [200.0, 0.0], [150.0, 80.0], [50.0, 80.0]];
+    assert!((corner_cut(&trapezoid) - 0.25).abs() < 1e-9);
+}
+
+#[test]
+fn a_quadrilateral_no_triangle_with_a_corner_cut_off_is_a_rectangle() {
+    // Any convex quadrilateral is some view of a rectangle (a near, steep
+    // camera's, or one whose first corner the arrival stretched out, live):
+    // this one is 0.7 triangular, past the 0.65 of a blunted triangle, but
+    // its sides, carried on past any one of them, leave out 0.41 of the
+    // triangle they close.
+    let quad = [
+        [200.0, 40.0],
+        [440.0, 120.0],
+        [440.0, 240.0],
+        [300.0, 240.0],
+    ];
+    let c = classify(&track(&along(&quad, 300)), &ClassifierConfig::default());
+    assert!(c.features.triangularity >= 0.65, "{:#?}", c.features);
+    assert!(
+        (c.features.corner_cut - 0.41).abs() < 0.02,
+        "{:#?}",
+        c.features
+    );
+    assert_eq!(c.pattern, Pattern::Rectangle, "{:#?}", c.features);
+}
+
+#[test]
+fn a_stretch_is_measured_against_the_object_over_the_whole_track() {
+    // A near forager (50 px) flies in and settles, mostly absorbed by the
+    // background model: its blobs shrink to 8 px, and its settling wobble
+    // draws an 80 px loop after a pause. Measured by its own blobs, ten body
+    // lengths; by the drone seen arriving, under two.
+    let wobble = along(&Shape::Triangle.outline(CENTRE, 40.0, 0.3), 120);
+    let start = wobble[0];
+    let with_spans = |arriving: f64, settling: f64| -> Vec<TrackPoint> {
+        let arrival = line([start[0] - 300.0, start[1] - 100.0], start, 200);
+        let hold = vec![start; 25];
+        let seen = |span: f64| {
+            move |p: &[f64; 2]| TrackPoint {
+                span,
+                ..TrackPoint::seen(p[0], p[1])
+            }
+        };
+        arrival
+            .iter()
+            .map(seen(arriving))
+            .chain(
+                hold.iter()
+                    .chain(&wobble)
+                    .chain([&start])
+                    .map(seen(settling)),
+            )
+            .collect()
+    };
+    let config = ClassifierConfig::default();
+    assert_eq!(
+        classify(&with_spans(50.0, 8.0), &config).pattern,
+        Pattern::None
+    );
+    assert_eq!(
+        classify_loop(&with_spans(50.0, 8.0), &config).pattern,
+        Pattern::None
+    );
+    // A far drone, 8 px throughout: the same loop is a dance.
+    assert_eq!(
+        classify_loop(&with_spans(8.0, 8.0), &config).pattern,
+        Pattern::Triangle
+    );
+}
+
+#[test]
+fn a_loop_closed_in_sight_is_preferred_to_one_closed_unseen() {
+    // A lap of a rectangle seen to its close, then half its first side again
+    // before the tracker lost it and coasted: the whole track is a rectangle
+    // too, but one whose closing went unseen.
+    let rect = Shape::Rectangle.outline(CENTRE, 110.0, 0.0);
+    let mut t = track(&along(&rect, 300));
+    t.extend(track(&line(rect[0], rect[1], 20)));
+    let last = *t.last().unwrap();
+    t.extend((0..10).map(|_| TrackPoint::unseen(last.x, last.y)));
+    let config = ClassifierConfig::default();
+    let whole = classify(&t, &config);
+    assert_eq!(whole.pattern, Pattern::Rectangle);
+    assert!(whole.features.closed_unseen, "{:#?}", whole.features);
+    let c = classify_loop(&t, &config);
+    assert_eq!(c.pattern, Pattern::Rectangle);
+    assert!(!c.features.closed_unseen, "{:#?}", c.features);
+    // A lap seen whole is not flagged.
+    assert!(
+        !classify(&track(&along(&rect, 300)), &config)
+            .features
+            .closed_unseen
+    );
+}
+
+#[test]
+fn the_take_off_and_landing_on_one_spot_are_cut_off_the_dance() {
+    // Up from the ground to the first vertex, a lap, and down again the same
+    // way: the path closes, with a tail its two ends share.
+    let tri = Shape::Triangle.outline(CENTRE, 110.0, 0.0);
+    let (v, ground) = (tri[0], [tri[0][0] + 4.0, tri[0][1] + 160.0]);
+    let spans = |p: &[f64; 2]| TrackPoint {
+        span: 20.0,
+        ..TrackPoint::seen(p[0], p[1])
+    };
+    let mut pts = line(ground, v, 60);
+    pts.extend(along(&tri, 300));
+    pts.extend(line(v, [ground[0] - 6.0, ground[1]], 60));
+    let t: Vec<TrackPoint> = pts.iter().map(spans).collect();
+    let config = ClassifierConfig::default();
+    assert_eq!(
+        classify(&t, &config).pattern,
+        Pattern::None,
+        "{:#?}",
+        classify(&t, &config)
+    );
+    let cut = without_shared_tails(&t, 20.0).unwrap();
+    assert!((55..=65).contains(cut.start()), "{cut:?}");
+    assert!((355..=365).contains(cut.end()), "{cut:?}");
+    assert_eq!(classify_loop(&t, &config).pattern, Pattern::Triangle);
+}
