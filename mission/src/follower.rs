@@ -179,6 +179,12 @@ pub struct Follower {
     abort: Option<Abort>,
     /// Where the flight to a waggle's place began.
     outbound: Option<[f64; 3]>,
+    /// A waggle reading confirmed while the dance may still show more runs, as
+    /// recruits watch a dance out before they leave: the reading with the most
+    /// runs so far, and when that count last grew.
+    waiting: Option<(Outcome, f64)>,
+    /// A waggle was read in this watch (from any number of runs).
+    waggle_seen: bool,
 }
 
 impl Follower {
@@ -194,6 +200,8 @@ impl Follower {
             report: None,
             abort: None,
             outbound: None,
+            waiting: None,
+            waggle_seen: false,
         }
     }
 
@@ -243,6 +251,14 @@ impl Follower {
     pub fn stand_down(&mut self, now: f64) -> Vec<Command> {
         match self.phase {
             FollowerPhase::Start | FollowerPhase::Landing | FollowerPhase::Landed => Vec::new(),
+            // The dance is over: act on the runs seen.
+            FollowerPhase::Watching if self.waiting.is_some() => {
+                let mut out = Vec::new();
+                if let Some((reading, _)) = self.waiting.take() {
+                    self.conclude(now, Conclusion::of(&reading), &mut out);
+                }
+                out
+            }
             _ => {
                 self.abort.get_or_insert(Abort::NoDance);
                 self.enter(FollowerPhase::Landing, now);
@@ -319,6 +335,40 @@ impl Follower {
             (Pattern::Waggle, None) => false,
             _ => true,
         }
+    }
+
+    /// Keeps a confirmed waggle reading `o` if it has seen as many runs as the
+    /// one kept, or more (a later reading of the same runs has the longer track).
+    fn keep_waiting(&mut self, now: f64, o: &Outcome) {
+        let runs = |o: &Outcome| o.waggle.as_ref().map_or(0, |r| r.runs_seen);
+        let grew_at = match &self.waiting {
+            Some((kept, _)) if runs(kept) > runs(o) => return,
+            Some((kept, at)) if runs(kept) == runs(o) => *at,
+            _ => now,
+        };
+        self.waiting = Some((o.clone(), grew_at));
+    }
+
+    /// Whether the waggle reading kept has seen all of the dance it will: every
+    /// run the protocol dances, or no new one for one and a half of the dance's
+    /// periods (a run hidden, or the dance cut short).
+    fn seen_whole_dance(&self, now: f64) -> bool {
+        let Some((
+            Outcome {
+                waggle: Some(r), ..
+            },
+            grew_at,
+        )) = &self.waiting
+        else {
+            return false;
+        };
+        let protocol = self
+            .config
+            .recruitment
+            .unwrap_or(Recruitment::ahead(0.0))
+            .protocol;
+        let period = r.run_seconds + protocol.loop_seconds;
+        r.runs_seen >= protocol.runs as usize || now - grew_at >= 1.5 * period
     }
 
     /// Flies straight to the waggle's place at the watching height and settles
@@ -445,6 +495,8 @@ impl Follower {
                 self.hold(now, navdata.is_some(), &mut out);
                 if let Some(o) = outcome.filter(|_| in_phase >= self.config.min_watch) {
                     self.last = Some((o.pattern, o.confidence));
+                    self.waggle_seen |=
+                        o.pattern == Pattern::Waggle && o.confidence >= self.config.min_confidence;
                     let within = self.config.confirm_within;
                     self.streak = match (self.countable(o), self.streak) {
                         (true, (p, n, at)) if p == o.pattern && now - at <= within => {
@@ -454,11 +506,31 @@ impl Follower {
                         (false, streak) => streak,
                     };
                     if self.streak.1 >= self.config.confirmations {
-                        self.conclude(now, Conclusion::of(o), &mut out);
-                        return out;
+                        if o.pattern == Pattern::Waggle {
+                            self.keep_waiting(now, o);
+                        } else if !self.waggle_seen {
+                            self.conclude(now, Conclusion::of(o), &mut out);
+                            return out;
+                        }
+                        // A shape read once a waggle has been is one of its
+                        // loops seen alone (a lobe of the figure-eight closes
+                        // into a triangle too): the dance is the waggle. A
+                        // shape's dance is read as a waggle about once in 650
+                        // evaluated sequences; a waggle's loops as a shape
+                        // live, one round in three.
                     }
                 }
-                if in_phase > self.config.watch_timeout {
+                if self.seen_whole_dance(now) {
+                    if let Some((reading, _)) = self.waiting.take() {
+                        self.conclude(now, Conclusion::of(&reading), &mut out);
+                    }
+                    return out;
+                }
+                if in_phase > self.config.watch_timeout
+                    && let Some((reading, _)) = self.waiting.take()
+                {
+                    self.conclude(now, Conclusion::of(&reading), &mut out);
+                } else if in_phase > self.config.watch_timeout {
                     self.abort = Some(Abort::Timeout("watching"));
                     // As sure of `none` as the last verdict was (of a shape it
                     // was not sure enough of, the rest); of nothing seen, not at all.
@@ -668,7 +740,11 @@ mod tests {
 
     /// A watching follower, its clock at the returned time.
     fn watching() -> (Follower, f64) {
-        let mut f = Follower::new(FollowerConfig::default());
+        watching_with(FollowerConfig::default())
+    }
+
+    fn watching_with(config: FollowerConfig) -> (Follower, f64) {
+        let mut f = Follower::new(config);
         f.tick(0.0, None, None);
         f.tick(0.1, Some(&nav(MajorState::Hovering, 1000)), None);
         let mut t = 0.2;
@@ -724,6 +800,116 @@ mod tests {
         );
         assert!(out.contains(&Command::Land));
         assert_eq!(f.report().unwrap().pattern, Pattern::Rectangle);
+    }
+
+    /// A waggle reading from `runs` runs, each 5.5 s (a period of 9.5 s).
+    fn waggle_read(runs: usize) -> Outcome {
+        Outcome {
+            waggle: Some(vision::waggle::Reading {
+                bearing_deg: 40.0,
+                bearing_spread_deg: 2.0,
+                run_seconds: 5.5,
+                run_seconds_spread: 0.1,
+                runs_seen: runs,
+                confidence: 0.9,
+                runs: Vec::new(),
+            }),
+            ..outcome(Pattern::Waggle, 0.9)
+        }
+    }
+
+    #[test]
+    fn a_waggle_is_watched_out_until_no_new_run_comes() {
+        let (mut f, t) = watching();
+        let hover = nav(MajorState::Hovering, 1600);
+        for k in 0..4 {
+            f.tick(t + 0.5 * k as f64, Some(&hover), Some(&waggle_read(3)));
+        }
+        assert!(f.watching(), "confirmed, but the dance may go on");
+        // Readings of the same three runs keep coming: after one and a half
+        // periods (14.25 s) without a fourth, it acts on them.
+        let mut now = t + 2.0;
+        while f.watching() {
+            f.tick(now, Some(&hover), Some(&waggle_read(3)));
+            now += 0.5;
+            assert!(now < t + 30.0, "never acted");
+        }
+        assert!(now - t >= 14.0, "acted after {:.1} s", now - t);
+        let report = f.report().unwrap();
+        assert_eq!(report.waggle.as_ref().unwrap().runs_seen, 3);
+    }
+
+    #[test]
+    fn a_waggle_seen_to_its_last_run_is_acted_on_at_once() {
+        let (mut f, t) = watching();
+        let hover = nav(MajorState::Hovering, 1600);
+        f.tick(t, Some(&hover), Some(&waggle_read(2)));
+        f.tick(t + 0.5, Some(&hover), Some(&waggle_read(3)));
+        assert!(f.watching());
+        // A reading of fewer runs (the track grew past the dance) is not kept.
+        f.tick(t + 1.0, Some(&hover), Some(&waggle_read(2)));
+        assert!(f.watching());
+        for k in 3..18 {
+            f.tick(t + 0.5 * k as f64, Some(&hover), Some(&waggle_read(3)));
+        }
+        assert!(f.watching());
+        f.tick(t + 9.0, Some(&hover), Some(&waggle_read(4)));
+        assert!(!f.watching(), "the protocol's four runs: the whole dance");
+        assert_eq!(f.report().unwrap().waggle.as_ref().unwrap().runs_seen, 4);
+    }
+
+    #[test]
+    fn a_loop_of_a_waggle_read_alone_does_not_replace_it() {
+        let (mut f, t) = watching();
+        let hover = nav(MajorState::Hovering, 1600);
+        f.tick(t, Some(&hover), Some(&waggle_read(3)));
+        f.tick(t + 0.5, Some(&hover), Some(&waggle_read(3)));
+        for k in 2..6 {
+            let lobe = outcome(Pattern::Triangle, 0.98);
+            f.tick(t + 0.5 * k as f64, Some(&hover), Some(&lobe));
+        }
+        assert!(f.watching(), "a waggle is being watched out");
+        let mut now = t + 3.0;
+        while f.watching() {
+            f.tick(now, Some(&hover), None);
+            now += 0.5;
+            assert!(now < t + 30.0, "never acted");
+        }
+        assert_eq!(f.report().unwrap().pattern, Pattern::Waggle);
+    }
+
+    #[test]
+    fn once_a_waggle_is_read_from_too_few_runs_a_shape_does_not_conclude() {
+        // Told to act on three runs: two are no reading to act on, but they
+        // say a waggle is under way, and its loops close into shapes.
+        let (mut f, t) = watching_with(FollowerConfig {
+            recruitment: Some(Recruitment::ahead(5.0)),
+            ..FollowerConfig::default()
+        });
+        let hover = nav(MajorState::Hovering, 1600);
+        f.tick(t, Some(&hover), Some(&waggle_read(2)));
+        for k in 1..6 {
+            let lobe = outcome(Pattern::Circle, 0.98);
+            f.tick(t + 0.5 * k as f64, Some(&hover), Some(&lobe));
+        }
+        assert!(f.watching());
+        f.tick(t + 3.0, Some(&hover), Some(&waggle_read(4)));
+        f.tick(t + 3.5, Some(&hover), Some(&waggle_read(4)));
+        assert_eq!(f.report().unwrap().pattern, Pattern::Waggle);
+    }
+
+    #[test]
+    fn a_dance_cut_short_leaves_the_follower_the_runs_it_saw() {
+        let (mut f, t) = watching();
+        let hover = nav(MajorState::Hovering, 1600);
+        f.tick(t, Some(&hover), Some(&waggle_read(3)));
+        f.tick(t + 0.5, Some(&hover), Some(&waggle_read(3)));
+        assert!(f.watching());
+        f.stand_down(t + 1.0);
+        let report = f.report().unwrap();
+        assert_eq!(report.pattern, Pattern::Waggle);
+        assert_eq!(report.waggle.as_ref().unwrap().runs_seen, 3);
+        assert_eq!(f.aborted(), None);
     }
 
     #[test]

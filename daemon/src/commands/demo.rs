@@ -25,7 +25,7 @@ use crate::config::RoundConfig;
 use crate::service::fleet::{self, Slot};
 use crate::service::live::Live;
 use crate::service::report::{RunState, Summary, WaggleReport};
-use crate::service::runner::{self, Directive, Member, MissionSpec, MissionStatus};
+use crate::service::runner::{self, Directive, Member, MissionSpec, MissionStatus, shortest_dance};
 use crate::service::{self, DaemonStatus, Refusal, Request, api};
 use mission::waggle::Message;
 
@@ -170,6 +170,8 @@ fn paper_spec(config: &Config, args: &DemoArgs) -> anyhow::Result<MissionSpec> {
     } else if args.pattern != "all" {
         spec.rounds.retain(|r| r.pattern.name() == args.pattern);
     }
+    // Agreed for the rounds flown, not for the paper's three.
+    spec.shortest_dance = shortest_dance(&spec.dance, &spec.rounds);
     Ok(spec)
 }
 

@@ -145,13 +145,7 @@ impl MissionSpec {
             vision: config.vision,
             safety: config.safety,
             reports: config.reports.dir.clone(),
-            shortest_dance: mission
-                .rounds
-                .iter()
-                .flat_map(RoundConfig::dances)
-                .filter_map(|r| plan_for(&config.dance, r, [0.0; 2]))
-                .map(|plan| plan.trajectory().duration())
-                .fold(f64::INFINITY, f64::min),
+            shortest_dance: shortest_dance(&config.dance, &mission.rounds),
             crew,
             spots,
             live: Live::default(),
@@ -169,6 +163,26 @@ impl MissionSpec {
 }
 
 /// The forager's plan for a round, centred on `centre` of its take-off frame.
+/// The shortest dance `rounds` may hold, seconds: what the follower may know
+/// beforehand without a radio. A waggle round counts as the shortest waggle the
+/// protocol can dance (to its nearest place), not as its own, whose length
+/// tells its distance.
+pub fn shortest_dance(dance: &DanceConfig, rounds: &[RoundConfig]) -> f64 {
+    let nearest = Message {
+        bearing_deg: 0.0,
+        distance_m: *mission::waggle::DISTANCES.start(),
+    };
+    rounds
+        .iter()
+        .flat_map(RoundConfig::dances)
+        .filter_map(|r| match r.place() {
+            Some(_) => Some(dance.waggle_plan(&nearest, [0.0; 2])),
+            None => plan_for(dance, r, [0.0; 2]),
+        })
+        .map(|plan| plan.trajectory().duration())
+        .fold(f64::INFINITY, f64::min)
+}
+
 fn plan_for(dance: &DanceConfig, round: &RoundConfig, centre: [f64; 2]) -> Option<FlightPlan> {
     match round.place() {
         Some(place) => Some(dance.waggle_plan(&place, centre)),
@@ -1165,5 +1179,33 @@ fn choice(live: &RoundReport, cast: &Cast, crew: &[Member], verdict: Option<&Out
     Choice {
         chosen: Some(chosen.to_owned()),
         why,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_waggle_round_counts_as_the_shortest_waggle_not_its_own() {
+        let dance = DanceConfig::default();
+        let waggle = |distance_m| {
+            RoundConfig::waggle(Message {
+                bearing_deg: 40.0,
+                distance_m,
+            })
+        };
+        let near = shortest_dance(&dance, &[waggle(3.0)]);
+        let far = shortest_dance(&dance, &[waggle(15.0)]);
+        assert_eq!(near, far, "its length would tell its distance");
+        let protocol = mission::waggle::Protocol::default();
+        let nearest = Message {
+            bearing_deg: 0.0,
+            distance_m: 1.0,
+        };
+        assert!((near - protocol.duration(&nearest)).abs() < 2.0, "{near}");
+        // With a shape beside it, the shape's lap is shorter.
+        let triangle = RoundConfig::shape(Pattern::Triangle, "victim found");
+        assert!(shortest_dance(&dance, &[waggle(15.0), triangle]) < near);
     }
 }
