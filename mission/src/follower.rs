@@ -254,9 +254,7 @@ impl Follower {
             // The dance is over: act on the runs seen.
             FollowerPhase::Watching if self.waiting.is_some() => {
                 let mut out = Vec::new();
-                if let Some((reading, _)) = self.waiting.take() {
-                    self.conclude(now, Conclusion::of(&reading), &mut out);
-                }
+                self.conclude_on_waggle_kept(now, &mut out);
                 out
             }
             _ => {
@@ -347,6 +345,15 @@ impl Follower {
             _ => now,
         };
         self.waiting = Some((o.clone(), grew_at));
+    }
+
+    /// Concludes on the waggle reading kept, if there is one; whether there was.
+    fn conclude_on_waggle_kept(&mut self, now: f64, out: &mut Vec<Command>) -> bool {
+        let Some((reading, _)) = self.waiting.take() else {
+            return false;
+        };
+        self.conclude(now, Conclusion::of(&reading), out);
+        true
     }
 
     /// Whether the waggle reading kept has seen all of the dance it will: every
@@ -521,16 +528,12 @@ impl Follower {
                     }
                 }
                 if self.seen_whole_dance(now) {
-                    if let Some((reading, _)) = self.waiting.take() {
-                        self.conclude(now, Conclusion::of(&reading), &mut out);
-                    }
+                    self.conclude_on_waggle_kept(now, &mut out);
                     return out;
                 }
                 if in_phase > self.config.watch_timeout
-                    && let Some((reading, _)) = self.waiting.take()
+                    && !self.conclude_on_waggle_kept(now, &mut out)
                 {
-                    self.conclude(now, Conclusion::of(&reading), &mut out);
-                } else if in_phase > self.config.watch_timeout {
                     self.abort = Some(Abort::Timeout("watching"));
                     // As sure of `none` as the last verdict was (of a shape it
                     // was not sure enough of, the rest); of nothing seen, not at all.

@@ -305,10 +305,11 @@ pub fn classify_loop(track: &[TrackPoint], config: &ClassifierConfig) -> Classif
         to_the_end.into_iter().chain(later_pauses)
     });
     let stretch = ClassifierConfig {
-        min_body_lengths: config.min_stretch_body_lengths,
+        min_body_lengths: config.min_body_lengths.max(config.min_stretch_body_lengths),
         ..config.strict()
     };
-    let mut closed_unseen = (whole.pattern != Pattern::None).then(|| whole.clone());
+    // The first shape closed only unseen, should no stretch close in sight.
+    let mut unseen_close = (whole.pattern != Pattern::None).then(|| whole.clone());
     for range in without_shared_tails(track, body)
         .into_iter()
         .chain(loops)
@@ -322,9 +323,9 @@ pub fn classify_loop(track: &[TrackPoint], config: &ClassifierConfig) -> Classif
         if !inner.features.closed_unseen {
             return inner;
         }
-        closed_unseen.get_or_insert(inner);
+        unseen_close.get_or_insert(inner);
     }
-    closed_unseen.unwrap_or(whole)
+    unseen_close.unwrap_or(whole)
 }
 
 /// How big the object looked over the track: the median
