@@ -158,7 +158,13 @@ fn between_two_foragers_the_follower_picks_one_and_says_why() {
         .unwrap_or_else(|| panic!("read {read}, which neither danced: {c}"));
     assert_eq!(c["chosen"], chosen["name"], "{c}");
     let why = c["why"].as_str().unwrap();
-    assert!(why.contains("saw more of"), "{why}");
+    // The rule: of the dances where it looked, the one seen in more frames.
+    assert!(
+        why.contains("saw more of")
+            || why.contains("where it looked")
+                && why.contains("away from where the follower looked"),
+        "{why}"
+    );
     assert!(
         why.contains(&format!("{}'s {read} in", chosen["name"].as_str().unwrap())),
         "{why}"

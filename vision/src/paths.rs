@@ -390,6 +390,9 @@ pub struct Candidate {
     pub confidence: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reason: Option<&'static str>,
+    /// Centred away from where the follower looks, so not taken (see [`decide`]).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub away: bool,
 }
 
 /// Classifies every path and picks: one that forms a dance beats one that does
@@ -471,6 +474,7 @@ pub fn decide(
             pattern: c.pattern,
             confidence: c.confidence,
             reason: c.reason,
+            away: away(p) > 0.0,
         })
         .collect();
     let best = judged

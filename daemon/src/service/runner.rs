@@ -1145,15 +1145,20 @@ fn choice(live: &RoundReport, cast: &Cast, crew: &[Member], verdict: Option<&Out
             why: "the follower read nothing".into(),
         };
     };
-    // The frames the recogniser saw each dance's path in, if it weighed one.
+    // The frames the recogniser saw each dance's path in, if it weighed one,
+    // and whether all it saw of it lay away from where it looked.
     let seen = |pattern: Pattern| {
-        verdict.and_then(|v| {
-            v.candidates
-                .iter()
-                .filter(|c| c.pattern == pattern)
-                .map(|c| c.seen)
-                .max()
-        })
+        let of_it = || {
+            verdict
+                .into_iter()
+                .flat_map(|v| &v.candidates)
+                .filter(move |c| c.pattern == pattern)
+        };
+        let taken = of_it().filter(|c| !c.away).map(|c| c.seen).max();
+        match taken {
+            Some(n) => Some((n, false)),
+            None => of_it().map(|c| c.seen).max().map(|n| (n, true)),
+        }
     };
     let Some(&(chosen, _)) = dances.iter().find(|(_, p)| *p == read) else {
         return Choice {
@@ -1165,13 +1170,29 @@ fn choice(live: &RoundReport, cast: &Cast, crew: &[Member], verdict: Option<&Out
         .iter()
         .filter(|(_, p)| *p != read)
         .map(|(name, p)| match seen(*p) {
-            Some(n) => format!("{name}'s {p} in {n}"),
+            Some((n, false)) => format!("{name}'s {p} in {n}"),
+            Some((n, true)) => {
+                format!("{name}'s {p} in {n}, but away from where the follower looked")
+            }
             None => format!("{name}'s {p} not as a dance"),
         })
         .collect();
+    // Seen more of than any other dance where the follower looked, or only
+    // the one there.
+    let outseen = |n: usize| {
+        dances
+            .iter()
+            .filter(|(_, p)| *p != read)
+            .any(|(_, p)| seen(*p).is_some_and(|(m, _)| m >= n))
+    };
     let why = match seen(read) {
-        Some(n) => format!(
-            "the dance it saw more of: {chosen}'s {read} in {n} frames, {}",
+        Some((n, _)) => format!(
+            "{}: {chosen}'s {read} in {n} frames, {}",
+            if outseen(n) {
+                "the dance where it looked"
+            } else {
+                "the dance it saw more of"
+            },
             others.join(", ")
         ),
         None => format!("its verdict was {read}; {}", others.join(", ")),
