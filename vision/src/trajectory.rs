@@ -187,9 +187,10 @@ impl Default for ClassifierConfig {
             triangle_edge_residual: 0.17,
             blunted_triangle: 0.65,
             // Development seeds (field 1 to 3, real-like 1 and 2): straight-
-            // sided triangles leave out 0.24 at most; no rectangle there is
-            // 0.65 triangular at all, and the live one that was (stretched by
-            // the flight onto its first corner) left out 0.38 in a replay.
+            // sided triangles leave out 0.24 at most; no straight-sided
+            // rectangle there reaches 0.65 triangular, and the live one that
+            // did (stretched by the flight onto its first corner) left out
+            // 0.38 in a replay.
             max_corner_cut: 0.3,
             // A settling forager, half absorbed by the background model, shows
             // blobs a sixth of its size: its own stretch's median would let a
