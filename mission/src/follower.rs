@@ -303,7 +303,7 @@ impl Follower {
     /// A waggle reading as a place in the follower's frame.
     fn decode(&self, reading: Option<&vision::waggle::Reading>) -> Option<Decoded> {
         let reading = reading?;
-        let recruitment = self.config.recruitment.unwrap_or(Recruitment::ahead(0.0));
+        let recruitment = self.recruitment();
         let message = Message {
             bearing_deg: reading.bearing_deg,
             distance_m: recruitment.protocol.distance_for(reading.run_seconds),
@@ -347,6 +347,12 @@ impl Follower {
         self.waiting = Some((o.clone(), grew_at));
     }
 
+    /// How waggles are read and acted on: as configured, or the default
+    /// protocol where the follower is told of no place to fly to.
+    fn recruitment(&self) -> Recruitment {
+        self.config.recruitment.unwrap_or(Recruitment::ahead(0.0))
+    }
+
     /// Concludes on the waggle reading kept, if there is one; whether there was.
     fn conclude_on_waggle_kept(&mut self, now: f64, out: &mut Vec<Command>) -> bool {
         let Some((reading, _)) = self.waiting.take() else {
@@ -369,11 +375,7 @@ impl Follower {
         else {
             return false;
         };
-        let protocol = self
-            .config
-            .recruitment
-            .unwrap_or(Recruitment::ahead(0.0))
-            .protocol;
+        let protocol = self.recruitment().protocol;
         let period = r.run_seconds + protocol.loop_seconds;
         r.runs_seen >= protocol.runs as usize || now - grew_at >= 1.5 * period
     }

@@ -1166,10 +1166,14 @@ fn choice(live: &RoundReport, cast: &Cast, crew: &[Member], verdict: Option<&Out
             why: format!("it read {read}, which neither forager danced"),
         };
     };
-    let others: Vec<String> = dances
+    let others: Vec<_> = dances
         .iter()
         .filter(|(_, p)| *p != read)
-        .map(|(name, p)| match seen(*p) {
+        .map(|&(name, p)| (name, p, seen(p)))
+        .collect();
+    let described: Vec<String> = others
+        .iter()
+        .map(|(name, p, sighting)| match sighting {
             Some((n, false)) => format!("{name}'s {p} in {n}"),
             Some((n, true)) => {
                 format!("{name}'s {p} in {n}, but away from where the follower looked")
@@ -1177,25 +1181,19 @@ fn choice(live: &RoundReport, cast: &Cast, crew: &[Member], verdict: Option<&Out
             None => format!("{name}'s {p} not as a dance"),
         })
         .collect();
-    // Seen more of than any other dance where the follower looked, or only
-    // the one there.
-    let outseen = |n: usize| {
-        dances
-            .iter()
-            .filter(|(_, p)| *p != read)
-            .any(|(_, p)| seen(*p).is_some_and(|(m, _)| m >= n))
-    };
     let why = match seen(read) {
         Some((n, _)) => format!(
             "{}: {chosen}'s {read} in {n} frames, {}",
-            if outseen(n) {
+            // Seen more of than any other dance, or only the one where the
+            // follower looked.
+            if others.iter().any(|(.., s)| s.is_some_and(|(m, _)| m >= n)) {
                 "the dance where it looked"
             } else {
                 "the dance it saw more of"
             },
-            others.join(", ")
+            described.join(", ")
         ),
-        None => format!("its verdict was {read}; {}", others.join(", ")),
+        None => format!("its verdict was {read}; {}", described.join(", ")),
     };
     Choice {
         chosen: Some(chosen.to_owned()),
