@@ -11,6 +11,7 @@
 use crate::Pattern;
 use crate::tracking::Blob;
 use crate::trajectory::{Classification, ClassifierConfig, TrackPoint, calibrated, classify_loop};
+use crate::waggle::NotRead;
 
 /// How paths are scored.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -395,6 +396,9 @@ pub struct Candidate {
     pub away: bool,
 }
 
+/// A `none` for waggle runs that disagree is a middling one: runs were there.
+const DISAGREEING_RUNS_MARGIN: f64 = 0.3;
+
 /// Classifies every path and picks: one that forms a dance beats one that does
 /// not; a waggle dance read from three runs or more beats a shape; among the
 /// rest, the one seen in more frames, then the more confident.
@@ -423,12 +427,14 @@ pub fn decide(
     // joined can make a figure-eight look closed).
     let strict = config.strict();
     let mut readings = Vec::with_capacity(found.len());
+    // Paths whose waggle runs disagree (see below: their stretches are no shapes).
+    let mut disagreeing = Vec::new();
     let judged: Vec<(Path, Classification)> = found
         .into_iter()
         .map(|p| {
             let c = classify_loop(&p.points, if p.swap.is_some() { &strict } else { config });
             // A splice is held to the higher standard here too: three runs.
-            let reading = waggle.and_then(|(w, tilt)| {
+            let reading = waggle.map(|(w, tilt)| {
                 let w = match p.swap {
                     Some(_) => crate::waggle::WaggleConfig {
                         min_runs: w.min_runs.max(3),
@@ -436,19 +442,32 @@ pub fn decide(
                     },
                     None => *w,
                 };
-                crate::waggle::decode(&p.points, tilt, &w)
+                crate::waggle::read(&p.points, tilt, &w)
             });
             let c = match &reading {
-                Some(r) => Classification {
+                Some(Ok(r)) => Classification {
                     pattern: Pattern::Waggle,
                     confidence: r.confidence,
                     margin: r.confidence,
                     reason: None,
                     ..c
                 },
-                None => c,
+                // Waggle runs that do not agree: no message to act on, and the
+                // loops around them are no clean shape either (a figure-eight
+                // whose runs were missed reads as a triangle as often as not).
+                Some(Err(NotRead::Disagree)) => Classification {
+                    pattern: Pattern::None,
+                    confidence: calibrated(Pattern::None, DISAGREEING_RUNS_MARGIN),
+                    margin: DISAGREEING_RUNS_MARGIN,
+                    reason: Some("waggle runs that disagree"),
+                    ..c
+                },
+                Some(Err(NotRead::NoRuns)) | None => c,
             };
-            readings.push(reading);
+            if reading == Some(Err(NotRead::Disagree)) {
+                disagreeing.push(p.start..p.start + p.points.len() as u64);
+            }
+            readings.push(reading.and_then(Result::ok));
             (p, c)
         })
         .collect();
@@ -481,6 +500,9 @@ pub fn decide(
         .iter()
         .enumerate()
         .filter(|(_, (p, c))| c.pattern != Pattern::None && away(p) == 0.0)
+        // A stretch of a path that swung in waggle runs, even runs that do not
+        // agree, is a lobe of a figure-eight, not a shape.
+        .filter(|(_, (p, c))| c.pattern == Pattern::Waggle || !mostly_within(p, &disagreeing))
         .max_by(|(ia, (pa, a)), (ib, (pb, b))| {
             // A waggle read from three runs or more is the most specific
             // evidence there is (a swing at its rate, runs repeating in one
@@ -528,6 +550,15 @@ pub fn decide(
     }
 }
 
+/// Whether most of `path`'s frames lie in one of `ranges`.
+fn mostly_within(path: &Path, ranges: &[std::ops::Range<u64>]) -> bool {
+    let own = path.start..path.start + path.points.len() as u64;
+    ranges.iter().any(|r| {
+        let shared = own.end.min(r.end).saturating_sub(own.start.max(r.start));
+        2 * shared > own.end - own.start
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -563,6 +594,22 @@ mod tests {
         ];
         let (a, b) = (corners[side.min(3)], corners[side.min(3) + 1]);
         [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t]
+    }
+
+    #[test]
+    fn a_stretch_mostly_within_a_range_is_found_there() {
+        let path = |start: u64, frames: usize| Path {
+            start,
+            points: vec![TrackPoint::seen(0.0, 0.0); frames],
+            rank: 0,
+            swap: None,
+        };
+        let ranges = [100..400, 1000..1100];
+        assert!(mostly_within(&path(150, 100), &ranges));
+        assert!(mostly_within(&path(50, 200), &ranges)); // 150 of 200 inside
+        assert!(!mostly_within(&path(0, 200), &ranges)); // 100 of 200: half
+        assert!(!mostly_within(&path(500, 50), &ranges));
+        assert!(!mostly_within(&path(150, 100), &[]));
     }
 
     #[test]

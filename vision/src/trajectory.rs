@@ -316,7 +316,7 @@ pub fn classify_loop(track: &[TrackPoint], config: &ClassifierConfig) -> Classif
         .into_iter()
         .chain(loops)
         .chain(after_pauses)
-        .filter(|r| r.clone().count() < track.len())
+        .filter(|r| (r.end() + 1).saturating_sub(*r.start()) < track.len())
     {
         let inner = classify_sized(&track[range], &stretch, body);
         if inner.pattern == Pattern::None {

@@ -103,16 +103,32 @@ pub struct Reading {
     pub runs: Vec<Run>,
 }
 
+/// Why a path gave no reading.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NotRead {
+    /// Too few runs swing along straight lines: no waggle dance.
+    NoRuns,
+    /// Three runs or more were seen, but too few of them agree (in swing,
+    /// direction, line) for a reading: a waggle dance perhaps, but not one to
+    /// act on, and no clean shape either.
+    Disagree,
+}
+
 /// Reads a waggle dance from `points` (one per frame, canvas pixels). `tilt` is
 /// how far the canvas's up is turned clockwise from gravity's, radians: the
 /// roll (right side down) of the camera when the canvas's first frame was taken,
-/// 0 for a level one. `None`: no waggle dance.
+/// 0 for a level one. `None`: no reading (see [`read`] for why).
 pub fn decode(points: &[TrackPoint], tilt: f64, config: &WaggleConfig) -> Option<Reading> {
+    read(points, tilt, config).ok()
+}
+
+/// [`decode`], saying why when there is no reading.
+pub fn read(points: &[TrackPoint], tilt: f64, config: &WaggleConfig) -> Result<Reading, NotRead> {
     let fps = config.frame_rate;
     let period_frames = fps / config.waggle_hz;
-    let filled = fill_gaps(points)?;
+    let filled = fill_gaps(points).ok_or(NotRead::NoRuns)?;
     if (filled.len() as f64) < 3.0 * period_frames {
-        return None;
+        return Err(NotRead::NoRuns);
     }
     let fine = smooth(&filled, 1.0);
     let slow = smooth(&fine, 0.45 * period_frames);
@@ -128,24 +144,30 @@ pub fn decode(points: &[TrackPoint], tilt: f64, config: &WaggleConfig) -> Option
     let wobble = lock_in(&rest, period_frames);
     let mut runs = find_runs(&wobble, &fine, floor, period_frames, fps);
     if runs.len() < config.min_runs {
-        return None;
+        return Err(NotRead::NoRuns);
     }
     drop_outliers(&mut runs, config.outlier_deg, config.loop_seconds);
     let kept: Vec<Run> = runs.iter().filter(|r| !r.outlier).copied().collect();
     if kept.len() < config.min_runs {
-        return None;
+        // Two stretches that merely look like runs happen by chance on a
+        // jittery loop (a shape's sides, a swaying picture); three do not.
+        return Err(if runs.len() >= 3 {
+            NotRead::Disagree
+        } else {
+            NotRead::NoRuns
+        });
     }
     let (bearing, spread) =
         circular_mean_and_spread(kept.iter().map(|r| (r.direction_deg, r.weight)));
-    let (period, period_spread) = period_of(&kept, fps, config)?;
+    let (period, period_spread) = period_of(&kept, fps, config).ok_or(NotRead::NoRuns)?;
     let run_seconds = period - config.loop_seconds;
     if run_seconds <= 0.0 {
-        return None;
+        return Err(NotRead::NoRuns);
     }
     let confidence = (0.5 + 0.5 * ((kept.len() as f64 - 1.0) / 3.0).min(1.0))
         * (1.0 - spread / config.outlier_deg).clamp(0.0, 1.0).sqrt()
         * (1.0 - period_spread / period).clamp(0.0, 1.0);
-    Some(Reading {
+    Ok(Reading {
         bearing_deg: (bearing + tilt.to_degrees()).rem_euclid(360.0),
         bearing_spread_deg: spread,
         run_seconds,
@@ -157,11 +179,15 @@ pub fn decode(points: &[TrackPoint], tilt: f64, config: &WaggleConfig) -> Option
 }
 
 /// Marks the runs a recruit would ignore: of two passing the middle within a
-/// loop's time, the less well seen; those pointing farther than
-/// `outlier_deg` from the runs' median direction, and those off the line the
-/// others share (every run of a dance passes through its middle; a stretch of a
-/// loop that passed for a run lies a loop's width to the side) by more than
-/// half a run's length.
+/// loop's time, the less well seen; those swinging much wider or narrower than
+/// the others (one dancer at one distance swings alike on every run; a loop's
+/// curve or another drone's path that passed for a run does not); those pointing
+/// farther than `outlier_deg` from the runs' median direction, and those off the
+/// line the others share (every run of a dance passes through its middle; a
+/// stretch of a loop that passed for a run lies a loop's width to the side) by
+/// more than half a run's length. Two runs, with no third to side with either,
+/// must agree more closely: within half of `outlier_deg`, and a swing width no
+/// more than `SWING_RATIO` apart.
 fn drop_outliers(runs: &mut [Run], outlier_deg: f64, loop_seconds: f64) {
     // Two runs cannot pass the middle within a loop's time of each other: one
     // is a loop's stretch (or a piece of the other); keep the better seen.
@@ -172,34 +198,84 @@ fn drop_outliers(runs: &mut [Run], outlier_deg: f64, loop_seconds: f64) {
             runs[weaker].outlier = true;
         }
     }
-    let candidates: Vec<f64> = runs
-        .iter()
-        .filter(|r| !r.outlier)
-        .map(|r| r.direction_deg)
-        .collect();
+    drop_unlike_swings(runs);
+    let candidates: Vec<f64> = kept(runs).map(|r| r.direction_deg).collect();
     let median = circular_median(candidates.iter().copied());
+    let limit = if candidates.len() == 2 {
+        outlier_deg / 2.0
+    } else {
+        outlier_deg
+    };
     for r in runs.iter_mut() {
-        r.outlier |= angle_between(r.direction_deg, median) > outlier_deg;
+        r.outlier |= angle_between(r.direction_deg, median) > limit;
     }
-    let along: Vec<&Run> = runs.iter().filter(|r| !r.outlier).collect();
-    if along.len() < 3 {
+    if candidates.len() == 2 && kept(runs).count() < 2 {
+        // The two disagree: neither is believed over the other.
+        runs.iter_mut().for_each(|r| r.outlier = true);
         return;
     }
-    let middle = |k: usize| median_of(along.iter().map(|r| r.middle_px[k]));
+    let along: Vec<&Run> = kept(runs).collect();
+    if along.len() < 2 {
+        return;
+    }
+    let middle = |k: usize| true_median(along.iter().map(|r| r.middle_px[k]));
     let centre = [middle(0), middle(1)];
-    let length = median_of(along.iter().map(|r| r.speed_px * (r.last - r.first) as f64));
+    let length = true_median(along.iter().map(|r| r.speed_px * (r.last - r.first) as f64));
     let a = median.to_radians();
     let (u, v) = (a.sin(), -a.cos());
+    // Two runs' mean middle lies halfway between them: each is then held to half
+    // of the distance between their lines.
+    let allowed = if along.len() == 2 {
+        length / 4.0
+    } else {
+        length / 2.0
+    };
     for r in runs.iter_mut().filter(|r| !r.outlier) {
         let off = ((r.middle_px[0] - centre[0]) * v - (r.middle_px[1] - centre[1]) * u).abs();
-        r.outlier = off > length / 2.0;
+        r.outlier = off > allowed;
     }
 }
 
-fn median_of(values: impl Iterator<Item = f64>) -> f64 {
+/// How much wider one run's swing may look than another's of the same dance.
+/// On the field development seeds the runs of one dance swing within 1.5 times
+/// of their median; the stretches of loops and crossing drones that passed for
+/// runs, 1.9 times and more.
+const SWING_RATIO: f64 = 1.7;
+
+/// Marks the runs whose swing is more than `SWING_RATIO` wider or narrower than
+/// the runs' median; of two that far apart, both (neither is the dance's).
+fn drop_unlike_swings(runs: &mut [Run]) {
+    let amplitudes: Vec<f64> = kept(runs).map(|r| r.amplitude_px).collect();
+    if amplitudes.len() < 2 {
+        return;
+    }
+    let median = true_median(amplitudes.iter().copied());
+    let unlike = |a: f64| (a / median).ln().abs() > SWING_RATIO.ln();
+    if amplitudes.len() == 2 {
+        let ratio = amplitudes[0].max(amplitudes[1]) / amplitudes[0].min(amplitudes[1]);
+        if ratio > SWING_RATIO {
+            runs.iter_mut().for_each(|r| r.outlier = true);
+        }
+        return;
+    }
+    for r in runs.iter_mut().filter(|r| !r.outlier) {
+        r.outlier = unlike(r.amplitude_px);
+    }
+}
+
+fn kept(runs: &[Run]) -> impl Iterator<Item = &Run> {
+    runs.iter().filter(|r| !r.outlier)
+}
+
+/// The median, the mean of the middle two for an even count (0 for none).
+fn true_median(values: impl Iterator<Item = f64>) -> f64 {
     let mut v: Vec<f64> = values.collect();
     v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(0.0)
+    match v.len() {
+        0 => 0.0,
+        n if n % 2 == 1 => v[n / 2],
+        n => (v[n / 2 - 1] + v[n / 2]) / 2.0,
+    }
 }
 
 /// The visible points with the gaps between them bridged by straight lines;
@@ -594,7 +670,7 @@ fn period_of(runs: &[Run], fps: f64, config: &WaggleConfig) -> Option<(f64, f64)
     let least_run = (longest_seen - swing).max(0.0);
     // A run's length is `run_per_swing` swings' widths; its duration, that over
     // its speed.
-    let suggested = median_of(
+    let suggested = true_median(
         runs.iter()
             .map(|r| config.run_per_swing * 2.0 * r.amplitude_px / r.speed_px.max(1e-6) / fps),
     );
@@ -662,16 +738,17 @@ mod tests {
     /// swinging ±0.12 m sideways at 0.8 Hz, loops 0.8 m out and 4 s long) at
     /// `scale` pixels per metre, with `noise` pixels of tracker noise.
     fn dance(bearing_deg: f64, run_s: f64, runs: usize, scale: f64, noise: f64) -> Vec<TrackPoint> {
-        figure_eight(bearing_deg, run_s, runs, scale, noise, 0.12)
+        figure_eight(bearing_deg, run_s, runs, scale, noise, &|_| 0.12)
     }
 
+    /// The dance with run `k` swinging `waggle(k)` metres sideways.
     fn figure_eight(
         bearing_deg: f64,
         run_s: f64,
         runs: usize,
         scale: f64,
         noise: f64,
-        waggle: f64,
+        waggle: &dyn Fn(usize) -> f64,
     ) -> Vec<TrackPoint> {
         let mut rng = Rng::new(7);
         let halves = (2.0 * 0.8 * run_s).round();
@@ -687,7 +764,7 @@ mod tests {
                 let t = i as f64 / 30.0;
                 let (u, v) = plane(-0.6 + 1.2 * t / run_s, 0.0);
                 // The swing is sideways in the picture, whatever the run's angle.
-                out.push((u + waggle * (std::f64::consts::TAU * rate * t).sin(), v));
+                out.push((u + waggle(k) * (std::f64::consts::TAU * rate * t).sin(), v));
             }
             for i in 0..120 {
                 let phi = std::f64::consts::PI * i as f64 / 120.0;
@@ -765,9 +842,49 @@ mod tests {
     }
 
     #[test]
+    fn a_run_swinging_unlike_the_others_is_dropped() {
+        // The third "run" swings 2.5 times as wide: not this dancer's run.
+        let points = figure_eight(120.0, 6.0, 4, 60.0, 0.5, &|k| {
+            if k == 2 { 0.3 } else { 0.12 }
+        });
+        let r = read(&points, 0.0, &WaggleConfig::default()).unwrap();
+        assert_eq!(r.runs_seen, 3, "{r:?}");
+        assert!(r.runs[2].outlier, "{r:?}");
+        assert!(angle_between(r.bearing_deg, 120.0) < 2.0, "{r:?}");
+    }
+
+    #[test]
+    fn runs_that_disagree_give_no_reading() {
+        let config = WaggleConfig::default();
+        // Both seen, alike: a reading.
+        let alike = figure_eight(60.0, 6.0, 2, 60.0, 0.5, &|_| 0.12);
+        assert!(read(&alike, 0.0, &config).is_ok());
+        // Swinging 2.5 times apart: with no third run to side with, neither
+        // (and two such stretches are no sure sign of a waggle dance).
+        let unlike = figure_eight(60.0, 6.0, 2, 60.0, 0.5, &|k| 0.12 + 0.18 * k as f64);
+        assert_eq!(read(&unlike, 0.0, &config), Err(NotRead::NoRuns));
+        // Pointing 16° apart (within the 20° that three runs allow one).
+        let mut turned = figure_eight(60.0, 6.0, 2, 60.0, 0.5, &|_| 0.12);
+        let second = (6.0 * 30.0 + 120.0) as usize;
+        let centre = [turned[second + 90].x, turned[second + 90].y];
+        let (s, c) = 16f64.to_radians().sin_cos();
+        for p in &mut turned[second..second + 180] {
+            let (dx, dy) = (p.x - centre[0], p.y - centre[1]);
+            (p.x, p.y) = (centre[0] + c * dx - s * dy, centre[1] + s * dx + c * dy);
+        }
+        assert_eq!(read(&turned, 0.0, &config), Err(NotRead::NoRuns));
+        // Three runs, each swinging unlike the others: runs, but no reading.
+        let three = figure_eight(60.0, 6.0, 3, 60.0, 0.5, &|k| [0.12, 0.3, 0.045][k]);
+        assert_eq!(read(&three, 0.0, &config), Err(NotRead::Disagree));
+        // No swing anywhere: no runs.
+        let flat = figure_eight(60.0, 6.0, 2, 60.0, 0.5, &|_| 0.0);
+        assert_eq!(read(&flat, 0.0, &config), Err(NotRead::NoRuns));
+    }
+
+    #[test]
     fn smooth_loops_and_shapes_are_no_waggle() {
         // The same figure-eight with its runs flown straight.
-        let flat = figure_eight(0.0, 5.0, 4, 60.0, 0.5, 0.0);
+        let flat = figure_eight(0.0, 5.0, 4, 60.0, 0.5, &|_| 0.0);
         assert_eq!(decode(&flat, 0.0, &WaggleConfig::default()), None);
         // A jittery square, twice round.
         let mut rng = Rng::new(3);
