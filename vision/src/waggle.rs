@@ -142,7 +142,7 @@ pub fn read(points: &[TrackPoint], tilt: f64, config: &WaggleConfig) -> Result<R
         .min_amplitude_px
         .max(config.min_amplitude_share * extent);
     let wobble = lock_in(&rest, period_frames);
-    let mut runs = find_runs(&wobble, &fine, floor, period_frames, fps);
+    let mut runs = find_runs(&wobble, &fine, &slow, floor, period_frames, fps);
     if runs.len() < config.min_runs {
         return Err(NotRead::NoRuns);
     }
@@ -176,6 +176,32 @@ pub fn read(points: &[TrackPoint], tilt: f64, config: &WaggleConfig) -> Result<R
         confidence,
         runs,
     })
+}
+
+/// How much faster than the dance mostly moves a run may be flown. A waggle
+/// dance's runs are its slow part (1.2 m in 2.7 s or more, the loops 2.5 m in
+/// 4 s), so a swinging stretch flown faster is a loop's curve (or the camera's
+/// sway over one). On the field development seeds, 5 of 96 runs were flown
+/// faster than 1.4 times the dance's median speed, and 62 of 77 swinging
+/// stretches that were no runs.
+const MAX_RUN_SPEED: f64 = 1.4;
+
+/// Which stretches were flown faster than `MAX_RUN_SPEED` times the median
+/// speed of the slow path between the first stretch's start and the last one's
+/// end (the dance, without the hovering before and after it).
+fn fast_stretches(runs: &[Run], slow: &[[f64; 2]]) -> Vec<bool> {
+    let (Some(first), Some(last)) = (runs.first(), runs.last()) else {
+        return Vec::new();
+    };
+    let dance = &slow[first.first..=last.last.min(slow.len() - 1)];
+    let typical = true_median(
+        dance
+            .windows(2)
+            .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1])),
+    );
+    runs.iter()
+        .map(|r| r.speed_px > MAX_RUN_SPEED * typical)
+        .collect()
 }
 
 /// Marks the runs a recruit would ignore: of two passing the middle within a
@@ -390,7 +416,14 @@ fn main_amplitude(in_phase: [f64; 2], quadrature: [f64; 2]) -> f64 {
 
 /// The stretches of waggling: the lock-in's amplitude above `floor` for at
 /// least half a period, each then fitted with a run's model (see [`fit_run`]).
-fn find_runs(wobble: &[f64], fine: &[[f64; 2]], floor: f64, period: f64, fps: f64) -> Vec<Run> {
+fn find_runs(
+    wobble: &[f64],
+    fine: &[[f64; 2]],
+    slow: &[[f64; 2]],
+    floor: f64,
+    period: f64,
+    fps: f64,
+) -> Vec<Run> {
     let n = fine.len();
     let (mut runs, mut fits) = (Vec::new(), Vec::new());
     let mut i = 0;
@@ -447,6 +480,13 @@ fn find_runs(wobble: &[f64], fine: &[[f64; 2]], floor: f64, period: f64, fps: f6
         });
         fits.push(fit);
     }
+    let fast = fast_stretches(&runs, slow);
+    let (mut runs, fits): (Vec<Run>, Vec<RunLine>) = runs
+        .into_iter()
+        .zip(fits)
+        .zip(fast)
+        .filter_map(|(pair, fast)| (!fast).then_some(pair))
+        .unzip();
     set_crossings(&mut runs, &fits, fps);
     runs
 }
@@ -851,6 +891,26 @@ mod tests {
         assert_eq!(r.runs_seen, 3, "{r:?}");
         assert!(r.runs[2].outlier, "{r:?}");
         assert!(angle_between(r.bearing_deg, 120.0) < 2.0, "{r:?}");
+    }
+
+    #[test]
+    fn a_loop_that_swings_is_no_run() {
+        // The picture sways at the waggle's rate for two swings in the middle
+        // of every loop: swinging stretches, but flown at the loops' speed.
+        let run_frames = (6.0 * 30.0) as usize;
+        let period = run_frames + 120;
+        let mut points = dance(30.0, 6.0, 4, 60.0, 0.3);
+        for (i, p) in points.iter_mut().enumerate() {
+            if (run_frames + 22..run_frames + 98).contains(&(i % period)) {
+                let t = i as f64 / 30.0;
+                p.y += 7.0 * (std::f64::consts::TAU * 0.8 * t).sin();
+            }
+        }
+        let r = read(&points, 0.0, &WaggleConfig::default()).unwrap();
+        assert!(angle_between(r.bearing_deg, 30.0) < 2.0, "{r:?}");
+        for run in &r.runs {
+            assert!(angle_between(run.direction_deg, 30.0) < 10.0, "{run:?}");
+        }
     }
 
     #[test]
