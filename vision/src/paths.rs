@@ -454,7 +454,7 @@ pub fn decide(
                 },
                 // Waggle runs that do not agree: no message to act on, and the
                 // loops around them are no clean shape either (a figure-eight
-                // whose runs were missed reads as a triangle as often as not).
+                // whose runs went unread is often read as a triangle).
                 Some(Err(NotRead::Disagree)) => Classification {
                     pattern: Pattern::None,
                     confidence: calibrated(Pattern::None, DISAGREEING_RUNS_MARGIN),

@@ -275,8 +275,6 @@ fn drop_unlike_swings(runs: &mut [Run]) {
     if amplitudes.len() < 2 {
         return;
     }
-    let median = true_median(amplitudes.iter().copied());
-    let unlike = |a: f64| (a / median).ln().abs() > SWING_RATIO.ln();
     if amplitudes.len() == 2 {
         let ratio = amplitudes[0].max(amplitudes[1]) / amplitudes[0].min(amplitudes[1]);
         if ratio > SWING_RATIO {
@@ -284,8 +282,9 @@ fn drop_unlike_swings(runs: &mut [Run]) {
         }
         return;
     }
+    let median = true_median(amplitudes.iter().copied());
     for r in runs.iter_mut().filter(|r| !r.outlier) {
-        r.outlier = unlike(r.amplitude_px);
+        r.outlier = (r.amplitude_px / median).ln().abs() > SWING_RATIO.ln();
     }
 }
 
