@@ -186,22 +186,19 @@ pub fn read(points: &[TrackPoint], tilt: f64, config: &WaggleConfig) -> Result<R
 /// stretches that were no runs.
 const MAX_RUN_SPEED: f64 = 1.4;
 
-/// Which stretches were flown faster than `MAX_RUN_SPEED` times the median
-/// speed of the slow path between the first stretch's start and the last one's
-/// end (the dance, without the hovering before and after it).
-fn fast_stretches(runs: &[Run], slow: &[[f64; 2]]) -> Vec<bool> {
+/// The median speed of the slow path between the first stretch's start and the
+/// last one's end (the dance, without the hovering before and after it), pixels
+/// per frame; 0 with no stretch.
+fn dance_speed(runs: &[Run], slow: &[[f64; 2]]) -> f64 {
     let (Some(first), Some(last)) = (runs.first(), runs.last()) else {
-        return Vec::new();
+        return 0.0;
     };
     let dance = &slow[first.first..=last.last.min(slow.len() - 1)];
-    let typical = true_median(
+    true_median(
         dance
             .windows(2)
             .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1])),
-    );
-    runs.iter()
-        .map(|r| r.speed_px > MAX_RUN_SPEED * typical)
-        .collect()
+    )
 }
 
 /// Marks the runs a recruit would ignore: of two passing the middle within a
@@ -479,12 +476,12 @@ fn find_runs(
         });
         fits.push(fit);
     }
-    let fast = fast_stretches(&runs, slow);
+    // Stretches flown faster than `MAX_RUN_SPEED` times the dance are no runs.
+    let fastest = MAX_RUN_SPEED * dance_speed(&runs, slow);
     let (mut runs, fits): (Vec<Run>, Vec<RunLine>) = runs
         .into_iter()
         .zip(fits)
-        .zip(fast)
-        .filter_map(|(pair, fast)| (!fast).then_some(pair))
+        .filter(|(r, _)| r.speed_px <= fastest)
         .unzip();
     set_crossings(&mut runs, &fits, fps);
     runs
