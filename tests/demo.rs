@@ -75,6 +75,7 @@ fn the_demo_serves_its_dashboard_first_and_lands_when_told() {
     use std::io::BufRead;
     let _turn = FLYING.lock().unwrap_or_else(|p| p.into_inner());
     let out_dir = common::scratch("demo-ui", "reports");
+    let truth = common::scratch("demo-ui", "truth.csv");
     let addr = common::fleet_base(64).to_string();
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_mrocs"))
         .args([
@@ -87,6 +88,8 @@ fn the_demo_serves_its_dashboard_first_and_lands_when_told() {
             "circle",
         ])
         .args(["--addr", &addr, "--out", out_dir.to_str().unwrap()])
+        .arg("--truth")
+        .arg(&truth)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -145,6 +148,20 @@ fn the_demo_serves_its_dashboard_first_and_lands_when_told() {
     assert_eq!(summary["state"], "landed", "{summary}");
     let progress = progress.join().unwrap();
     assert!(progress.contains("round 1/1 (circle)"), "{progress}");
+    // The simulator's ground truth: both drones, the forager up to its dance.
+    let truth = std::fs::read_to_string(&truth).unwrap();
+    assert!(truth.starts_with("t,drone,name,x,y,z,"), "{truth:.200}");
+    let highest = |name: &str| {
+        truth
+            .lines()
+            .filter_map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                (f.get(2) == Some(&name)).then(|| f[5].parse::<f64>().unwrap())
+            })
+            .fold(f64::MIN, f64::max)
+    };
+    assert!(highest("forager") > 0.5, "the forager took off");
+    assert!(highest("follower") > 0.5, "the follower took off");
 }
 
 #[test]

@@ -141,6 +141,9 @@ pub struct DemoArgs {
     /// dashboard has no token.
     #[arg(long, default_value = "127.0.0.1:7412", value_name = "ADDR")]
     pub ui_addr: std::net::SocketAddr,
+    /// Write every simulated drone's true pose at 20 Hz to this CSV.
+    #[arg(long, value_name = "FILE")]
+    pub truth: Option<PathBuf>,
 }
 
 /// What `mrocs demo --swarm` flies.

@@ -58,18 +58,28 @@ pub struct Gains {
     /// 12° limit); and vertically, the climb-rate lag (0.7 s) it must lead.
     pub acceleration_feed_forward: f64,
     pub vertical_lead: f64,
+    /// How far ahead on a path the acceleration fed forward is taken, seconds:
+    /// the tilt that gives it builds over the airframe's lag (0.14 s) and the
+    /// command reaches the drone a navdata step late. Without it a waggle's
+    /// swing is flown late and its runs wander.
+    pub acceleration_lead: f64,
 }
 
 impl Default for Gains {
     fn default() -> Self {
         Self {
-            horizontal: Pid::new(0.8, 0.3, 0.6, 0.5),
+            // Stiff enough to hold a line against the airframe's sway: the
+            // runs of 36 waggle dances flown in virtual time point within 3.9°
+            // of their bearing (standard deviation), against 11° with 0.8 and
+            // 0.6 and no acceleration lead.
+            horizontal: Pid::new(1.2, 0.3, 0.9, 0.5),
             vertical: Pid::new(1.2, 0.0, 0.2, 0.0),
             yaw: Pid::new(1.0, 0.0, 0.0, 0.0),
             feed_forward: 0.28,
             vertical_feed_forward: 1.4,
             acceleration_feed_forward: 1.0 / (10.15 * DEFAULT_TILT),
             vertical_lead: 0.7,
+            acceleration_lead: 0.2,
         }
     }
 }

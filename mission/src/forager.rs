@@ -247,7 +247,9 @@ impl Forager {
             }
             Phase::Dancing { round } => {
                 self.danced += dt;
-                let target = self.trajectory.at(self.danced);
+                let target = self
+                    .trajectory
+                    .led(self.danced, self.config.gains.acceleration_lead);
                 let there = self.steer(now, &target, navdata.is_some(), &mut out);
                 // The plan's clock runs ahead of a drone that lags its set-point
                 // (wind, a late control loop): it holds the figure's last point

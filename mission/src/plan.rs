@@ -354,6 +354,15 @@ impl Trajectory {
         }
     }
 
+    /// [`Trajectory::at`], with the acceleration of `lead` seconds later: what a
+    /// controller feeds forward to an airframe that takes that long to tilt.
+    pub fn led(&self, t: f64, lead: f64) -> SetPoint {
+        SetPoint {
+            acceleration: self.at(t + lead).acceleration,
+            ..self.at(t)
+        }
+    }
+
     fn position_and_velocity(&self, t: f64) -> ([f64; 3], [f64; 3]) {
         let mut rest = t.max(0.0);
         for s in &self.segments {

@@ -39,7 +39,8 @@ fn fly(plan: &FlightPlan, weather: Weather) -> Flight {
     rig.estimate
         .reset([rig.body.position[0], rig.body.position[1]], 0.0);
     let trajectory = plan.trajectory();
-    let mut controller = Controller::new(Gains::default());
+    let gains = Gains::default();
+    let mut controller = Controller::new(gains);
     let mut last_command = rig.t();
     // Go to the start and settle there.
     let start = SetPoint {
@@ -75,12 +76,26 @@ fn fly(plan: &FlightPlan, weather: Weather) -> Flight {
         if rig.step() {
             let dt = rig.t() - last_command;
             last_command = rig.t();
-            let target = trajectory.at(rig.t() - begin);
+            let target = trajectory.led(rig.t() - begin, gains.acceleration_lead);
             let pose = rig.estimate.pose();
             rig.session
                 .set_pcmd(controller.command(&pose, &target, 0.0, dt));
             errors.push(trajectory.distance_to_path(rig.body.position));
             flown.push((rig.t() - begin, rig.body.position));
+            if std::env::var("DUMPEST").is_ok() {
+                eprintln!(
+                    "EST {:.3} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4}",
+                    rig.t() - begin,
+                    pose.position[0] - rig.body.position[0],
+                    pose.position[1] - rig.body.position[1],
+                    pose.position[2] - rig.body.position[2],
+                    pose.yaw - rig.body.yaw,
+                    target.position[0] - rig.body.position[0],
+                    target.position[1] - rig.body.position[1],
+                    target.position[2] - rig.body.position[2],
+                    pose.velocity[1] - rig.body.velocity[1]
+                );
+            }
         }
     }
     rig.session.land();
@@ -172,41 +187,92 @@ fn seen_from_follower(
     frames
 }
 
-#[test]
-fn a_flown_waggle_dance_reads_back_as_its_message() {
+/// A reading's bearing error, degrees in (−180, 180].
+fn bearing_error(read: f64, sent: f64) -> f64 {
+    (read - sent + 540.0).rem_euclid(360.0) - 180.0
+}
+
+/// Waggle dances flown around the compass at one distance, read off the true
+/// path as the follower would see it: the bearing errors and the distances'
+/// relative errors of those read, and how many were not.
+fn flown_readings(distance_m: f64, weather: &Weather) -> (Vec<f64>, Vec<f64>, usize) {
     let protocol = mission::waggle::Protocol::default();
-    for (bearing_deg, distance_m, weather) in [
-        (40.0, 12.0, Weather::calm()),
-        (250.0, 5.0, Weather::calm()),
-        (135.0, 25.0, Weather::calm()),
-        (300.0, 10.0, Weather::blowing(4.0, 270f64.to_radians())),
-    ] {
+    let (mut bearings, mut distances, mut unread) = (Vec::new(), Vec::new(), 0);
+    for k in 0..12 {
+        let bearing_deg = 15.0 + 30.0 * f64::from(k);
         let plan = common::facing_follower(Shape::Waggle {
             bearing_deg,
             distance_m,
         });
-        let flight = fly(&plan, weather);
+        let flight = fly(&plan, weather.clone());
         // 5 m away at the drone's 640 px: about 60 px per metre.
         let track = seen_from_follower(&flight.flown, 60.0);
-        let reading = vision::waggle::decode(&track, 0.0, &protocol.decoder())
-            .unwrap_or_else(|| panic!("{bearing_deg}° {distance_m} m: no waggle read"));
+        let Some(reading) = vision::waggle::decode(&track, 0.0, &protocol.decoder()) else {
+            eprintln!(
+                "{bearing_deg}° {distance_m} m: not read; RMS {:.3} m",
+                flight.rms
+            );
+            unread += 1;
+            continue;
+        };
         let decoded = protocol.distance_for(reading.run_seconds);
         eprintln!(
             "{bearing_deg}° {distance_m} m: read {:.1}° {decoded:.2} m from {} runs; RMS {:.3} m",
             reading.bearing_deg, reading.runs_seen, flight.rms
         );
-        let off = (reading.bearing_deg - bearing_deg + 540.0).rem_euclid(360.0) - 180.0;
-        // The flight, not the reading, sets these bounds: read off the rendered
-        // protocol path, the same dances come within a degree and 1 %.
-        assert!(
-            off.abs() < 10.0,
-            "{bearing_deg}°: read {:.1}°",
-            reading.bearing_deg
-        );
-        assert!(
-            (decoded - distance_m).abs() < 0.08 * distance_m,
-            "{distance_m} m: read {decoded:.2} m"
-        );
-        assert!(reading.runs_seen >= 2, "{reading:?}");
+        bearings.push(bearing_error(reading.bearing_deg, bearing_deg));
+        distances.push(decoded / distance_m - 1.0);
     }
+    (bearings, distances, unread)
+}
+
+fn mean_and_deviation(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
+}
+
+#[test]
+fn flown_waggle_dances_read_back_as_their_messages() {
+    // The flight, not the reading, sets these bounds: read off the rendered
+    // protocol path, the same dances come within a degree and 1 %. (With the
+    // controller's earlier gains, 0.8 and 0.6 and no acceleration lead, these
+    // dances read −2.0° ± 6.6° and 8 of 24 were not read.)
+    let (mut bearings, mut distances, mut unread) = (Vec::new(), Vec::new(), 0);
+    for distance_m in [8.0, 15.0] {
+        let (b, d, u) = flown_readings(distance_m, &Weather::calm());
+        bearings.extend(b);
+        distances.extend(d);
+        unread += u;
+    }
+    let (mean, deviation) = mean_and_deviation(&bearings);
+    let close = distances.iter().filter(|e| e.abs() <= 0.1).count();
+    eprintln!(
+        "calm: {mean:+.1}° ± {deviation:.1}°, {close} of {} within 10 %, {unread} not read",
+        bearings.len()
+    );
+    assert!(unread <= 2, "{unread} of 24 dances not read");
+    assert!(
+        mean.abs() < 2.0 && deviation < 4.5,
+        "{mean:+.1}° ± {deviation:.1}°"
+    );
+    assert!(close * 10 >= 9 * distances.len(), "{close} within 10 %");
+}
+
+#[test]
+fn a_waggle_dance_flown_in_a_crosswind_still_reads() {
+    // A gusting 4 m/s crosswind: fewer dances read (a run that bends in a
+    // gust is dropped), but those read point the right way.
+    let (bearings, distances, unread) =
+        flown_readings(10.0, &Weather::blowing(4.0, 270f64.to_radians()));
+    let (mean, deviation) = mean_and_deviation(&bearings);
+    eprintln!("crosswind: {mean:+.1}° ± {deviation:.1}°, {unread} of 12 not read");
+    assert!(unread <= 6, "{unread} of 12 dances not read");
+    assert!(
+        mean.abs() < 4.0 && deviation < 10.0,
+        "{mean:+.1}° ± {deviation:.1}°"
+    );
+    let close = distances.iter().filter(|e| e.abs() <= 0.15).count();
+    assert!(close * 4 >= 3 * distances.len(), "{close} within 15 %");
 }

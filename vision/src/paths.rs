@@ -496,13 +496,15 @@ pub fn decide(
             away: away(p) > 0.0,
         })
         .collect();
+    // A stretch of a path that swung in waggle runs, even runs that do not
+    // agree, is a lobe of a figure-eight, not a shape.
+    let vetoed = |p: &Path, c: &Classification| {
+        c.pattern != Pattern::Waggle && mostly_within(p, &disagreeing)
+    };
     let best = judged
         .iter()
         .enumerate()
-        .filter(|(_, (p, c))| c.pattern != Pattern::None && away(p) == 0.0)
-        // A stretch of a path that swung in waggle runs, even runs that do not
-        // agree, is a lobe of a figure-eight, not a shape.
-        .filter(|(_, (p, c))| c.pattern == Pattern::Waggle || !mostly_within(p, &disagreeing))
+        .filter(|(_, (p, c))| c.pattern != Pattern::None && away(p) == 0.0 && !vetoed(p, c))
         .max_by(|(ia, (pa, a)), (ib, (pb, b))| {
             // A waggle read from three runs or more is the most specific
             // evidence there is (a swing at its rate, runs repeating in one
@@ -521,14 +523,20 @@ pub fn decide(
         Some((path, classification))
             if best.is_none() && classification.pattern != Pattern::None =>
         {
-            let margin = away(&path).min(1.0);
+            // Said as it was: a shape far from the dance, or one read from
+            // the loops of a dance whose runs disagree.
+            let (margin, reason) = if away(&path) > 0.0 {
+                (away(&path).min(1.0), "away from the expected place")
+            } else {
+                (DISAGREEING_RUNS_MARGIN, "waggle runs that disagree")
+            };
             Decision {
                 path: Some(path),
                 classification: Classification {
                     pattern: Pattern::None,
                     confidence: calibrated(Pattern::None, margin),
                     margin,
-                    reason: Some("away from the expected place"),
+                    reason: Some(reason),
                     ..classification
                 },
                 waggle: None,
@@ -630,6 +638,38 @@ mod tests {
         };
         decided(&lap(false), Pattern::Rectangle);
         decided(&lap(true), Pattern::None);
+    }
+
+    #[test]
+    fn shapes_read_from_a_dance_whose_runs_disagree_are_not_taken() {
+        let config = (PathConfig::default(), ClassifierConfig::default());
+        let waggle = crate::waggle::WaggleConfig::default();
+        // Three runs swinging unlike one another (a waggle dance perhaps, no
+        // message), and over the same frames a square flown well apart: the
+        // one rule lets neither be read.
+        let eight =
+            crate::waggle::tests::figure_eight(60.0, 6.0, 3, 60.0, 0.5, &|k| [0.12, 0.3, 0.045][k]);
+        let mut det = Detections::default();
+        for (i, p) in eight.iter().enumerate() {
+            let lap = square(i, eight.len());
+            let other = [lap[0] + 300.0, lap[1]];
+            det.push(Some(&[blob([p.x, p.y]), blob(other)]), &config.0);
+        }
+        let without = decide(&det, &config.0, &config.1, None, None);
+        assert_eq!(
+            without.classification.pattern,
+            Pattern::Rectangle,
+            "{:#?}",
+            without.candidates
+        );
+        let d = decide(&det, &config.0, &config.1, None, Some((&waggle, 0.0)));
+        assert_eq!(
+            d.classification.pattern,
+            Pattern::None,
+            "{:#?}",
+            d.candidates
+        );
+        assert_eq!(d.classification.reason, Some("waggle runs that disagree"));
     }
 
     #[test]

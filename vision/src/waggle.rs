@@ -766,7 +766,7 @@ fn circular_mean_and_spread(angles: impl Iterator<Item = (f64, f64)> + Clone) ->
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::rng::Rng;
 
@@ -778,7 +778,7 @@ mod tests {
     }
 
     /// The dance with run `k` swinging `waggle(k)` metres sideways.
-    fn figure_eight(
+    pub(crate) fn figure_eight(
         bearing_deg: f64,
         run_s: f64,
         runs: usize,

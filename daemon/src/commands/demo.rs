@@ -83,6 +83,7 @@ pub async fn run(args: DemoArgs) -> anyhow::Result<()> {
     }
     let mut sim_config = SimConfig::fleet(drones, args.addr, environment, SEED);
     sim_config.weather = args.wind.weather();
+    sim_config.truth_log = args.truth.clone();
     let sim = Arc::new(
         Simulator::start(sim_config)
             .await
