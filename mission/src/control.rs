@@ -69,9 +69,9 @@ impl Default for Gains {
     fn default() -> Self {
         Self {
             // Stiff enough to hold a line against the airframe's sway: the
-            // runs of 36 waggle dances flown in virtual time point within 3.9°
-            // of their bearing (standard deviation), against 11° with 0.8 and
-            // 0.6 and no acceleration lead.
+            // runs of 36 four-run waggle dances flown in virtual time pointed
+            // within 3.9° of their bearing (standard deviation), against 11°
+            // with 0.8 and 0.6 and no acceleration lead.
             horizontal: Pid::new(1.2, 0.3, 0.9, 0.5),
             vertical: Pid::new(1.2, 0.0, 0.2, 0.0),
             yaw: Pid::new(1.0, 0.0, 0.0, 0.0),

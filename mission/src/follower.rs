@@ -337,11 +337,25 @@ impl Follower {
 
     /// Keeps a confirmed waggle reading `o` if it has seen as many runs as the
     /// one kept, or more (a later reading of the same runs has the longer track).
+    /// The dance is still growing while runs are added, kept or not: a new run
+    /// that the decoder drops (a run bent by a gust, or one split in two) still
+    /// says the dance goes on.
     fn keep_waiting(&mut self, now: f64, o: &Outcome) {
-        let runs = |o: &Outcome| o.waggle.as_ref().map_or(0, |r| r.runs_seen);
+        let runs = |o: &Outcome| {
+            o.waggle
+                .as_ref()
+                .map_or((0, 0), |r| (r.runs_seen, r.runs.len()))
+        };
+        let ((kept, found), (new_kept, new_found)) = match &self.waiting {
+            Some((k, _)) => (runs(k), runs(o)),
+            None => ((0, 0), runs(o)),
+        };
+        if new_kept < kept || (new_kept == kept && new_found < found) {
+            return;
+        }
+        let grew = new_kept > kept || new_found > found;
         let grew_at = match &self.waiting {
-            Some((kept, _)) if runs(kept) > runs(o) => return,
-            Some((kept, at)) if runs(kept) == runs(o) => *at,
+            Some((_, at)) if !grew => *at,
             _ => now,
         };
         self.waiting = Some((o.clone(), grew_at));
@@ -832,7 +846,7 @@ mod tests {
         }
         assert!(f.watching(), "confirmed, but the dance may go on");
         // Readings of the same three runs keep coming: after one and a half
-        // periods (14.25 s) without a fourth, it acts on them.
+        // periods (14.25 s) without another, it acts on them.
         let mut now = t + 2.0;
         while f.watching() {
             f.tick(now, Some(&hover), Some(&waggle_read(3)));
@@ -842,6 +856,51 @@ mod tests {
         assert!(now - t >= 14.0, "acted after {:.1} s", now - t);
         let report = f.report().unwrap();
         assert_eq!(report.waggle.as_ref().unwrap().runs_seen, 3);
+    }
+
+    /// [`waggle_read`] with `found` stretches in all, those past `kept` dropped.
+    fn waggle_found(kept: usize, found: usize) -> Outcome {
+        let mut o = waggle_read(kept);
+        let run = |k: usize| vision::waggle::Run {
+            first: 300 * k,
+            last: 300 * k + 150,
+            direction_deg: 40.0,
+            crossing_s: 10.0 * k as f64,
+            amplitude_px: 6.0,
+            middle_px: [320.0, 180.0],
+            speed_px: 0.5,
+            residual_px: 1.0,
+            weight: 100.0,
+            outlier: k >= kept,
+        };
+        if let Some(r) = o.waggle.as_mut() {
+            r.runs = (0..found).map(run).collect();
+        }
+        o
+    }
+
+    #[test]
+    fn a_waggle_goes_on_while_runs_are_added_even_runs_dropped() {
+        let (mut f, t) = watching();
+        let hover = nav(MajorState::Hovering, 1600);
+        f.tick(t, Some(&hover), Some(&waggle_found(3, 3)));
+        // Ten seconds on, a fourth run the decoder drops: the dance goes on.
+        for k in 1..=40 {
+            let o = waggle_found(3, if k < 20 { 3 } else { 4 });
+            f.tick(t + 0.5 * k as f64, Some(&hover), Some(&o));
+        }
+        // One and a half periods (14.25 s) after the first reading, but not
+        // after the last run: still watching.
+        assert!(f.watching(), "acted while runs were still being added");
+        let mut now = t + 20.5;
+        while f.watching() {
+            f.tick(now, Some(&hover), Some(&waggle_found(3, 4)));
+            now += 0.5;
+            assert!(now < t + 40.0, "never acted");
+        }
+        // 14.25 s after the fourth run was found.
+        assert!(now - t >= 24.0, "acted after {:.1} s", now - t);
+        assert_eq!(f.report().unwrap().waggle.as_ref().unwrap().runs_seen, 3);
     }
 
     #[test]
@@ -858,9 +917,10 @@ mod tests {
             f.tick(t + 0.5 * k as f64, Some(&hover), Some(&waggle_read(3)));
         }
         assert!(f.watching());
-        f.tick(t + 9.0, Some(&hover), Some(&waggle_read(4)));
-        assert!(!f.watching(), "the protocol's four runs: the whole dance");
-        assert_eq!(f.report().unwrap().waggle.as_ref().unwrap().runs_seen, 4);
+        let all = crate::waggle::Protocol::default().runs as usize;
+        f.tick(t + 9.0, Some(&hover), Some(&waggle_read(all)));
+        assert!(!f.watching(), "the protocol's runs: the whole dance");
+        assert_eq!(f.report().unwrap().waggle.as_ref().unwrap().runs_seen, all);
     }
 
     #[test]
@@ -898,8 +958,9 @@ mod tests {
             f.tick(t + 0.5 * k as f64, Some(&hover), Some(&lobe));
         }
         assert!(f.watching());
-        f.tick(t + 3.0, Some(&hover), Some(&waggle_read(4)));
-        f.tick(t + 3.5, Some(&hover), Some(&waggle_read(4)));
+        let all = crate::waggle::Protocol::default().runs as usize;
+        f.tick(t + 3.0, Some(&hover), Some(&waggle_read(all)));
+        f.tick(t + 3.5, Some(&hover), Some(&waggle_read(all)));
         assert_eq!(f.report().unwrap().pattern, Pattern::Waggle);
     }
 

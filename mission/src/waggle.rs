@@ -97,7 +97,7 @@ impl Default for Protocol {
     /// default 12° limit's edge (so the flown swing falls a little short).
     fn default() -> Self {
         Self {
-            runs: 4,
+            runs: 6,
             run_length: 1.2,
             waggle_amplitude: 0.20,
             waggle_hz: 0.8,

@@ -238,7 +238,7 @@ fn flown_waggle_dances_read_back_as_their_messages() {
     // The flight, not the reading, sets these bounds: read off the rendered
     // protocol path, the same dances come within a degree and 1 %. (With the
     // controller's earlier gains, 0.8 and 0.6 and no acceleration lead, these
-    // dances read −2.0° ± 6.6° and 8 of 24 were not read.)
+    // dances read −2.2° ± 6.1°; with the new, −0.3° ± 3.0°.)
     let (mut bearings, mut distances, mut unread) = (Vec::new(), Vec::new(), 0);
     for distance_m in [8.0, 15.0] {
         let (b, d, u) = flown_readings(distance_m, &Weather::calm());
@@ -262,15 +262,16 @@ fn flown_waggle_dances_read_back_as_their_messages() {
 
 #[test]
 fn a_waggle_dance_flown_in_a_crosswind_still_reads() {
-    // A gusting 4 m/s crosswind: fewer dances read (a run that bends in a
-    // gust is dropped), but those read point the right way.
+    // A gusting 4 m/s crosswind: a run that bends in a gust is dropped, and
+    // the others still point the right way (+2.3° ± 3.4°; with the earlier
+    // gains, ± 8.5°).
     let (bearings, distances, unread) =
         flown_readings(10.0, &Weather::blowing(4.0, 270f64.to_radians()));
     let (mean, deviation) = mean_and_deviation(&bearings);
     eprintln!("crosswind: {mean:+.1}° ± {deviation:.1}°, {unread} of 12 not read");
-    assert!(unread <= 6, "{unread} of 12 dances not read");
+    assert!(unread <= 3, "{unread} of 12 dances not read");
     assert!(
-        mean.abs() < 4.0 && deviation < 10.0,
+        mean.abs() < 4.0 && deviation < 6.0,
         "{mean:+.1}° ± {deviation:.1}°"
     );
     let close = distances.iter().filter(|e| e.abs() <= 0.15).count();

@@ -31,7 +31,12 @@ fn waggle(message: Message, runs: usize) -> Outcome {
     }
 }
 
-/// Flies a follower told `message` (after `runs` runs, then four) until it has
+/// Every run of the protocol's dance.
+fn all_runs() -> usize {
+    Protocol::default().runs as usize
+}
+
+/// Flies a follower told `message` (after `runs` runs, then all the protocol's) until it has
 /// landed; returns it and the rig.
 fn recruited(message: Message, runs: usize) -> (Follower, Rig) {
     let mut rig = common::rig();
@@ -55,7 +60,7 @@ fn recruited(message: Message, runs: usize) -> (Follower, Rig) {
         // with too few runs to act on, then with all of them.
         let verdict = follower.watching().then(|| {
             watched += 0.01;
-            waggle(message, if watched < 2.0 { runs } else { 4 })
+            waggle(message, if watched < 2.0 { runs } else { all_runs() })
         });
         let commands = follower.tick(rig.t(), fresh.as_ref(), verdict.as_ref());
         rig.apply(commands);
@@ -78,7 +83,8 @@ fn a_waggle_reading_sends_the_follower_to_its_place() {
     assert_eq!(report.pattern, Pattern::Waggle);
     let decoded = report.waggle.as_ref().unwrap();
     assert_eq!(
-        decoded.runs_seen, 4,
+        decoded.runs_seen,
+        all_runs(),
         "acted on the full reading, not the early one"
     );
     let target = message.target([5.0, 0.0], 0.0);
