@@ -82,20 +82,6 @@ fn fly(plan: &FlightPlan, weather: Weather) -> Flight {
                 .set_pcmd(controller.command(&pose, &target, 0.0, dt));
             errors.push(trajectory.distance_to_path(rig.body.position));
             flown.push((rig.t() - begin, rig.body.position));
-            if std::env::var("DUMPEST").is_ok() {
-                eprintln!(
-                    "EST {:.3} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4} {:.4}",
-                    rig.t() - begin,
-                    pose.position[0] - rig.body.position[0],
-                    pose.position[1] - rig.body.position[1],
-                    pose.position[2] - rig.body.position[2],
-                    pose.yaw - rig.body.yaw,
-                    target.position[0] - rig.body.position[0],
-                    target.position[1] - rig.body.position[1],
-                    target.position[2] - rig.body.position[2],
-                    pose.velocity[1] - rig.body.velocity[1]
-                );
-            }
         }
     }
     rig.session.land();
