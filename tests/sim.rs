@@ -329,3 +329,42 @@ async fn two_drones_flown_at_once() {
         "they started 5 m apart and stayed apart"
     );
 }
+
+#[tokio::test(start_paused = true)]
+async fn a_marked_place_is_logged_to_the_ground_truth_once_and_again_when_moved() {
+    let path = common::scratch("sim-marker", "truth.csv");
+    let mut config = SimConfig::fleet(1, common::fleet_base(100), Environment::Indoor, 5);
+    config.video = false;
+    config.truth_log = Some(path.clone());
+    let sim = Simulator::start(config).await.unwrap();
+    sim.mark("demo-round-1-target", [12.0, -3.5, 0.0]);
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    sim.mark("demo-round-1-target", [12.0, 4.0, 0.0]);
+    sim.mark("a,b\nc", [1.0, 1.0, 0.0]);
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    drop(sim);
+    let truth = std::fs::read_to_string(&path).unwrap();
+    let markers: Vec<Vec<&str>> = truth
+        .lines()
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|f| f.get(1) == Some(&"marker"))
+        .collect();
+    assert_eq!(markers.len(), 3, "{truth:.400}");
+    let at = |f: &Vec<&str>| (f[2].to_owned(), f[3].to_owned(), f[4].to_owned());
+    assert_eq!(
+        at(&markers[0]),
+        (
+            "demo-round-1-target".into(),
+            "12.0000".into(),
+            "-3.5000".into()
+        )
+    );
+    assert_eq!(at(&markers[1]).2, "4.0000", "moved");
+    assert_eq!(markers[2][2], "a_b_c", "one CSV field");
+    assert!(markers.iter().all(|f| f.len() == 10 && f[9] == "Marker"));
+    // The drones' rows go on beside.
+    assert!(
+        truth.lines().filter(|l| l.contains(",0,drone")).count() > 10,
+        "{truth:.300}"
+    );
+}

@@ -188,6 +188,9 @@ pub struct World {
     started: Instant,
     /// The time of the last physics step.
     now: Instant,
+    /// Places marked in the world (a waggle dance's target), each logged to the
+    /// ground truth once: name, position, and whether it has been.
+    markers: Vec<(String, [f64; 3], bool)>,
 }
 
 impl World {
@@ -419,6 +422,7 @@ impl Simulator {
             weather: config.weather.clone(),
             wind: [0.0; 2],
             weather_rng: seeds.fork(0xA1),
+            markers: Vec::new(),
             started: now,
             now,
         }));
@@ -473,6 +477,18 @@ impl Simulator {
     /// Runs `f` on the world (poses, firmware, faults) under its lock.
     pub fn with_world<R>(&self, f: impl FnOnce(&mut World) -> R) -> R {
         f(&mut lock(&self.world))
+    }
+
+    /// Marks a place in the world, `name`d (metres, x north, y east, z up): the
+    /// ground truth logs it once, as a row `t,marker,name,x,y,z,0,0,0,Marker`.
+    /// Marking a name again moves it (and logs it again).
+    pub fn mark(&self, name: &str, at: [f64; 3]) {
+        // One CSV field, whatever it is called.
+        let name = name.replace([',', '\n', '\r'], "_");
+        self.with_world(|w| {
+            w.markers.retain(|(n, _, _)| *n != name);
+            w.markers.push((name, at, false));
+        });
     }
 
     /// The true state of drone `i`.
@@ -571,6 +587,14 @@ async fn physics(
                         b.yaw,
                         d.firmware.phase()
                     );
+                }
+                for (name, at, logged) in w.markers.iter_mut().filter(|m| !m.2) {
+                    let _ = writeln!(
+                        log,
+                        "{t:.3},marker,{name},{:.4},{:.4},{:.4},0,0,0,Marker",
+                        at[0], at[1], at[2]
+                    );
+                    *logged = true;
                 }
                 let _ = log.flush();
             }

@@ -203,6 +203,16 @@ impl Stage<'_> {
     /// landing everything on Ctrl-C.
     async fn fly(&mut self, mut spec: MissionSpec) -> anyhow::Result<Flown> {
         spec.live = self.live.clone();
+        // Each waggle round's place, marked in the simulator's world (and so in
+        // its ground truth): the follower takes off at the origin facing north,
+        // the dance `standoff` metres ahead.
+        for (k, round) in spec.rounds.iter().enumerate() {
+            if let Some(place) = round.place() {
+                let at = place.target([self.config.dance.standoff, 0.0], 0.0);
+                let name = format!("{}-round-{}-target", spec.name, k + 1);
+                self.sim.mark(&name, [at[0], at[1], 0.0]);
+            }
+        }
         let mut crew = Vec::new();
         for name in &spec.crew.names {
             let drone = self
