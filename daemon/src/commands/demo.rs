@@ -204,8 +204,9 @@ impl Stage<'_> {
     async fn fly(&mut self, mut spec: MissionSpec) -> anyhow::Result<Flown> {
         spec.live = self.live.clone();
         // Each waggle round's place, marked in the simulator's world (and so in
-        // its ground truth): the follower takes off at the origin facing north,
-        // the dance `standoff` metres ahead.
+        // its ground truth): the pair's follower takes off at the origin facing
+        // north, the dance `standoff` metres ahead (the swarm's missions dance
+        // no waggle).
         for (k, round) in spec.rounds.iter().enumerate() {
             if let Some(place) = round.place() {
                 let at = place.target([self.config.dance.standoff, 0.0], 0.0);
