@@ -346,16 +346,18 @@ impl Follower {
                 .as_ref()
                 .map_or((0, 0), |r| (r.runs_seen, r.runs.len()))
         };
-        let ((kept, found), (new_kept, new_found)) = match &self.waiting {
-            Some((k, _)) => (runs(k), runs(o)),
-            None => ((0, 0), runs(o)),
+        // Compared as (runs kept, runs found), kept first: a reading behind the
+        // one kept is an older view of the dance, and any step ahead is growth.
+        let (before, since) = match &self.waiting {
+            Some((k, at)) => (runs(k), Some(*at)),
+            None => ((0, 0), None),
         };
-        if new_kept < kept || (new_kept == kept && new_found < found) {
+        let seen = runs(o);
+        if seen < before {
             return;
         }
-        let grew = new_kept > kept || new_found > found;
-        let grew_at = match &self.waiting {
-            Some((_, at)) if !grew => *at,
+        let grew_at = match since {
+            Some(at) if seen == before => at,
             _ => now,
         };
         self.waiting = Some((o.clone(), grew_at));

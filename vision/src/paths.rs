@@ -525,8 +525,9 @@ pub fn decide(
         {
             // Said as it was: a shape far from the dance, or one read from
             // the loops of a dance whose runs disagree.
-            let (margin, reason) = if away(&path) > 0.0 {
-                (away(&path).min(1.0), "away from the expected place")
+            let off = away(&path);
+            let (margin, reason) = if off > 0.0 {
+                (off.min(1.0), "away from the expected place")
             } else {
                 (DISAGREEING_RUNS_MARGIN, "waggle runs that disagree")
             };
