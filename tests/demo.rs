@@ -1,6 +1,7 @@
 //! `mrocs demo`, the README's first command, end to end: the forager dances each
-//! pattern against the embedded simulator, the follower decodes every message from
-//! video alone, and the report holds every round.
+//! shape and a waggle dance against the embedded simulator, the follower decodes
+//! every message from video alone (and flies to the waggle's place), and the
+//! report holds every round.
 
 #![allow(clippy::unwrap_used)]
 
@@ -14,15 +15,22 @@ use std::sync::Mutex;
 static FLYING: Mutex<()> = Mutex::new(());
 
 #[test]
-fn the_demo_recognises_all_three_patterns() {
+fn the_demo_recognises_the_three_shapes_then_flies_to_the_waggles_place() {
     let _turn = FLYING.lock().unwrap_or_else(|p| p.into_inner());
     let out_dir = common::scratch("demo", "reports");
     // This process's own loopback block: a `mrocs sim` the user left running on
     // 127.0.0.2 (the demo's default) is not disturbed, nor disturbs us.
     let addr = common::fleet_base(60).to_string();
+    // The README's demo (`all`), its waggle's place named: the nearest of
+    // the demo's random range (8 to 15 m). A 4 m dance (a 3.1 s run, two
+    // swings) was read as a circle live, its runs unread (docs/mission.md).
     let out = common::mrocs(&[
         "demo",
         "--json",
+        "--bearing",
+        "120",
+        "--distance",
+        "8",
         "--addr",
         &addr,
         "--out",
@@ -31,7 +39,7 @@ fn the_demo_recognises_all_three_patterns() {
     let summary = common::json(&out);
     let rounds = summary["rounds"].as_array().unwrap();
     let sent: Vec<_> = rounds.iter().map(|r| r["sent"].clone()).collect();
-    assert_eq!(sent, ["triangle", "circle", "rectangle"]);
+    assert_eq!(sent, ["triangle", "circle", "rectangle", "waggle"]);
     let mut right = 0;
     for r in rounds {
         // Never a dance taken for another: a follower not sure reads nothing.
@@ -40,7 +48,10 @@ fn the_demo_recognises_all_three_patterns() {
             "{r}"
         );
         if r["recognized"] == r["sent"] {
-            assert_eq!(r["message"], r["message_sent"], "{r}");
+            // A waggle's message is the place read (checked below).
+            if r["sent"] != "waggle" {
+                assert_eq!(r["message"], r["message_sent"], "{r}");
+            }
             assert!(r["confidence"].as_f64().unwrap() >= 0.55, "{r}");
             right += 1;
         }
@@ -48,11 +59,30 @@ fn the_demo_recognises_all_three_patterns() {
         assert!(std::fs::metadata(&mp4).unwrap().len() > 10_000, "{mp4:?}");
         assert!(mp4.with_file_name("track.png").is_file());
     }
-    // 3 of 3 on a quiet machine, every run on record. Beside CI's busy core
-    // the forager's flight control runs late and it can wobble onto its
-    // start for seconds; one clean-clone replica's circle was then read once,
-    // as the lap closed, and not again (docs/mission.md).
-    assert!(right >= 2, "{right} of 3 right: {rounds:?}");
+    // The waggle round says what was sent, what was read and where the
+    // follower ended up; read, it names the place roughly (the figures that
+    // count come from `mrocs eval` and docs/mission.md's live rounds).
+    let waggle = &rounds[3]["waggle"];
+    assert_eq!(waggle["true_bearing_deg"], 120.0, "{waggle}");
+    assert_eq!(waggle["true_distance_m"], 8.0, "{waggle}");
+    if rounds[3]["recognized"] == "waggle" {
+        let bearing = waggle["decoded_bearing_deg"].as_f64().unwrap();
+        assert!((bearing - 120.0).abs() < 20.0, "{waggle}");
+        let distance = waggle["decoded_distance_m"].as_f64().unwrap();
+        assert!((distance - 8.0).abs() < 2.0, "{waggle}");
+        assert!(waggle["runs_seen"].as_u64().unwrap() >= 3, "{waggle}");
+        // By the simulator's truth, and by the follower's own reckoning.
+        assert!(
+            waggle["arrival_error_m"].as_f64().unwrap() < 3.0,
+            "{waggle}"
+        );
+        assert!(waggle["estimated_arrival_error_m"].is_number(), "{waggle}");
+    }
+    // 4 of 4 on a quiet machine. Beside CI's busy core the forager's flight
+    // control runs late and it can wobble onto its start for seconds; one
+    // clean-clone replica's circle was then read once, as the lap closed, and
+    // not again (docs/mission.md).
+    assert!(right >= 3, "{right} of 4 right: {rounds:?}");
     assert_eq!(summary["recognized"], right);
     assert_eq!(summary["state"], "complete");
     let report = PathBuf::from(summary["report"].as_str().unwrap());
@@ -61,11 +91,11 @@ fn the_demo_recognises_all_three_patterns() {
         serde_json::from_str(&std::fs::read_to_string(report.join("summary.json")).unwrap())
             .unwrap();
     assert_eq!(on_disk["state"], "complete");
-    assert_eq!(on_disk["rounds"].as_array().unwrap().len(), 3);
+    assert_eq!(on_disk["rounds"].as_array().unwrap().len(), 4);
     // Progress went to stderr as it happened.
     let progress = String::from_utf8_lossy(&out.stderr);
     assert!(
-        progress.contains("round 3/3 (rectangle): forager Dancing(1)"),
+        progress.contains("round 3/4 (rectangle): forager Dancing(1)"),
         "{progress}"
     );
 }
@@ -181,6 +211,12 @@ fn the_demo_refuses_a_fleet_past_loopback_an_unknown_world_method_and_wind() {
     let out = common::mrocs(&["demo", "--method", "guess"]);
     let err = common::one_line_error(&out);
     assert!(err.contains("guess"), "{err}");
+    // A place named for a demo that dances none.
+    for pattern in ["shapes", "circle"] {
+        let out = common::mrocs(&["demo", "--pattern", pattern, "--bearing", "40"]);
+        let err = common::one_line_error(&out);
+        assert!(err.contains("flies no waggle dance"), "{pattern}: {err}");
+    }
     // A gale the drones could not hold against, and wind that is no number.
     for (wind, says) in [
         ("20", "outside 0 to 12"),

@@ -99,9 +99,10 @@ pub enum Command {
 
 #[derive(Debug, Args)]
 pub struct DemoArgs {
-    /// One pattern, or `all` (one round of each shape); `waggle` flies a waggle
-    /// dance naming a place.
-    #[arg(long, default_value = "all", value_parser = ["all", "triangle", "circle", "rectangle", "waggle"])]
+    /// One pattern; `shapes` (the paper's experiment: one round of each shape);
+    /// or `all` (the three shapes, then a waggle dance naming a place, which the
+    /// follower flies to and lands on). `waggle` flies the dance alone.
+    #[arg(long, default_value = "all", value_parser = ["all", "shapes", "triangle", "circle", "rectangle", "waggle"])]
     pub pattern: String,
     /// The waggle dance's bearing, degrees clockwise from the follower's line of
     /// sight to the forager (default: random).

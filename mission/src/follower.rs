@@ -9,9 +9,9 @@ use crate::control::{Gains, Steering};
 use crate::estimate::{Observation, Observer};
 use crate::forager::{Abort, Command};
 use crate::plan::SetPoint;
-use crate::safety::{SafetyPolicy, Verdict};
+use crate::safety::{GeoBox, SafetyPolicy, Verdict};
 use crate::vocabulary::Vocabulary;
-use crate::waggle::{Message, Protocol};
+use crate::waggle::{DISTANCES, Message, Protocol};
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct FollowerConfig {
@@ -43,6 +43,11 @@ pub struct FollowerConfig {
     /// different shape does.
     pub confirmations: u32,
     pub confirm_within: f64,
+    /// A shape is concluded only once it has been read this long (seconds,
+    /// from the first reading of its streak): where the mission dances waggles,
+    /// a waggle dance's first lobe (a run and its return loop) closes like a
+    /// circle, and only the next run shows it for a waggle. 0 where none is danced.
+    pub shape_hold: f64,
     pub settle_distance: f64,
     pub settle_time: f64,
     /// Heading from the magnetometer rather than psi (see `ForagerConfig`).
@@ -83,6 +88,25 @@ impl Recruitment {
     }
 }
 
+impl Recruitment {
+    /// How long a shape must be read before it is concluded on where waggles
+    /// are danced ([`FollowerConfig::shape_hold`]), seconds: the longest run a
+    /// place the follower may fly to asks for (the farthest corner of
+    /// `geofence`, in the follower's take-off frame, or the protocol's range
+    /// without one), and two swings to see it waggle.
+    pub fn lobe_hold(&self, geofence: Option<&GeoBox>) -> f64 {
+        let farthest = geofence.map_or(*DISTANCES.end(), |g| {
+            let [x, y] = self.dance_at;
+            [g.min, g.max]
+                .iter()
+                .flat_map(|a| [g.min, g.max].map(|b| (a[0] - x).hypot(b[1] - y)))
+                .fold(0.0, f64::max)
+                .min(*DISTANCES.end())
+        });
+        self.protocol.run_seconds(farthest) + 2.0 / self.protocol.waggle_hz
+    }
+}
+
 impl Default for FollowerConfig {
     fn default() -> Self {
         Self {
@@ -99,6 +123,7 @@ impl Default for FollowerConfig {
             min_confidence: 0.55,
             confirmations: 2,
             confirm_within: 6.0,
+            shape_hold: 0.0,
             // The recogniser takes out the sway; the follower need only be
             // roughly on its spot (in gusts it never holds 15 cm).
             settle_distance: 0.25,
@@ -173,6 +198,8 @@ pub struct Follower {
     phase_since: f64,
     /// The shape being confirmed, how many times, and when last.
     streak: (Pattern, u32, f64),
+    /// When that streak's first reading came.
+    streak_began: f64,
     /// The newest verdict counted, and its confidence.
     last: Option<(Pattern, f64)>,
     report: Option<Report>,
@@ -196,6 +223,7 @@ impl Follower {
             phase: FollowerPhase::Start,
             phase_since: 0.0,
             streak: (Pattern::None, 0, 0.0),
+            streak_began: 0.0,
             last: None,
             report: None,
             abort: None,
@@ -527,13 +555,17 @@ impl Follower {
                         (true, (p, n, at)) if p == o.pattern && now - at <= within => {
                             (p, n + 1, now)
                         }
-                        (true, _) => (o.pattern, 1, now),
+                        (true, _) => {
+                            self.streak_began = now;
+                            (o.pattern, 1, now)
+                        }
                         (false, streak) => streak,
                     };
                     if self.streak.1 >= self.config.confirmations {
+                        let held = now - self.streak_began >= self.config.shape_hold;
                         if o.pattern == Pattern::Waggle {
                             self.keep_waiting(now, o);
-                        } else if !self.waggle_seen {
+                        } else if !self.waggle_seen && held {
                             self.conclude(now, Conclusion::of(o), &mut out);
                             return out;
                         }
@@ -964,6 +996,69 @@ mod tests {
         f.tick(t + 3.0, Some(&hover), Some(&waggle_read(all)));
         f.tick(t + 3.5, Some(&hover), Some(&waggle_read(all)));
         assert_eq!(f.report().unwrap().pattern, Pattern::Waggle);
+    }
+
+    #[test]
+    fn a_shape_is_held_for_the_longest_run_a_fenced_place_asks_for() {
+        let r = Recruitment::ahead(5.0);
+        let p = r.protocol;
+        // The farthest corner from the dance (5, 0): (-20, ±20), 32 m.
+        let fence = GeoBox {
+            min: [-20.0, -20.0, 0.0],
+            max: [22.0, 20.0, 3.0],
+        };
+        let swings = 2.0 / p.waggle_hz;
+        let far = 25.0f64.hypot(20.0);
+        assert!((r.lobe_hold(Some(&fence)) - p.run_seconds(far) - swings).abs() < 1e-9);
+        let unfenced = p.run_seconds(*DISTANCES.end()) + swings;
+        assert!((r.lobe_hold(None) - unfenced).abs() < 1e-9);
+    }
+
+    #[test]
+    fn where_waggles_are_danced_a_shape_is_held_until_a_next_run_could_show() {
+        let hold = 10.0;
+        let (mut f, t) = watching_with(FollowerConfig {
+            shape_hold: hold,
+            ..FollowerConfig::default()
+        });
+        let hover = nav(MajorState::Hovering, 1600);
+        // A waggle's first lobe, closed: read as a circle, and confirmed, but
+        // not yet held long enough; then the second run shows it for a waggle.
+        let circle = outcome(Pattern::Circle, 0.97);
+        let mut readings = (0..40).map(|k| {
+            if k == 12 {
+                waggle_read(2)
+            } else {
+                circle.clone()
+            }
+        });
+        for k in 0..12 {
+            f.tick(t + 0.5 * k as f64, Some(&hover), readings.next().as_ref());
+        }
+        assert!(f.watching(), "concluded on a lobe before its next run");
+        for k in 12..40 {
+            f.tick(t + 0.5 * k as f64, Some(&hover), readings.next().as_ref());
+        }
+        assert!(f.watching(), "a circle concluded once a waggle was read");
+        // A circle danced: concluded once held, read over the hold's length
+        // with unsure readings between (which do not break the streak).
+        let (mut f, t) = watching_with(FollowerConfig {
+            shape_hold: hold,
+            ..FollowerConfig::default()
+        });
+        let mut now = t;
+        while f.watching() {
+            let o = if (now - t) % 2.0 < 0.5 {
+                outcome(Pattern::None, 0.7)
+            } else {
+                outcome(Pattern::Circle, 0.97)
+            };
+            f.tick(now, Some(&hover), Some(&o));
+            now += 0.5;
+            assert!(now < t + 30.0, "never concluded");
+        }
+        assert!(now - t >= hold, "concluded after {:.1} s", now - t);
+        assert_eq!(f.report().unwrap().pattern, Pattern::Circle);
     }
 
     #[test]

@@ -429,6 +429,8 @@ pub fn decide(
     let mut readings = Vec::with_capacity(found.len());
     // Paths whose waggle runs disagree (see below: their stretches are no shapes).
     let mut disagreeing = Vec::new();
+    // The frames of the waggle runs read (kept runs only).
+    let mut waggling = Vec::new();
     let judged: Vec<(Path, Classification)> = found
         .into_iter()
         .map(|p| {
@@ -464,8 +466,17 @@ pub fn decide(
                 },
                 Some(Err(NotRead::NoRuns)) | None => c,
             };
-            if reading == Some(Err(NotRead::Disagree)) {
-                disagreeing.push(p.start..p.start + p.points.len() as u64);
+            match &reading {
+                Some(Err(NotRead::Disagree)) => {
+                    disagreeing.push(frames_of(&p));
+                }
+                Some(Ok(r)) => waggling.extend(
+                    r.runs
+                        .iter()
+                        .filter(|run| !run.outlier)
+                        .map(|run| p.start + run.first as u64..p.start + run.last as u64 + 1),
+                ),
+                _ => {}
             }
             readings.push(reading.and_then(Result::ok));
             (p, c)
@@ -497,9 +508,12 @@ pub fn decide(
         })
         .collect();
     // A stretch of a path that swung in waggle runs, even runs that do not
-    // agree, is a lobe of a figure-eight, not a shape.
+    // agree, is a lobe of a figure-eight, not a shape; so is one holding a run
+    // of a reading (a lobe closes as a circle once its run and return loop have
+    // been flown, before a second run can outnumber it).
     let vetoed = |p: &Path, c: &Classification| {
-        c.pattern != Pattern::Waggle && mostly_within(p, &disagreeing)
+        c.pattern != Pattern::Waggle
+            && (mostly_within(p, &disagreeing) || holds_most_of_one(p, &waggling))
     };
     let best = judged
         .iter()
@@ -561,11 +575,25 @@ pub fn decide(
 
 /// Whether most of `path`'s frames lie in one of `ranges`.
 fn mostly_within(path: &Path, ranges: &[std::ops::Range<u64>]) -> bool {
-    let own = path.start..path.start + path.points.len() as u64;
-    ranges.iter().any(|r| {
-        let shared = own.end.min(r.end).saturating_sub(own.start.max(r.start));
-        2 * shared > own.end - own.start
-    })
+    let own = frames_of(path);
+    ranges
+        .iter()
+        .any(|r| 2 * shared(&own, r) > own.end - own.start)
+}
+
+/// Whether `path` spans most of one of `ranges` (frames).
+fn holds_most_of_one(path: &Path, ranges: &[std::ops::Range<u64>]) -> bool {
+    let own = frames_of(path);
+    ranges.iter().any(|r| 2 * shared(&own, r) > r.end - r.start)
+}
+
+fn frames_of(path: &Path) -> std::ops::Range<u64> {
+    path.start..path.start + path.points.len() as u64
+}
+
+/// How many frames two ranges share.
+fn shared(a: &std::ops::Range<u64>, b: &std::ops::Range<u64>) -> u64 {
+    a.end.min(b.end).saturating_sub(a.start.max(b.start))
 }
 
 #[cfg(test)]
@@ -671,6 +699,33 @@ mod tests {
             d.candidates
         );
         assert_eq!(d.classification.reason, Some("waggle runs that disagree"));
+    }
+
+    #[test]
+    fn a_shape_over_the_frames_of_a_waggles_runs_is_not_taken() {
+        let config = (PathConfig::default(), ClassifierConfig::default());
+        let waggle = crate::waggle::WaggleConfig::default();
+        // Two runs that agree (a reading, from too few runs to beat a shape
+        // outright), and over the same frames a square flown well apart: a
+        // lobe of a dance under way, closed like a shape, stands for that square.
+        let eight = crate::waggle::tests::figure_eight(120.0, 4.0, 2, 60.0, 0.5, &|_| 0.12);
+        let mut det = Detections::default();
+        for (i, p) in eight.iter().enumerate() {
+            let lap = square(i, eight.len());
+            let other = [lap[0] + 300.0, lap[1]];
+            det.push(Some(&[blob([p.x, p.y]), blob(other)]), &config.0);
+        }
+        let d = decide(&det, &config.0, &config.1, None, Some((&waggle, 0.0)));
+        assert_eq!(
+            d.classification.pattern,
+            Pattern::Waggle,
+            "{:#?}",
+            d.candidates
+        );
+        assert_eq!(d.waggle.as_ref().map(|r| r.runs_seen), Some(2));
+        // Read for shapes only, the square it is.
+        let shapes = decide(&det, &config.0, &config.1, None, None);
+        assert_eq!(shapes.classification.pattern, Pattern::Rectangle);
     }
 
     #[test]

@@ -163,13 +163,20 @@ fn paper_spec(config: &Config, args: &DemoArgs) -> anyhow::Result<MissionSpec> {
         .get("paper")
         .context("examples/sim.toml has no paper mission")?;
     let mut spec = MissionSpec::new(config, "demo", mission)?;
-    // The waggle round is asked for by name: `all` stays the paper's three
-    // shapes until the follower reads a dance the simulator flies in real time
-    // (issue 14).
-    if args.pattern == "waggle" {
-        spec.rounds = vec![RoundConfig::waggle(demo_place(args.bearing, args.distance))];
-    } else if args.pattern != "all" {
-        spec.rounds.retain(|r| r.pattern.name() == args.pattern);
+    let named_place = args.bearing.is_some() || args.distance.is_some();
+    if named_place && !matches!(args.pattern.as_str(), "all" | "waggle") {
+        bail!(
+            "--bearing and --distance name the waggle dance's place; --pattern {} flies no waggle dance",
+            args.pattern
+        );
+    }
+    let waggle = || RoundConfig::waggle(demo_place(args.bearing, args.distance));
+    match args.pattern.as_str() {
+        "shapes" => {}
+        // Last: the follower's recruitment flight ends where it lands.
+        "all" => spec.rounds.push(waggle()),
+        "waggle" => spec.rounds = vec![waggle()],
+        shape => spec.rounds.retain(|r| r.pattern.name() == shape),
     }
     // Agreed for the rounds flown, not for the paper's three.
     spec.shortest_dance = shortest_dance(&spec.dance, &spec.rounds);

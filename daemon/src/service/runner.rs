@@ -735,10 +735,23 @@ impl Run {
             );
         }
         let vision = self.spec.vision;
-        let (first_forager, first_dance) = &cast.foragers[0];
+        let (first_forager, _) = &cast.foragers[0];
         let mut followers = Vec::new();
         let mut eyes = Vec::new();
+        // Agreed for the mission, not told per round: which round dances a
+        // waggle is part of the message.
+        let waggles = self
+            .spec
+            .rounds
+            .iter()
+            .any(|r| r.pattern == Pattern::Waggle);
         for (k, &i) in cast.followers.iter().enumerate() {
+            // Told a place, it flies there: the dance is `standoff` ahead of
+            // where it first took off.
+            let recruitment = waggles.then(|| Recruitment {
+                dance_at: self.campaign.dance_seen_by(*first_forager, i),
+                ..Recruitment::ahead(self.spec.dance.standoff)
+            });
             followers.push(Follower::new(FollowerConfig {
                 standoff: {
                     let [x, y] = self.campaign.first_spot(i);
@@ -755,12 +768,9 @@ impl Run {
                 // forager's wobbly approach 6 s into a watch (CI, under load),
                 // before its dance began.
                 min_watch: self.spec.shortest_dance,
-                // Told a place, it flies there: the dance is `standoff` ahead of
-                // where it first took off.
-                recruitment: first_dance.place().map(|_| Recruitment {
-                    dance_at: self.campaign.dance_seen_by(*first_forager, i),
-                    ..Recruitment::ahead(self.spec.dance.standoff)
-                }),
+                shape_hold: recruitment
+                    .map_or(0.0, |r| r.lobe_hold(self.spec.safety.geofence.as_ref())),
+                recruitment,
                 ..FollowerConfig::default()
             }));
             let video = VideoClient::connect(
@@ -770,11 +780,6 @@ impl Run {
             .map_err(|e| format!("no video decoder for {}: {e}", self.crew[i].name))?;
             let drone = self.crew[i].drone.clone();
             let recognizer = Recognizer::expecting(vision.method, vision.expect_at);
-            let waggles = self
-                .spec
-                .rounds
-                .iter()
-                .any(|r| r.pattern == Pattern::Waggle);
             // The dashboard shows the first follower's eye.
             let live = if k == 0 {
                 self.spec.live.clone()
