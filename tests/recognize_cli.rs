@@ -65,6 +65,22 @@ fn a_waggle_dance_is_read_as_its_place() {
     assert!(w["runs_seen"].as_u64().unwrap() >= 3, "{w}");
     let line = common::stdout(&mrocs(&["recognize", video.to_str().unwrap()]));
     assert!(line.contains("waggle") && line.contains("m away"), "{line}");
+    // The same frames in a file that plays them at 25 per second: the dance
+    // is timed by the file's clock, so it lasts 30/25 as long.
+    let slow = scratch("waggle-25fps.mp4");
+    let mut writer = ardrone::video::writer::VideoWriter::create(
+        &slow,
+        ardrone::video::writer::Codec::H264 { bitrate: 800_000 },
+        (320, 180),
+        25,
+    )
+    .unwrap();
+    render_dance(&spec, 320, 180, |frame| writer.write(frame).unwrap());
+    writer.finish().unwrap();
+    let v = json(&mrocs(&["recognize", slow.to_str().unwrap(), "--json"]));
+    let period = |w: &serde_json::Value| w["run_seconds"].as_f64().unwrap() + protocol.loop_seconds;
+    let stretched = period(&v["waggle"]) / period(w);
+    assert!((stretched - 1.2).abs() < 0.05, "{}", v["waggle"]);
 }
 
 #[test]

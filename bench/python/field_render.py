@@ -22,15 +22,26 @@ It shares no code and few choices with the simulator's renderer (sim::dance):
 - frames go to the ffmpeg command line (libx264 at a bitrate, or mpeg4 at a
   fixed quantiser), at 25 or 30 fps.
 
+With `--waggles N` it also renders N waggle dances (mission::waggle's
+protocol as docs/mission.md states it: six runs of 1.2 m swinging ±0.1 m
+sideways at about 0.8 Hz, a whole number of swings a run, lasting
+1.5 s + 0.4 s per metre of distance, each followed by a 4 s return loop 0.8 m
+out, to the right and the left by turns; the run's angle clockwise from up is
+the bearing). Their flight is this renderer's own: a controller that tracks the
+set-point with feed-forward through an attitude lag and a tilt limit (so the
+swing falls short and lags), pushed about by a random wind, seen within 10° of
+face-on, as a forager faces its follower.
+
 It writes DIR/*.mp4, per video a *.truth.json (the dancer's centre in the
 first frame's picture, null while it is not dancing) and DIR/manifest.json in
 the format `mrocs eval --videos DIR` reads.
 
-    python field_render.py DIR [--per-class 12] [--seed 1] [--size 640x360]
+    python field_render.py DIR [--per-class 12] [--waggles 0] [--seed 1] [--size 640x360]
 """
 import argparse
 import json
 import math
+import multiprocessing
 import os
 import subprocess
 import sys
@@ -416,6 +427,78 @@ def fly(kind, size, fps, rng, reach):
     return np.array(out)
 
 
+# The waggle dance's protocol (docs/mission.md, "The waggle dance").
+RUNS, RUN_LENGTH, SWING, WAGGLE_HZ = 6, 1.2, 0.2, 0.8
+LOOP_SECONDS, LOOP_WIDTH = 4.0, 0.8
+SECONDS_AT_ZERO, SECONDS_PER_METRE = 1.5, 0.4
+
+
+def waggle_setpoint(bearing_deg, distance_m, t):
+    """Where the protocol puts the dancer t seconds in (metres in its plane, u
+    right, v up, from the run's middle); None once the dance is over."""
+    run = SECONDS_AT_ZERO + SECONDS_PER_METRE * distance_m
+    period = run + LOOP_SECONDS
+    k = int(t // period)
+    if k >= RUNS:
+        return None
+    tau = t - k * period
+    b = math.radians(bearing_deg)
+    axis = np.array([math.sin(b), math.cos(b)])
+    right = np.array([math.cos(b), -math.sin(b)])
+    if tau < run:
+        swings = max(1, round(WAGGLE_HZ * run))
+        # Out and back, starting and ending at rest on the run's line.
+        sideways = SWING * math.sin(math.pi * swings * tau / run) ** 2
+        return axis * RUN_LENGTH * (tau / run - 0.5) + np.array([sideways, 0.0])
+    # The return loop: half an ellipse from the run's end back to its start,
+    # out to one side, eased in and out.
+    x = (tau - run) / LOOP_SECONDS
+    a = math.pi * (x - math.sin(2 * math.pi * x) / (2 * math.pi))
+    side = 1.0 if k % 2 == 0 else -1.0
+    return axis * RUN_LENGTH / 2 * math.cos(a) + right * side * LOOP_WIDTH * math.sin(a)
+
+
+def fly_waggle(bearing_deg, distance_m, fps, rng):
+    """The waggle dance as a drone flies it: the set-point's acceleration fed
+    forward with position and velocity feedback, through a first-order attitude
+    lag and a tilt limit, with a gusting wind pushing."""
+    dt = 1.0 / fps
+    sub = 10
+    h = dt / sub
+    kp, kd = rng.uniform(2.0, 4.0), rng.uniform(2.0, 3.5)
+    lag = rng.uniform(0.08, 0.2)
+    a_max = 9.81 * math.tan(math.radians(rng.uniform(10.0, 14.0)))
+    gust = rng.uniform(0.05, 0.3)
+    ref = lambda t: waggle_setpoint(bearing_deg, distance_m, t)
+    pos = ref(0.0).copy()
+    vel = np.zeros(2)
+    acc = np.zeros(2)
+    wind = np.zeros(2)
+    out = []
+    t = 0.0
+    while True:
+        p0, p1, p2 = ref(t), ref(t + h), ref(t + 2 * h)
+        if p2 is None:
+            break
+        for _ in range(sub):
+            p0, p1, p2 = ref(t), ref(t + h), ref(t + 2 * h)
+            if p2 is None:
+                break
+            v_ref = (p1 - p0) / h
+            a_ref = (p2 - 2 * p1 + p0) / (h * h)
+            command = a_ref + kp * (p0 - pos) + kd * (v_ref - vel)
+            norm = np.linalg.norm(command)
+            if norm > a_max:
+                command *= a_max / norm
+            acc = acc + (command - acc) * h / lag
+            wind = wind + (-wind / 2.0) * h + rng.normal(0, gust * math.sqrt(h), 2)
+            vel = vel + (acc + wind) * h
+            pos = pos + vel * h
+            t += h
+        out.append(pos.copy())
+    return np.array(out)
+
+
 class Sway:
     """Per axis a damped oscillator driven by noise, plus rare gusts."""
 
@@ -452,7 +535,8 @@ class Sway:
 # one sequence
 
 
-def render(path, kind, seed, w, h):
+def render(path, kind, seed, w, h, waggle=None):
+    """Renders one sequence; `waggle` (bearing, distance) for a waggle dance."""
     rng = np.random.default_rng(seed)
     indoor = rng.random() < 0.5
     fps = int(rng.choice([25, 30]))
@@ -460,7 +544,9 @@ def render(path, kind, seed, w, h):
     scene = Scene(rng, indoor, cam)
     distance = rng.uniform(4.0, 11.0)
     size = rng.uniform(1.6, 2.4)
-    view = rng.uniform(-55, 55) * math.pi / 180
+    # A forager dances its waggle facing its follower.
+    off_axis = 10 if waggle else 55
+    view = rng.uniform(-off_axis, off_axis) * math.pi / 180
     roll_in_plane = rng.uniform(0, 2 * math.pi)
     sway_deg = rng.uniform(0.3, 2.5)
     noise = rng.uniform(2.0, 6.0)
@@ -472,8 +558,9 @@ def render(path, kind, seed, w, h):
     ex = np.array([math.cos(view), math.sin(view), 0.0])
     ez = np.array([0.0, 0.0, 1.0])
     reach = 0.85 * distance + 1.0
-    path_uv = fly(kind, size, fps, rng, reach)
-    if kind not in ("cross",):
+    path_uv = fly_waggle(*waggle, fps, rng) if waggle else fly(kind, size, fps, rng, reach)
+    # A waggle's angle is its message: only the shapes are turned in their plane.
+    if kind not in ("cross", "waggle"):
         c, s = math.cos(roll_in_plane), math.sin(roll_in_plane)
         path_uv = path_uv @ np.array([[c, s], [-s, c]])
     if pillar:
@@ -570,10 +657,30 @@ def render(path, kind, seed, w, h):
     return truth, attributes, sum(severe) >= 2
 
 
+def render_job(job):
+    path, kind, seed, w, h, place = job
+    return render(path, kind, seed, w, h, place)
+
+
+def add_video(folder, videos, n, pattern, kind, place, truth, attributes, hard):
+    """Writes sequence n's truth beside it and lists it for the manifest."""
+    name = f"independent-{n:03d}-{kind}.mp4"
+    truth_name = name.replace(".mp4", ".truth.json")
+    with open(os.path.join(folder, truth_name), "w") as f:
+        json.dump(truth, f)
+    video = {"file": name, "pattern": pattern, "kind": kind, "hard": hard,
+             "attributes": attributes, "truth": truth_name}
+    if place:
+        video["waggle"] = {"bearing_deg": place[0], "distance_m": place[1]}
+    videos.append(video)
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("dir")
     parser.add_argument("--per-class", type=int, default=12)
+    parser.add_argument("--waggles", type=int, default=0)
+    parser.add_argument("--jobs", type=int, default=1, help="sequences rendered at once")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--size", default="640x360")
     args = parser.parse_args()
@@ -584,16 +691,21 @@ def main():
     for pattern in ["triangle", "circle", "rectangle", "none"]:
         for i in range(args.per_class):
             kind = pattern if pattern != "none" else KINDS_NONE[i % len(KINDS_NONE)]
-            jobs.append((pattern, kind, args.seed * 100_003 + len(jobs)))
-    for n, (pattern, kind, seed) in enumerate(jobs):
-        name = f"independent-{n:03d}-{kind}.mp4"
-        truth, attributes, hard = render(os.path.join(args.dir, name), kind, seed, w, h)
-        truth_name = name.replace(".mp4", ".truth.json")
-        with open(os.path.join(args.dir, truth_name), "w") as f:
-            json.dump(truth, f)
-        videos.append({"file": name, "pattern": pattern, "kind": kind, "hard": hard,
-                       "attributes": attributes, "truth": truth_name})
-        print(f"{n + 1}/{len(jobs)} {name}", file=sys.stderr)
+            jobs.append((pattern, kind, args.seed * 100_003 + len(jobs), None))
+    # After the shapes, so that a shape's seed does not depend on --waggles;
+    # places drawn from their own generator, bearings all round, 3 to 30 m.
+    places = np.random.default_rng(args.seed * 7_919 + 1)
+    for i in range(args.waggles):
+        place = (float(places.uniform(0, 360)), float(places.uniform(3, 30)))
+        jobs.append(("waggle", "waggle", args.seed * 100_003 + 50_000 + i, place))
+    work = [(os.path.join(args.dir, f"independent-{n:03d}-{kind}.mp4"), kind, seed, w, h, place)
+            for n, (_, kind, seed, place) in enumerate(jobs)]
+    with multiprocessing.Pool(max(1, args.jobs)) as pool:
+        # Each sequence is drawn from its own seed: the same files at any --jobs.
+        rendered = pool.imap(render_job, work)
+        for n, ((pattern, kind, _, place), (truth, attributes, hard)) in enumerate(zip(jobs, rendered)):
+            add_video(args.dir, videos, n, pattern, kind, place, truth, attributes, hard)
+            print(f"{n + 1}/{len(jobs)} {os.path.basename(work[n][0])}", file=sys.stderr)
     manifest = {
         "name": f"independent-seed{args.seed}",
         "generator": f"bench/python/field_render.py --seed {args.seed} (an independent renderer: "

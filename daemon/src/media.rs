@@ -67,18 +67,44 @@ pub struct DecodeSummary {
     pub decode_errors: u64,
 }
 
+/// The frame rate `path` declares, frames per second: a PaVE capture's is the
+/// drone's 30; a container's, its video stream's base rate (then its average,
+/// which a short file's last frame skews).
+/// A rate that is missing or absurd (outside 1 to 240) is taken as 30.
+pub fn frame_rate(path: &Path) -> anyhow::Result<f64> {
+    const DRONE: f64 = 30.0;
+    if is_pave(path) {
+        return Ok(DRONE);
+    }
+    ardrone::video::h264::init_ffmpeg()?;
+    let input = ffmpeg::format::input(&path)
+        .with_context(|| format!("{} is not a video FFmpeg can read", path.display()))?;
+    let stream = input
+        .streams()
+        .best(ffmpeg::media::Type::Video)
+        .with_context(|| format!("{} has no video stream", path.display()))?;
+    let rate = [stream.rate(), stream.avg_frame_rate()]
+        .into_iter()
+        .map(f64::from)
+        .find(|r| (1.0..=240.0).contains(r));
+    Ok(rate.unwrap_or(DRONE))
+}
+
+fn is_pave(path: &Path) -> bool {
+    let mut head = [0u8; 4];
+    std::fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut head))
+        .map(|()| head == SIGNATURE)
+        .unwrap_or(false)
+}
+
 /// Decodes every frame of `path`, calling `on_frame` with each in order (RGB or
 /// luma, as `on_frame` takes).
 pub fn decode_file<P: Picture>(
     path: &Path,
     mut on_frame: impl FnMut(&VideoFrame<P>) -> anyhow::Result<()>,
 ) -> anyhow::Result<DecodeSummary> {
-    let mut head = [0u8; 4];
-    let is_pave = std::fs::File::open(path)
-        .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut head))
-        .map(|()| head == SIGNATURE)
-        .unwrap_or(false);
-    let mut summary = if is_pave {
+    let mut summary = if is_pave(path) {
         decode_pave(path, &mut on_frame)?
     } else {
         decode_container(path, &mut on_frame)?
@@ -268,5 +294,48 @@ pub fn recognise_file(
                 after(recognizer)
             },
         ),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ardrone::video::writer::{Codec, VideoWriter};
+
+    fn scratch(name: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("mrocs-media-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir.join(name)
+    }
+
+    #[test]
+    fn a_files_frame_rate_is_its_streams_and_a_captures_the_drones() {
+        // A waggle's swing and period are timed in frames: a 25 fps file read
+        // at 30 would name a place a fifth nearer.
+        for fps in [25, 30, 60] {
+            let path = scratch(&format!("rate-{fps}.mp4"));
+            let mut writer =
+                VideoWriter::create(&path, Codec::H264 { bitrate: 200_000 }, (64, 48), fps)
+                    .unwrap();
+            for k in 0..10u8 {
+                writer
+                    .write(&RgbImage::from_pixel(64, 48, image::Rgb([k * 20, 0, 0])))
+                    .unwrap();
+            }
+            writer.finish().unwrap();
+            assert!(
+                (frame_rate(&path).unwrap() - f64::from(fps)).abs() < 1e-6,
+                "{fps}"
+            );
+        }
+        let capture = scratch("capture.pave");
+        let mut bytes = SIGNATURE.to_vec();
+        bytes.extend([0u8; 60]);
+        std::fs::write(&capture, bytes).unwrap();
+        assert_eq!(frame_rate(&capture).unwrap(), 30.0);
+        let junk = scratch("junk.mp4");
+        std::fs::write(&junk, b"not a video at all").unwrap();
+        assert!(frame_rate(&junk).is_err());
+        let _ = std::fs::remove_dir_all(junk.parent().unwrap());
     }
 }

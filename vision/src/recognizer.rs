@@ -105,6 +105,8 @@ pub struct Recognizer {
     expect_at: Option<[f64; 2]>,
     /// Whether waggle dances are read (see `RobustConfig::waggle`).
     waggles: bool,
+    /// The video's frames per second: a waggle's swing and period are timed.
+    frame_rate: f64,
     inner: Option<Inner>,
 }
 
@@ -114,7 +116,17 @@ impl Recognizer {
             method,
             expect_at: None,
             waggles: true,
+            frame_rate: crate::waggle::WaggleConfig::default().frame_rate,
             inner: None,
+        }
+    }
+
+    /// The same, for video at `fps` frames per second (30, the drone's, unless
+    /// told). Set before the first frame.
+    pub fn at_frame_rate(self, fps: f64) -> Self {
+        Self {
+            frame_rate: fps,
+            ..self
         }
     }
 
@@ -139,6 +151,7 @@ impl Recognizer {
 
     fn inner(&mut self, w: usize, h: usize) -> &mut Inner {
         let (method, expect_at, waggles) = (self.method, self.expect_at, self.waggles);
+        let frame_rate = self.frame_rate;
         self.inner.get_or_insert_with(|| match method {
             Method::Paper => Inner::Paper(Box::new(PaperPipeline::new(w, h))),
             Method::Robust => Inner::Robust(Box::new(RobustPipeline::with_config(
@@ -146,7 +159,10 @@ impl Recognizer {
                 h,
                 RobustConfig {
                     expect_at,
-                    waggle: waggles.then(crate::waggle::WaggleConfig::default),
+                    waggle: waggles.then(|| crate::waggle::WaggleConfig {
+                        frame_rate,
+                        ..crate::waggle::WaggleConfig::default()
+                    }),
                     ..RobustConfig::default()
                 },
             ))),

@@ -25,7 +25,8 @@ pub fn run(
     let mut recognizer = match expect_at {
         Some(at) => Recognizer::expecting(method, at),
         None => Recognizer::new(method),
-    };
+    }
+    .at_frame_rate(media::frame_rate(file)?);
     let progress = std::io::stderr().is_terminal().then(|| {
         let bar = indicatif::ProgressBar::new_spinner();
         bar.set_style(

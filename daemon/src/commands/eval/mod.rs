@@ -387,6 +387,10 @@ fn run_job(index: usize, job: Job, scratch: &Scratch, methods: &[Method]) -> any
 /// One recogniser alone reads the file as `mrocs recognize` would; both together
 /// share one colour decoding pass.
 fn recognise_file(path: &Path, recognisers: &mut [Recognizer]) -> anyhow::Result<()> {
+    let fps = crate::media::frame_rate(path)?;
+    for r in recognisers.iter_mut() {
+        *r = r.clone().at_frame_rate(fps);
+    }
     if let [one] = recognisers {
         crate::media::recognise_file(path, one, |_| Ok(()))?;
         return Ok(());
