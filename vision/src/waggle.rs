@@ -159,7 +159,7 @@ pub fn read(points: &[TrackPoint], tilt: f64, config: &WaggleConfig) -> Result<R
     }
     let (bearing, spread) =
         circular_mean_and_spread(kept.iter().map(|r| (r.direction_deg, r.weight)));
-    let (period, period_spread) = period_of(&kept, fps, config).ok_or(NotRead::NoRuns)?;
+    let (period, period_spread) = period_of(&kept, &slow, fps, config).ok_or(NotRead::NoRuns)?;
     let run_seconds = period - config.loop_seconds;
     if run_seconds <= 0.0 {
         return Err(NotRead::NoRuns);
@@ -684,12 +684,18 @@ fn set_crossings(runs: &mut [Run], fits: &[RunLine], fps: f64) {
 
 /// The period between runs, allowing for runs missed in between (a pillar, a
 /// lost track): the gaps' median, each gap divided by its whole number of
-/// periods; with its spread. The shortest gap holds the whole number of periods
-/// that leaves a run closest to the one its speed and swing suggest, among those
-/// leaving a run no shorter than the longest stretch of waggling seen (less a
-/// swing, for the lock-in's blur). `None` if the runs come too fast to be a
-/// dance's.
-fn period_of(runs: &[Run], fps: f64, config: &WaggleConfig) -> Option<(f64, f64)> {
+/// periods; with its spread. The shortest gap holds as many periods as the
+/// return loops the path flies in it (one a period); where they cannot be
+/// counted, the whole number that leaves a run closest to the one its speed and
+/// swing suggest. Either way, among those leaving a run no shorter than the
+/// longest stretch of waggling seen (less a swing, for the lock-in's blur).
+/// `None` if the runs come too fast to be a dance's.
+fn period_of(
+    runs: &[Run],
+    slow: &[[f64; 2]],
+    fps: f64,
+    config: &WaggleConfig,
+) -> Option<(f64, f64)> {
     let (loop_seconds, swing) = (config.loop_seconds, 1.0 / config.waggle_hz);
     let gaps: Vec<f64> = runs
         .windows(2)
@@ -710,16 +716,19 @@ fn period_of(runs: &[Run], fps: f64, config: &WaggleConfig) -> Option<(f64, f64)
         runs.iter()
             .map(|r| config.run_per_swing * 2.0 * r.amplitude_px / r.speed_px.max(1e-6) / fps),
     );
-    let periods_in_shortest = (1..=4)
-        .filter(|&k| shortest / f64::from(k) - loop_seconds >= least_run)
-        .min_by(|&a, &b| {
+    let possible = |k: &u32| shortest / f64::from(*k) - loop_seconds >= least_run;
+    let at = gaps.iter().position(|&g| g == shortest).unwrap_or(0);
+    let counted = loops_between(runs, slow, at, fps).filter(|k| (1..=4).contains(k) && possible(k));
+    let periods_in_shortest = counted.or_else(|| {
+        (1..=4).filter(possible).min_by(|&a, &b| {
             let off = |k: u32| {
                 ((shortest / f64::from(k) - loop_seconds) / suggested)
                     .ln()
                     .abs()
             };
             off(a).total_cmp(&off(b))
-        })?;
+        })
+    })?;
     let unit = shortest / f64::from(periods_in_shortest);
     let mut periods: Vec<f64> = gaps
         .iter()
@@ -731,6 +740,47 @@ fn period_of(runs: &[Run], fps: f64, config: &WaggleConfig) -> Option<(f64, f64)
     let spread =
         (periods.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / periods.len() as f64).sqrt();
     Some((median, spread))
+}
+
+/// How many return loops the slow path flies between runs `at` and `at + 1`
+/// crossing the dance's middle: each takes the dancer out to one side of the
+/// runs' line and back (the swing is filtered out of the slow path), so each is
+/// one stretch farther off the line than half the dance's widest excursion.
+/// `None` where it flies none (the path lost there, say), or nothing strays far
+/// enough from the line to be a loop.
+fn loops_between(runs: &[Run], slow: &[[f64; 2]], at: usize, fps: f64) -> Option<u32> {
+    let frame = |s: f64| ((s * fps).round().max(0.0) as usize).min(slow.len().saturating_sub(1));
+    let (first, last) = (
+        frame(runs.first()?.crossing_s),
+        frame(runs.last()?.crossing_s),
+    );
+    let (from, to) = (
+        frame(runs.get(at)?.crossing_s),
+        frame(runs.get(at + 1)?.crossing_s),
+    );
+    let direction = circular_median(runs.iter().map(|r| r.direction_deg)).to_radians();
+    // Image y grows downwards: the run's direction is (sin, -cos).
+    let (u, v) = (direction.sin(), -direction.cos());
+    let centre = [
+        true_median(runs.iter().map(|r| r.middle_px[0])),
+        true_median(runs.iter().map(|r| r.middle_px[1])),
+    ];
+    let off = |p: &[f64; 2]| ((p[0] - centre[0]) * v - (p[1] - centre[1]) * u).abs();
+    let widest = slow.get(first..=last)?.iter().map(off).fold(0.0, f64::max);
+    // A loop swings out most of a run's length (0.8 m beside a 1.2 m run):
+    // nothing near that far off the line is no loop seen.
+    let run_length = true_median(runs.iter().map(|r| r.speed_px * (r.last - r.first) as f64));
+    if widest < 0.25 * run_length {
+        return None;
+    }
+    let mut loops = 0;
+    let mut out = false;
+    for p in slow.get(from..=to)? {
+        let now_out = off(p) > 0.5 * widest;
+        loops += u32::from(now_out && !out);
+        out = now_out;
+    }
+    (loops > 0).then_some(loops)
 }
 
 /// The smallest angle between two directions, degrees.
@@ -875,6 +925,45 @@ pub(crate) mod tests {
         let r = decode(&points, 0.0, &WaggleConfig::default()).unwrap();
         assert!((r.run_seconds - 5.0).abs() < 0.15, "{r:?}");
         assert_eq!(r.runs_seen, 3, "{r:?}");
+    }
+
+    #[test]
+    fn a_gap_holds_as_many_periods_as_the_loops_flown_in_it() {
+        // Every other run of a 200° dance seen, each only in part, their swing
+        // and speed suggesting a short run (as live, 2026-12-23): the loops
+        // between them say two periods a gap, not three.
+        let (run_s, fps) = (5.1, 30.0);
+        let period = run_s + 4.0;
+        let fine: Vec<[f64; 2]> = dance(200.0, run_s, 6, 60.0, 0.0)
+            .iter()
+            .map(|p| [p.x, p.y])
+            .collect();
+        let slow = smooth(&fine, 0.45 * fps / 0.8);
+        let seen = |k: f64| {
+            let crossing = k * period + run_s / 2.0;
+            let first = ((crossing - 1.6) * fps) as usize;
+            Run {
+                first,
+                last: first + (3.2 * fps) as usize,
+                direction_deg: 200.0,
+                crossing_s: crossing,
+                amplitude_px: 3.0,
+                middle_px: [320.0, 180.0],
+                speed_px: 0.8,
+                residual_px: 0.5,
+                weight: 100.0,
+                outlier: false,
+            }
+        };
+        let runs = [seen(1.0), seen(3.0), seen(5.0)];
+        let config = WaggleConfig::default();
+        let (found, _) = period_of(&runs, &slow, fps, &config).unwrap();
+        assert!((found - period).abs() < 0.05, "{found}");
+        // With no loop to count (the path lost between), the swing and speed
+        // decide, and are fooled.
+        let blind = vec![slow[0]; slow.len()];
+        let (guessed, _) = period_of(&runs, &blind, fps, &config).unwrap();
+        assert!((guessed - 2.0 * period / 3.0).abs() < 0.05, "{guessed}");
     }
 
     #[test]
