@@ -86,9 +86,7 @@ impl Recruitment {
             timeout: 90.0,
         }
     }
-}
 
-impl Recruitment {
     /// How long a shape must be read before it is concluded on where waggles
     /// are danced ([`FollowerConfig::shape_hold`]), seconds: the longest run a
     /// place the follower may fly to asks for (the farthest corner of
