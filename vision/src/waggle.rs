@@ -241,21 +241,43 @@ fn drop_outliers(runs: &mut [Run], outlier_deg: f64, loop_seconds: f64) {
     if along.len() < 2 {
         return;
     }
-    let middle = |k: usize| true_median(along.iter().map(|r| r.middle_px[k]));
-    let centre = [middle(0), middle(1)];
-    let length = true_median(along.iter().map(|r| r.speed_px * (r.last - r.first) as f64));
-    let a = median.to_radians();
-    let (u, v) = (a.sin(), -a.cos());
+    let line = RunsLine::of(&along, median);
     // Two runs' mean middle lies halfway between them: each is then held to half
     // of the distance between their lines.
     let allowed = if along.len() == 2 {
-        length / 4.0
+        line.run_length / 4.0
     } else {
-        length / 2.0
+        line.run_length / 2.0
     };
     for r in runs.iter_mut().filter(|r| !r.outlier) {
-        let off = ((r.middle_px[0] - centre[0]) * v - (r.middle_px[1] - centre[1]) * u).abs();
-        r.outlier = off > allowed;
+        r.outlier = line.off(r.middle_px) > allowed;
+    }
+}
+
+/// The line a dance's runs share: through their median middle, along a
+/// direction; with their median length, pixels.
+struct RunsLine {
+    centre: [f64; 2],
+    /// The direction, a unit vector (image y grows downwards: (sin, -cos)).
+    along: [f64; 2],
+    run_length: f64,
+}
+
+impl RunsLine {
+    fn of(runs: &[&Run], direction_deg: f64) -> Self {
+        let middle = |k: usize| true_median(runs.iter().map(|r| r.middle_px[k]));
+        let a = direction_deg.to_radians();
+        Self {
+            centre: [middle(0), middle(1)],
+            along: [a.sin(), -a.cos()],
+            run_length: true_median(runs.iter().map(|r| r.speed_px * (r.last - r.first) as f64)),
+        }
+    }
+
+    /// How far `p` lies off the line, pixels.
+    fn off(&self, p: [f64; 2]) -> f64 {
+        let [u, v] = self.along;
+        ((p[0] - self.centre[0]) * v - (p[1] - self.centre[1]) * u).abs()
     }
 }
 
@@ -758,25 +780,22 @@ fn loops_between(runs: &[Run], slow: &[[f64; 2]], at: usize, fps: f64) -> Option
         frame(runs.get(at)?.crossing_s),
         frame(runs.get(at + 1)?.crossing_s),
     );
-    let direction = circular_median(runs.iter().map(|r| r.direction_deg)).to_radians();
-    // Image y grows downwards: the run's direction is (sin, -cos).
-    let (u, v) = (direction.sin(), -direction.cos());
-    let centre = [
-        true_median(runs.iter().map(|r| r.middle_px[0])),
-        true_median(runs.iter().map(|r| r.middle_px[1])),
-    ];
-    let off = |p: &[f64; 2]| ((p[0] - centre[0]) * v - (p[1] - centre[1]) * u).abs();
-    let widest = slow.get(first..=last)?.iter().map(off).fold(0.0, f64::max);
+    let all: Vec<&Run> = runs.iter().collect();
+    let line = RunsLine::of(&all, circular_median(runs.iter().map(|r| r.direction_deg)));
+    let widest = slow
+        .get(first..=last)?
+        .iter()
+        .map(|p| line.off(*p))
+        .fold(0.0, f64::max);
     // A loop swings out most of a run's length (0.8 m beside a 1.2 m run):
     // nothing near that far off the line is no loop seen.
-    let run_length = true_median(runs.iter().map(|r| r.speed_px * (r.last - r.first) as f64));
-    if widest < 0.25 * run_length {
+    if widest < 0.25 * line.run_length {
         return None;
     }
     let mut loops = 0;
     let mut out = false;
     for p in slow.get(from..=to)? {
-        let now_out = off(p) > 0.5 * widest;
+        let now_out = line.off(*p) > 0.5 * widest;
         loops += u32::from(now_out && !out);
         out = now_out;
     }
