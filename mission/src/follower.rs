@@ -175,6 +175,8 @@ struct Conclusion<'a> {
     pattern: Pattern,
     confidence: f64,
     waggle: Option<&'a vision::waggle::Reading>,
+    /// The verdict it comes from (none for a watch given up on).
+    verdict: Option<&'a Outcome>,
 }
 
 impl<'a> Conclusion<'a> {
@@ -183,6 +185,7 @@ impl<'a> Conclusion<'a> {
             pattern: o.pattern,
             confidence: o.confidence,
             waggle: o.waggle.as_ref().filter(|_| o.pattern == Pattern::Waggle),
+            verdict: Some(o),
         }
     }
 }
@@ -210,6 +213,8 @@ pub struct Follower {
     waiting: Option<(Outcome, f64)>,
     /// A waggle was read in this watch (from any number of runs).
     waggle_seen: bool,
+    /// The verdict concluded on.
+    concluded_on: Option<Outcome>,
 }
 
 impl Follower {
@@ -228,6 +233,7 @@ impl Follower {
             outbound: None,
             waiting: None,
             waggle_seen: false,
+            concluded_on: None,
         }
     }
 
@@ -242,6 +248,13 @@ impl Follower {
 
     pub fn report(&self) -> Option<&Report> {
         self.report.as_ref()
+    }
+
+    /// The verdict the report rests on: for a waggle, the reading kept while
+    /// the dance went on, which later verdicts (of the forager leaving, say)
+    /// need not repeat.
+    pub fn concluded_on(&self) -> Option<&Outcome> {
+        self.concluded_on.as_ref()
     }
 
     pub fn aborted(&self) -> Option<Abort> {
@@ -310,6 +323,7 @@ impl Follower {
             None => self.config.vocabulary.message(pattern).map(str::to_owned),
         };
         let recruited = decoded.is_some() && self.config.recruitment.is_some();
+        self.concluded_on = outcome.verdict.cloned();
         self.report = Some(Report {
             pattern,
             confidence,
@@ -594,6 +608,7 @@ impl Follower {
                         pattern: Pattern::None,
                         confidence,
                         waggle: None,
+                        verdict: None,
                     };
                     self.conclude(now, none, &mut out);
                 }
@@ -973,6 +988,10 @@ mod tests {
             assert!(now < t + 30.0, "never acted");
         }
         assert_eq!(f.report().unwrap().pattern, Pattern::Waggle);
+        // What the report rests on is the waggle reading, not the last verdict.
+        let on = f.concluded_on().unwrap();
+        assert_eq!(on.pattern, Pattern::Waggle);
+        assert_eq!(on.waggle.as_ref().unwrap().runs_seen, 3);
     }
 
     #[test]

@@ -157,9 +157,17 @@ pub fn read(points: &[TrackPoint], tilt: f64, config: &WaggleConfig) -> Result<R
             NotRead::NoRuns
         });
     }
+    let seen: Vec<bool> = points.iter().map(|p| p.visible).collect();
+    let beat = beat_of(&runs, &slow, &seen, fps, config).ok_or(NotRead::NoRuns)?;
+    // A run off the beat is no run of this dance (a loop's stretch seen
+    // waggling): it is dropped, and the bearing is read without it.
+    for (r, on) in runs.iter_mut().zip(&beat.on) {
+        r.outlier |= !on;
+    }
+    let kept: Vec<Run> = runs.iter().filter(|r| !r.outlier).copied().collect();
+    let (period, period_spread) = (beat.period, beat.spread);
     let (bearing, spread) =
         circular_mean_and_spread(kept.iter().map(|r| (r.direction_deg, r.weight)));
-    let (period, period_spread) = period_of(&kept, &slow, fps, config).ok_or(NotRead::NoRuns)?;
     let run_seconds = period - config.loop_seconds;
     if run_seconds <= 0.0 {
         return Err(NotRead::NoRuns);
@@ -276,8 +284,14 @@ impl RunsLine {
 
     /// How far `p` lies off the line, pixels.
     fn off(&self, p: [f64; 2]) -> f64 {
+        self.side(p).abs()
+    }
+
+    /// How far `p` lies off the line, pixels, positive on one side and
+    /// negative on the other.
+    fn side(&self, p: [f64; 2]) -> f64 {
         let [u, v] = self.along;
-        ((p[0] - self.centre[0]) * v - (p[1] - self.centre[1]) * u).abs()
+        (p[0] - self.centre[0]) * v - (p[1] - self.centre[1]) * u
     }
 }
 
@@ -704,102 +718,294 @@ fn set_crossings(runs: &mut [Run], fits: &[RunLine], fps: f64) {
     }
 }
 
-/// The period between runs, allowing for runs missed in between (a pillar, a
-/// lost track): the gaps' median, each gap divided by its whole number of
-/// periods; with its spread. The shortest gap holds as many periods as the
-/// return loops the path flies in it (one a period); where they cannot be
-/// counted, the whole number that leaves a run closest to the one its speed and
-/// swing suggest. Either way, among those leaving a run no shorter than the
-/// longest stretch of waggling seen (less a swing, for the lock-in's blur).
-/// `None` if the runs come too fast to be a dance's.
-fn period_of(
+/// How far from the dance's beat a run's crossing may fall, as a share of the
+/// period. On the field development seeds the runs of a dance cross within 0.05
+/// of a period of its beat, a few within 0.12; a loop's stretch or a run read
+/// from its turns alone, anywhere.
+const BEAT_TOLERANCE: f64 = 0.1;
+
+/// The dance's beat: its period, the spread of the periods between the runs on
+/// it, and which of the runs fall on it.
+#[derive(Debug, Clone, PartialEq)]
+struct Beat {
+    period: f64,
+    spread: f64,
+    on: Vec<bool>,
+}
+
+/// The beat the runs bear out best, allowing for runs missed in between (a
+/// pillar, a lost track) and for one that is no run at all (a loop's stretch
+/// seen waggling): every pair of kept runs, `k` periods apart for `k` up to 4,
+/// proposes a period, each is scored by [`Proposal::support`], and ties go to
+/// the one leaving a run closest to what its speed and swing suggest. No
+/// period may leave a run shorter than the shortest stretch of waggling kept,
+/// less two swings (the lock-in's window, two swings long, blurs each end: on
+/// field development seed 1 stretches ran up to 1.8 s past their runs). The
+/// period is then fitted to the kept runs on the beat by least squares, so the
+/// first and last set it, not the nearest two. `None` if the runs come too
+/// fast to be a dance's.
+fn beat_of(
     runs: &[Run],
     slow: &[[f64; 2]],
+    seen: &[bool],
     fps: f64,
     config: &WaggleConfig,
-) -> Option<(f64, f64)> {
+) -> Option<Beat> {
     let (loop_seconds, swing) = (config.loop_seconds, 1.0 / config.waggle_hz);
-    let gaps: Vec<f64> = runs
-        .windows(2)
-        .map(|w| w[1].crossing_s - w[0].crossing_s)
-        .collect();
-    let shortest = gaps.iter().copied().fold(f64::INFINITY, f64::min);
-    if shortest.is_nan() || shortest <= 0.0 {
-        return None;
-    }
-    let longest_seen = runs
+    let kept: Vec<Run> = kept(runs).copied().collect();
+    let shortest_seen = kept
         .iter()
         .map(|r| (r.last - r.first) as f64 / fps)
-        .fold(0.0, f64::max);
-    let least_run = (longest_seen - swing).max(0.0);
+        .fold(f64::INFINITY, f64::min);
+    let least_run = (shortest_seen - 2.0 * swing).max(0.0);
     // A run's length is `run_per_swing` swings' widths; its duration, that over
     // its speed.
     let suggested = true_median(
-        runs.iter()
+        kept.iter()
             .map(|r| config.run_per_swing * 2.0 * r.amplitude_px / r.speed_px.max(1e-6) / fps),
     );
-    let possible = |k: &u32| shortest / f64::from(*k) - loop_seconds >= least_run;
-    let at = gaps.iter().position(|&g| g == shortest).unwrap_or(0);
-    let counted = loops_between(runs, slow, at, fps).filter(|k| (1..=4).contains(k) && possible(k));
-    let periods_in_shortest = counted.or_else(|| {
-        (1..=4).filter(possible).min_by(|&a, &b| {
-            let off = |k: u32| {
-                ((shortest / f64::from(k) - loop_seconds) / suggested)
-                    .ln()
-                    .abs()
-            };
-            off(a).total_cmp(&off(b))
-        })
-    })?;
-    let unit = shortest / f64::from(periods_in_shortest);
-    let mut periods: Vec<f64> = gaps
-        .iter()
-        .map(|g| g / (g / unit).round().max(1.0))
-        .collect();
-    periods.sort_by(f64::total_cmp);
-    let median = periods[periods.len() / 2];
-    let mean = periods.iter().sum::<f64>() / periods.len() as f64;
-    let spread =
-        (periods.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / periods.len() as f64).sqrt();
-    Some((median, spread))
+    let view = View { slow, seen, fps };
+    let loops = LoopCounter::of(&kept, &view);
+    let mut best: Option<(Proposal, (f64, f64))> = None;
+    for (i, from) in kept.iter().enumerate() {
+        for to in &kept[i + 1..] {
+            for k in 1..=4 {
+                let period = (to.crossing_s - from.crossing_s) / f64::from(k);
+                if period - loop_seconds < least_run || period <= 0.0 {
+                    continue;
+                }
+                let proposal = Proposal::new(runs, from.crossing_s, period);
+                let score = (
+                    proposal.support(&loops, &view),
+                    -((period - loop_seconds) / suggested).ln().abs(),
+                );
+                let better = best.as_ref().is_none_or(|(_, b)| {
+                    score
+                        .0
+                        .total_cmp(&b.0)
+                        .then(score.1.total_cmp(&b.1))
+                        .is_gt()
+                });
+                if better {
+                    best = Some((proposal, score));
+                }
+            }
+        }
+    }
+    let (proposal, _) = best?;
+    Some(proposal.fitted())
 }
 
-/// How many return loops the slow path flies between runs `at` and `at + 1`
-/// crossing the dance's middle: each takes the dancer out to one side of the
-/// runs' line and back (the swing is filtered out of the slow path), so each is
-/// one stretch farther off the line than half the dance's widest excursion.
-/// `None` where it flies none (the path lost there, say), or nothing strays far
-/// enough from the line to be a loop.
-fn loops_between(runs: &[Run], slow: &[[f64; 2]], at: usize, fps: f64) -> Option<u32> {
-    let frame = |s: f64| ((s * fps).round().max(0.0) as usize).min(slow.len().saturating_sub(1));
-    let (first, last) = (
-        frame(runs.first()?.crossing_s),
-        frame(runs.last()?.crossing_s),
-    );
-    let (from, to) = (
-        frame(runs.get(at)?.crossing_s),
-        frame(runs.get(at + 1)?.crossing_s),
-    );
-    let all: Vec<&Run> = runs.iter().collect();
-    let line = RunsLine::of(&all, circular_median(runs.iter().map(|r| r.direction_deg)));
-    let widest = slow
-        .get(first..=last)?
-        .iter()
-        .map(|p| line.off(*p))
-        .fold(0.0, f64::max);
-    // A loop swings out most of a run's length (0.8 m beside a 1.2 m run):
-    // nothing near that far off the line is no loop seen.
-    if widest < 0.25 * line.run_length {
-        return None;
+/// A period and phase for the runs, and each run's beat on it (`None`: off it).
+struct Proposal<'a> {
+    runs: &'a [Run],
+    period: f64,
+    beats: Vec<Option<i64>>,
+}
+
+impl<'a> Proposal<'a> {
+    fn new(runs: &'a [Run], anchor: f64, period: f64) -> Self {
+        let beats = runs
+            .iter()
+            .map(|r| {
+                let t = r.crossing_s;
+                let beat = ((t - anchor) / period).round();
+                ((t - anchor - beat * period).abs() <= BEAT_TOLERANCE * period)
+                    .then_some(beat as i64)
+            })
+            .collect();
+        Self {
+            runs,
+            period,
+            beats,
+        }
     }
-    let mut loops = 0;
-    let mut out = false;
-    for p in slow.get(from..=to)? {
-        let now_out = line.off(*p) > 0.5 * widest;
-        loops += u32::from(now_out && !out);
-        out = now_out;
+
+    /// How well the runs bear it out: a point for each kept run on the beat;
+    /// half for each dropped one (a run seen askew still keeps time: where
+    /// every other run was dropped, only they tell the period from twice it);
+    /// less a quarter for each beat between the first and last kept runs on it
+    /// that no run falls on though the dancer was seen there (a short period
+    /// fits every run a longer one does, and more by chance, but leaves beats
+    /// empty); half a point for each gap whose return loops, counted, say as
+    /// many periods as it does, less half for each that says otherwise. The
+    /// weights were set on field development seed 1 and the independent
+    /// renderer's development seed 11.
+    fn support(&self, loops: &Option<LoopCounter>, view: &View) -> f64 {
+        let kept: Vec<i64> = self.on_beat(true).map(|(_, b)| b).collect();
+        let dropped: Vec<i64> = self.on_beat(false).map(|(_, b)| b).collect();
+        let (Some(&first), Some(&last)) = (kept.first(), kept.last()) else {
+            return 0.0;
+        };
+        let anchor = self.on_beat(true).next().map_or(0.0, |(t, _)| t);
+        // A beat the path was not seen around could not have shown its run.
+        let empty = (first..=last)
+            .filter(|b| !kept.contains(b) && !dropped.contains(b))
+            .filter(|&b| {
+                let at = anchor + (b - first) as f64 * self.period;
+                view.seen_between(at - 0.25 * self.period, at + 0.25 * self.period)
+            })
+            .count();
+        let (agree, disagree) = self.loops_agreeing(loops, view);
+        kept.len() as f64 + 0.5 * dropped.len() as f64 - 0.25 * empty as f64
+            + 0.5 * (f64::from(agree) - f64::from(disagree))
     }
-    (loops > 0).then_some(loops)
+
+    /// The runs on the beat, kept or dropped: (time, beat).
+    fn on_beat(&self, kept: bool) -> impl Iterator<Item = (f64, i64)> + '_ {
+        self.runs
+            .iter()
+            .zip(&self.beats)
+            .filter(move |(r, _)| r.outlier != kept)
+            .filter_map(|(r, b)| b.map(|b| (r.crossing_s, b)))
+    }
+
+    /// Consecutive kept runs on the beat: (earlier time, later time, periods
+    /// apart).
+    fn gaps(&self) -> Vec<(f64, f64, i64)> {
+        let on: Vec<(f64, i64)> = self.on_beat(true).collect();
+        on.windows(2)
+            .map(|w| (w[0].0, w[1].0, w[1].1 - w[0].1))
+            .collect()
+    }
+
+    /// Of the gaps between its runs where loops can be counted, how many fly as
+    /// many loops as it says periods, and how many do not.
+    fn loops_agreeing(&self, loops: &Option<LoopCounter>, view: &View) -> (u32, u32) {
+        let Some(counter) = loops else {
+            return (0, 0);
+        };
+        let mut tally = (0, 0);
+        for (from, to, periods) in self.gaps() {
+            match counter.count(view, from, to) {
+                Some(n) if i64::from(n) == periods => tally.0 += 1,
+                Some(_) => tally.1 += 1,
+                None => {}
+            }
+        }
+        tally
+    }
+
+    /// The period fitted to the kept runs on the beat (least squares of time
+    /// on beat number), with the spread of the periods between consecutive
+    /// ones.
+    fn fitted(&self) -> Beat {
+        let on: Vec<(f64, f64)> = self.on_beat(true).map(|(t, b)| (b as f64, t)).collect();
+        let n = on.len() as f64;
+        let (mean_beat, mean_time) = (
+            on.iter().map(|p| p.0).sum::<f64>() / n,
+            on.iter().map(|p| p.1).sum::<f64>() / n,
+        );
+        let covariance: f64 = on
+            .iter()
+            .map(|(b, t)| (b - mean_beat) * (t - mean_time))
+            .sum();
+        let variance: f64 = on.iter().map(|(b, _)| (b - mean_beat).powi(2)).sum();
+        let period = if variance > 0.0 {
+            covariance / variance
+        } else {
+            self.period
+        };
+        let periods: Vec<f64> = self
+            .gaps()
+            .iter()
+            .map(|(from, to, k)| (to - from) / *k as f64)
+            .collect();
+        let mean = periods.iter().sum::<f64>() / periods.len().max(1) as f64;
+        let spread = (periods.iter().map(|p| (p - mean).powi(2)).sum::<f64>()
+            / periods.len().max(1) as f64)
+            .sqrt();
+        Beat {
+            period,
+            spread,
+            on: self.beats.iter().map(Option::is_some).collect(),
+        }
+    }
+}
+
+/// Counts the return loops the slow path flies between two moments: each takes
+/// the dancer out to one side of the runs' line and back (the swing is filtered
+/// out of the slow path), so each is one stretch farther off the line than half
+/// the widest excursion to that side (the loops alternate sides, and one side's
+/// may look the smaller: seen at an angle, or nearer the picture's edge).
+struct LoopCounter {
+    line: RunsLine,
+    /// The widest excursion to either side, pixels.
+    widest: [f64; 2],
+}
+
+impl LoopCounter {
+    /// `None` where nothing strays far enough from the runs' line to be a loop.
+    fn of(runs: &[Run], view: &View) -> Option<Self> {
+        let all: Vec<&Run> = runs.iter().collect();
+        let line = RunsLine::of(&all, circular_median(runs.iter().map(|r| r.direction_deg)));
+        let (from, to) = (
+            view.frame_at(runs.first()?.crossing_s),
+            view.frame_at(runs.last()?.crossing_s),
+        );
+        let mut widest = [0.0f64; 2];
+        for p in view.slow.get(from..=to)? {
+            let side = line.side(*p);
+            let w = &mut widest[usize::from(side > 0.0)];
+            *w = w.max(side.abs());
+        }
+        // A loop swings out most of a run's length (0.8 m beside a 1.2 m run):
+        // nothing near that far off the line is no loop seen. A side that far
+        // from none has no loop seen on it, and its noise is none either.
+        let least = 0.25 * line.run_length;
+        (widest[0].max(widest[1]) >= least).then(|| Self {
+            widest: widest.map(|w| w.max(least)),
+            line,
+        })
+    }
+
+    /// The loops flown between seconds `from` and `to`; `None` for none, or
+    /// where the path was not seen throughout (a loop may have gone unseen).
+    fn count(&self, view: &View, from: f64, to: f64) -> Option<u32> {
+        if !view.seen_throughout(from, to) {
+            return None;
+        }
+        let (a, b) = (view.frame_at(from), view.frame_at(to));
+        let mut loops = 0;
+        let mut out = false;
+        for p in view.slow.get(a..=b)? {
+            let side = self.line.side(*p);
+            let now_out = side.abs() > 0.5 * self.widest[usize::from(side > 0.0)];
+            loops += u32::from(now_out && !out);
+            out = now_out;
+        }
+        (loops > 0).then_some(loops)
+    }
+}
+
+/// The dancer's slow path and where it was seen, one entry a frame.
+struct View<'a> {
+    slow: &'a [[f64; 2]],
+    seen: &'a [bool],
+    fps: f64,
+}
+
+impl View<'_> {
+    /// The frame at `seconds`, within the path.
+    fn frame_at(&self, seconds: f64) -> usize {
+        ((seconds * self.fps).round().max(0.0) as usize).min(self.slow.len().saturating_sub(1))
+    }
+
+    fn seen_share(&self, from: f64, to: f64) -> f64 {
+        let (a, b) = (self.frame_at(from), self.frame_at(to));
+        let frames = self.seen.get(a..=b).unwrap_or(&[]);
+        frames.iter().filter(|&&s| s).count() as f64 / frames.len().max(1) as f64
+    }
+
+    /// Whether most of the frames between two moments saw the dancer.
+    fn seen_between(&self, from: f64, to: f64) -> bool {
+        self.seen_share(from, to) >= 0.5
+    }
+
+    /// Whether nearly all of them did.
+    fn seen_throughout(&self, from: f64, to: f64) -> bool {
+        self.seen_share(from, to) >= 0.9
+    }
 }
 
 /// The smallest angle between two directions, degrees.
@@ -842,6 +1048,33 @@ pub(crate) mod tests {
     /// A waggle dance's path in canvas pixels: the protocol's shape (run 1.2 m,
     /// swinging ±0.12 m sideways at 0.8 Hz, loops 0.8 m out and 4 s long) at
     /// `scale` pixels per metre, with `noise` pixels of tracker noise.
+    /// A run crossing the dance's middle at `crossing` seconds, its swinging
+    /// seen for `seconds` around that.
+    fn run_at(crossing: f64, seconds: f64, direction_deg: f64, fps: f64) -> Run {
+        let first = ((crossing - seconds / 2.0) * fps) as usize;
+        Run {
+            first,
+            last: first + (seconds * fps) as usize,
+            direction_deg,
+            crossing_s: crossing,
+            amplitude_px: 3.0,
+            middle_px: [320.0, 180.0],
+            speed_px: 0.8,
+            residual_px: 0.5,
+            weight: 100.0,
+            outlier: false,
+        }
+    }
+
+    /// The slow path of a six-run dance, as the decoder smooths it.
+    fn slow_dance(bearing_deg: f64, run_s: f64, fps: f64) -> Vec<[f64; 2]> {
+        let fine: Vec<[f64; 2]> = dance(bearing_deg, run_s, 6, 60.0, 0.0)
+            .iter()
+            .map(|p| [p.x, p.y])
+            .collect();
+        smooth(&fine, 0.45 * fps / 0.8)
+    }
+
     fn dance(bearing_deg: f64, run_s: f64, runs: usize, scale: f64, noise: f64) -> Vec<TrackPoint> {
         figure_eight(bearing_deg, run_s, runs, scale, noise, &|_| 0.12)
     }
@@ -953,36 +1186,109 @@ pub(crate) mod tests {
         // between them say two periods a gap, not three.
         let (run_s, fps) = (5.1, 30.0);
         let period = run_s + 4.0;
-        let fine: Vec<[f64; 2]> = dance(200.0, run_s, 6, 60.0, 0.0)
-            .iter()
-            .map(|p| [p.x, p.y])
-            .collect();
-        let slow = smooth(&fine, 0.45 * fps / 0.8);
-        let seen = |k: f64| {
-            let crossing = k * period + run_s / 2.0;
-            let first = ((crossing - 1.6) * fps) as usize;
-            Run {
-                first,
-                last: first + (3.2 * fps) as usize,
-                direction_deg: 200.0,
-                crossing_s: crossing,
-                amplitude_px: 3.0,
-                middle_px: [320.0, 180.0],
-                speed_px: 0.8,
-                residual_px: 0.5,
-                weight: 100.0,
-                outlier: false,
-            }
-        };
-        let runs = [seen(1.0), seen(3.0), seen(5.0)];
+        let slow = slow_dance(200.0, run_s, fps);
+        let seen_at = |k: f64| run_at(k * period + run_s / 2.0, 3.2, 200.0, fps);
+        let runs = [seen_at(1.0), seen_at(3.0), seen_at(5.0)];
         let config = WaggleConfig::default();
-        let (found, _) = period_of(&runs, &slow, fps, &config).unwrap();
+        let seen = vec![true; slow.len()];
+        let found = beat_of(&runs, &slow, &seen, fps, &config).unwrap().period;
         assert!((found - period).abs() < 0.05, "{found}");
-        // With no loop to count (the path lost between), the swing and speed
-        // decide, and are fooled.
-        let blind = vec![slow[0]; slow.len()];
-        let (guessed, _) = period_of(&runs, &blind, fps, &config).unwrap();
+        // With the path lost between the runs (no loop to count, no beat seen
+        // empty), the swing and speed decide, and are fooled.
+        let lost: Vec<bool> = (0..slow.len())
+            .map(|i| runs.iter().any(|r| (r.first..=r.last).contains(&i)))
+            .collect();
+        let guessed = beat_of(&runs, &slow, &lost, fps, &config).unwrap().period;
         assert!((guessed - 2.0 * period / 3.0).abs() < 0.05, "{guessed}");
+    }
+
+    #[test]
+    fn a_run_off_the_dances_beat_is_dropped_and_the_period_spans_the_rest() {
+        // Runs 1, 2 and 4 of a 4.7 s dance, run 2's crossing 0.5 s late, and
+        // a loop's stretch taken for a run between runs 2 and 3. Periods read
+        // from the nearest gaps alone mislead (live under load, 2026-12-23, a
+        // median of 9.4 and 11.6 s read an 8 m place as 15 m).
+        let (run_s, fps) = (4.7, 30.0);
+        let period = run_s + 4.0;
+        let slow = slow_dance(120.0, run_s, fps);
+        let at = |crossing: f64| run_at(crossing, 3.2, 120.0, fps);
+        let crossing = |k: f64| k * period + run_s / 2.0;
+        let runs = [
+            at(crossing(1.0)),
+            at(crossing(2.0) + 0.5),
+            at(crossing(2.0) + 5.2),
+            at(crossing(4.0)),
+        ];
+        let seen = vec![true; slow.len()];
+        let beat = beat_of(&runs, &slow, &seen, fps, &WaggleConfig::default()).unwrap();
+        assert_eq!(beat.on, [true, true, false, true], "{beat:?}");
+        // Fitted over all three periods, the late run moves it by 0.04 s.
+        assert!((beat.period - period).abs() < 0.15, "{beat:?}");
+    }
+
+    #[test]
+    fn loops_are_counted_on_each_side_against_that_sides_widest() {
+        // Runs up the middle (x = 320), loops alternating right (60 px out)
+        // and left (only 20 px: seen askew): one loop each, both sides.
+        let fps = 30.0;
+        let period = 9.0;
+        let run = |k: usize| Run {
+            speed_px: 1.0,
+            ..run_at(k as f64 * period + 1.0, 2.0, 0.0, fps)
+        };
+        let runs: Vec<Run> = (0..4).map(run).collect();
+        let slow: Vec<[f64; 2]> = (0..(4.0 * period * fps) as usize)
+            .map(|i| {
+                let t = i as f64 / fps;
+                let (k, phase) = ((t / period) as usize, (t % period) / period);
+                // The loop flies between 30 % and 100 % of each period.
+                let out = if phase > 0.3 {
+                    (std::f64::consts::PI * (phase - 0.3) / 0.7).sin()
+                } else {
+                    0.0
+                };
+                let reach = if k % 2 == 0 { 60.0 } else { -20.0 };
+                [320.0 + reach * out, 180.0]
+            })
+            .collect();
+        let seen = vec![true; slow.len()];
+        let view = View {
+            slow: &slow,
+            seen: &seen,
+            fps,
+        };
+        let counter = LoopCounter::of(&runs, &view).unwrap();
+        let between =
+            |a: usize, b: usize| counter.count(&view, runs[a].crossing_s, runs[b].crossing_s);
+        assert_eq!(between(0, 1), Some(1));
+        assert_eq!(between(1, 2), Some(1));
+        assert_eq!(between(0, 3), Some(3));
+    }
+
+    #[test]
+    fn runs_dropped_for_their_look_still_keep_the_dances_time() {
+        // Every other run dropped (their lines askew, as after one side's
+        // loops seen at an angle): the kept ones are two periods apart, and
+        // with no loop to count and a swing suggesting a long run, only the
+        // dropped runs' moments tell the period from twice it.
+        let (run_s, fps) = (5.3, 30.0);
+        let period = run_s + 4.0;
+        let runs: Vec<Run> = (0..5)
+            .map(|k| Run {
+                amplitude_px: 11.0,
+                speed_px: 0.3,
+                outlier: k % 2 == 1,
+                ..run_at(k as f64 * period + run_s / 2.0, 4.8, 330.0, fps)
+            })
+            .collect();
+        let blind = vec![[320.0, 180.0]; (5.0 * period * fps) as usize];
+        let seen = vec![true; blind.len()];
+        let beat = beat_of(&runs, &blind, &seen, fps, &WaggleConfig::default()).unwrap();
+        assert!((beat.period - period).abs() < 0.05, "{beat:?}");
+        // Kept alone, they read twice the period.
+        let kept: Vec<Run> = runs.iter().filter(|r| !r.outlier).copied().collect();
+        let alone = beat_of(&kept, &blind, &seen, fps, &WaggleConfig::default()).unwrap();
+        assert!((alone.period - 2.0 * period).abs() < 0.05, "{alone:?}");
     }
 
     #[test]

@@ -114,8 +114,7 @@ pub struct Step {
 struct Watcher {
     follower: Follower,
     next_verdict: f64,
-    /// The last verdict while it watched: what it concluded on (or gave up
-    /// after).
+    /// The last verdict while it watched (what it gave up after, if it did).
     verdict: Option<Outcome>,
 }
 
@@ -161,17 +160,23 @@ impl Round {
         self.watchers.iter().map(|w| &w.follower)
     }
 
-    /// Follower `i`'s last verdict while it watched.
+    /// Follower `i`'s verdict: the one it concluded on, else its last while it
+    /// watched.
     pub fn verdict(&self, i: usize) -> Option<&Outcome> {
-        self.watchers.get(i)?.verdict.as_ref()
+        let w = self.watchers.get(i)?;
+        w.follower.concluded_on().or(w.verdict.as_ref())
     }
 
-    /// The machines and each follower's last verdict, once the round is over.
+    /// The machines and each follower's verdict (as [`Round::verdict`]), once
+    /// the round is over.
     pub fn into_parts(self) -> (Vec<Forager>, Vec<(Follower, Option<Outcome>)>) {
         let watchers = self
             .watchers
             .into_iter()
-            .map(|w| (w.follower, w.verdict))
+            .map(|w| {
+                let verdict = w.follower.concluded_on().cloned().or(w.verdict);
+                (w.follower, verdict)
+            })
             .collect();
         (self.foragers, watchers)
     }

@@ -395,9 +395,10 @@ async fn ready_to_fly(member: &Member) -> Result<(), String> {
     Ok(())
 }
 
-/// Once the recogniser's thread has finished: the round's debug images, and its
-/// last verdict while the follower watched (`verdict.json`: the features, the
-/// reason, every candidate path weighed), so a wrong reading can be looked into.
+/// Once the recogniser's thread has finished: the round's debug images, and the
+/// verdict the follower concluded on, else its last while it watched
+/// (`verdict.json`: the features, the reason, every candidate path weighed, a
+/// waggle's runs), so a wrong reading can be looked into.
 async fn keep_verdict(index: usize, dir: &Path, verdict: Option<&Outcome>, sight: Sight) {
     match tokio::task::spawn_blocking(move || sight.finish()).await {
         Ok(Some(recognizer)) => {
