@@ -10,7 +10,9 @@
 
 use crate::Pattern;
 use crate::tracking::Blob;
-use crate::trajectory::{Classification, ClassifierConfig, TrackPoint, calibrated, classify_loop};
+use crate::trajectory::{
+    Classification, ClassifierConfig, TrackPoint, calibrated, classify_loop, turning_legs,
+};
 use crate::waggle::NotRead;
 
 /// How paths are scored.
@@ -399,6 +401,16 @@ pub struct Candidate {
 /// A `none` for waggle runs that disagree is a middling one: runs were there.
 const DISAGREEING_RUNS_MARGIN: f64 = 0.3;
 
+/// A path this many turning legs long ([`turning_legs`]) is a figure-eight: two
+/// lobes each way. A shape flown once, with a settling loop either side the
+/// other way, makes three.
+const FIGURE_EIGHT_LEGS: usize = 4;
+
+const FIGURE_EIGHT: &str = "loops left and right in turn";
+
+/// A figure-eight's `none`, as sure as one read from runs that disagree.
+const FIGURE_EIGHT_MARGIN: f64 = DISAGREEING_RUNS_MARGIN;
+
 /// Classifies every path and picks: one that forms a dance beats one that does
 /// not; a waggle dance read from three runs or more beats a shape; among the
 /// rest, the one seen in more frames, then the more confident.
@@ -431,6 +443,8 @@ pub fn decide(
     let mut disagreeing = Vec::new();
     // The frames of the waggle runs read (kept runs only).
     let mut waggling = Vec::new();
+    // Paths that loop left and right in turn (see below).
+    let mut eights = Vec::new();
     let judged: Vec<(Path, Classification)> = found
         .into_iter()
         .map(|p| {
@@ -464,6 +478,19 @@ pub fn decide(
                     reason: Some("waggle runs that disagree"),
                     ..c
                 },
+                // Loops turning left and right in turn, a shape read from one
+                // of them: a waggle dance whose runs went unread (too far to
+                // see their swing), or a figure-eight; no shape either way.
+                _ if c.pattern != Pattern::None && turning_legs(&p.points) >= FIGURE_EIGHT_LEGS => {
+                    eights.push(p.clone());
+                    Classification {
+                        pattern: Pattern::None,
+                        confidence: calibrated(Pattern::None, FIGURE_EIGHT_MARGIN),
+                        margin: FIGURE_EIGHT_MARGIN,
+                        reason: Some(FIGURE_EIGHT),
+                        ..c
+                    }
+                }
                 Some(Err(NotRead::NoRuns)) | None => c,
             };
             match &reading {
@@ -513,7 +540,9 @@ pub fn decide(
     // been flown, before a second run can outnumber it).
     let vetoed = |p: &Path, c: &Classification| {
         c.pattern != Pattern::Waggle
-            && (mostly_within(p, &disagreeing) || holds_most_of_one(p, &waggling))
+            && (mostly_within(p, &disagreeing)
+                || eights.iter().any(|e| follows(p, e))
+                || holds_most_of_one(p, &waggling))
     };
     let best = judged
         .iter()
@@ -542,6 +571,8 @@ pub fn decide(
             let off = away(&path);
             let (margin, reason) = if off > 0.0 {
                 (off.min(1.0), "away from the expected place")
+            } else if eights.iter().any(|e| follows(&path, e)) {
+                (FIGURE_EIGHT_MARGIN, FIGURE_EIGHT)
             } else {
                 (DISAGREEING_RUNS_MARGIN, "waggle runs that disagree")
             };
@@ -579,6 +610,31 @@ fn mostly_within(path: &Path, ranges: &[std::ops::Range<u64>]) -> bool {
     ranges
         .iter()
         .any(|r| 2 * shared(&own, r) > own.end - own.start)
+}
+
+/// Whether `path` is mostly a piece of `other`: most of its frames are
+/// `other`'s, and where both saw their object, mostly within two of its
+/// lengths (15 px at least) of it (a piece of the same dancer's path, which
+/// another drone's is not).
+fn follows(path: &Path, other: &Path) -> bool {
+    if !mostly_within(path, std::slice::from_ref(&frames_of(other))) {
+        return false;
+    }
+    let near = (2.0 * crate::trajectory::body_of(&other.points)).max(15.0);
+    let (mut both, mut close) = (0, 0);
+    for (k, q) in path.points.iter().enumerate() {
+        let Some(o) = (path.start + k as u64)
+            .checked_sub(other.start)
+            .and_then(|i| other.points.get(i as usize))
+        else {
+            continue;
+        };
+        if q.visible && o.visible {
+            both += 1;
+            close += usize::from((q.x - o.x).hypot(q.y - o.y) <= near);
+        }
+    }
+    2 * close > both
 }
 
 /// Whether `path` spans most of one of `ranges` (frames).
@@ -667,6 +723,56 @@ mod tests {
         };
         decided(&lap(false), Pattern::Rectangle);
         decided(&lap(true), Pattern::None);
+    }
+
+    #[test]
+    fn a_lobe_of_a_dance_whose_runs_went_unread_is_no_shape() {
+        let config = (PathConfig::default(), ClassifierConfig::default());
+        // A far waggle dance, its swing lost in the tracker's noise: a run
+        // up from one point, then a return loop to the right, a run again, a
+        // return loop to the left, and so on, the dancer holding still before
+        // each run. Any one lobe, between two holds, reads as a triangle.
+        let (v, w) = ([320.0, 240.0], [320.0, 120.0]);
+        let lap = crate::synth::along(&[v, w, [420.0, 180.0]], 240);
+        let mirrored = crate::synth::along(&[v, w, [220.0, 180.0]], 240);
+        let mut held = Vec::new();
+        for k in 0..5 {
+            held.extend(std::iter::repeat_n(v, 30));
+            held.extend(if k % 2 == 0 { &lap } else { &mirrored });
+        }
+        held.extend(std::iter::repeat_n(v, 30));
+        let held: Vec<TrackPoint> = held.iter().map(|p| TrackPoint::seen(p[0], p[1])).collect();
+        let lobe = classify_loop(&held, &config.1);
+        assert_eq!(lobe.pattern, Pattern::Triangle, "{lobe:#?}");
+        assert!(turning_legs(&held) >= FIGURE_EIGHT_LEGS);
+        let mut det = Detections::default();
+        for p in &held {
+            det.push(Some(&[blob([p.x, p.y])]), &config.0);
+        }
+        let d = decide(&det, &config.0, &config.1, None, None);
+        assert_eq!(
+            d.classification.pattern,
+            Pattern::None,
+            "{:#?}",
+            d.candidates
+        );
+        assert_eq!(d.classification.reason, Some(FIGURE_EIGHT));
+        // A square flown meanwhile by another drone well apart is still read.
+        let mut det = Detections::default();
+        for (i, p) in held.iter().enumerate() {
+            let lap = square(i, held.len());
+            det.push(
+                Some(&[blob([p.x, p.y]), blob([lap[0] + 300.0, lap[1]])]),
+                &config.0,
+            );
+        }
+        let d = decide(&det, &config.0, &config.1, None, None);
+        assert_eq!(
+            d.classification.pattern,
+            Pattern::Rectangle,
+            "{:#?}",
+            d.candidates
+        );
     }
 
     #[test]

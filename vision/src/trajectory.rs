@@ -13,6 +13,8 @@
 //!    parallelogram 0.5 and 1, an ellipse 0.41 and 0.64), and fit a conic to the
 //!    observed points only (a circle seen at an angle is still an ellipse).
 
+use std::f64::consts::{PI, TAU};
+
 use crate::Pattern;
 
 /// One tracked position (pixels); `visible` is false where the tracker coasted.
@@ -330,9 +332,103 @@ pub fn classify_loop(track: &[TrackPoint], config: &ClassifierConfig) -> Classif
     unseen_close.unwrap_or(whole)
 }
 
+/// How many times the path turns a full loop's worth one way and then the
+/// other: the legs of at least [`LOOP_TURN`] its heading's running total swings
+/// through, each the other way from the one before. A shape flown once is one
+/// leg, with a settling loop at each end three at most; a figure-eight's lobes
+/// (a waggle dance's return loops, left and right in turn) are one leg each.
+/// The heading is taken along the path smoothed over [`TURN_SMOOTHING`] frames
+/// and resampled every half of the object's size (3 px at least), so neither a
+/// tracker's jitter nor a hovering wobble turns it.
+pub fn turning_legs(track: &[TrackPoint]) -> usize {
+    let body = body_of(track);
+    let seen: Vec<[f64; 2]> = track
+        .iter()
+        .filter(|p| p.visible)
+        .map(|p| [p.x, p.y])
+        .collect();
+    let path = resample_open(&smoothed_open(&seen, TURN_SMOOTHING), (body / 2.0).max(3.0));
+    let mut total = 0.0;
+    let (mut lo, mut hi) = (0.0f64, 0.0f64);
+    // The current leg's way (+1, -1; 0 before the first) and its extreme.
+    let (mut way, mut extreme, mut legs) = (0.0, 0.0, 0);
+    for w in path.windows(3) {
+        let heading = |a: [f64; 2], b: [f64; 2]| (b[1] - a[1]).atan2(b[0] - a[0]);
+        let d = heading(w[1], w[2]) - heading(w[0], w[1]);
+        total += (d + PI).rem_euclid(TAU) - PI;
+        if way == 0.0 {
+            (lo, hi) = (lo.min(total), hi.max(total));
+            if total - lo >= LOOP_TURN || hi - total >= LOOP_TURN {
+                (way, extreme, legs) = ((total - lo - (hi - total)).signum(), total, 1);
+            }
+        } else if (total - extreme) * way > 0.0 {
+            extreme = total;
+        } else if (extreme - total) * way >= LOOP_TURN {
+            (way, extreme, legs) = (-way, total, legs + 1);
+        }
+    }
+    legs
+}
+
+/// What counts as a loop's turn: three quarters of one (a loop seen through
+/// a pillar, or cut where the tracker coasted, turns less than a full one).
+const LOOP_TURN: f64 = 1.5 * PI;
+
+/// Frames (standard deviation) a path is smoothed over before its turning is
+/// measured.
+const TURN_SMOOTHING: f64 = 3.0;
+
+/// Gaussian smoothing of an open path, `sigma` points, the ends held.
+pub(crate) fn smoothed_open(points: &[[f64; 2]], sigma: f64) -> Vec<[f64; 2]> {
+    let last = points.len() as i64 - 1;
+    gaussian(points, sigma, |k| k.clamp(0, last) as usize)
+}
+
+/// Gaussian smoothing, `sigma` points; `at` maps an index past either end
+/// into the path.
+fn gaussian(points: &[[f64; 2]], sigma: f64, at: impl Fn(i64) -> usize) -> Vec<[f64; 2]> {
+    let radius = (3.0 * sigma).ceil() as i64;
+    let weights: Vec<f64> = (-radius..=radius)
+        .map(|k| (-(k as f64).powi(2) / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let total: f64 = weights.iter().sum();
+    (0..points.len() as i64)
+        .map(|i| {
+            let mut acc = [0.0; 2];
+            for (k, w) in (-radius..=radius).zip(&weights) {
+                let p = points[at(i + k)];
+                acc[0] += w * p[0];
+                acc[1] += w * p[1];
+            }
+            [acc[0] / total, acc[1] / total]
+        })
+        .collect()
+}
+
+/// Points every `step` pixels along an open path (its first among them).
+fn resample_open(points: &[[f64; 2]], step: f64) -> Vec<[f64; 2]> {
+    let Some(&first) = points.first() else {
+        return Vec::new();
+    };
+    let mut out = vec![first];
+    let mut last = first;
+    for &p in &points[1..] {
+        // Walk from the last point kept towards p, a step at a time.
+        while dist(last, p) >= step {
+            let t = step / dist(last, p);
+            last = [
+                last[0] + (p[0] - last[0]) * t,
+                last[1] + (p[1] - last[1]) * t,
+            ];
+            out.push(last);
+        }
+    }
+    out
+}
+
 /// How big the object looked over the track: the median
 /// [`TrackPoint::span`] of its visible points that have one (0 if none has).
-fn body_of(track: &[TrackPoint]) -> f64 {
+pub(crate) fn body_of(track: &[TrackPoint]) -> f64 {
     median(
         track
             .iter()
@@ -675,23 +771,8 @@ fn resample(points: &[[f64; 2]], n: usize) -> Vec<[f64; 2]> {
 
 /// Circular Gaussian smoothing with standard deviation `sigma` samples.
 fn smoothed(points: &[[f64; 2]], sigma: f64) -> Vec<[f64; 2]> {
-    let n = points.len();
-    let radius = (3.0 * sigma).ceil() as i64;
-    let weights: Vec<f64> = (-radius..=radius)
-        .map(|k| (-(k as f64).powi(2) / (2.0 * sigma * sigma)).exp())
-        .collect();
-    let total: f64 = weights.iter().sum();
-    (0..n)
-        .map(|i| {
-            let mut acc = [0.0; 2];
-            for (k, w) in (-radius..=radius).zip(&weights) {
-                let p = points[(i as i64 + k).rem_euclid(n as i64) as usize];
-                acc[0] += w * p[0];
-                acc[1] += w * p[1];
-            }
-            [acc[0] / total, acc[1] / total]
-        })
-        .collect()
+    let n = points.len() as i64;
+    gaussian(points, sigma, |k| k.rem_euclid(n) as usize)
 }
 
 /// How far a closed polygon winds around its centroid, radians: ±2π for a simple

@@ -16,7 +16,7 @@
 //! ends is blurred by the turns into and out of the loops.
 
 use crate::linear::solve;
-use crate::trajectory::TrackPoint;
+use crate::trajectory::{TrackPoint, smoothed_open};
 
 /// What the decoder assumes about the dance (the protocol's constants) and the
 /// video.
@@ -130,8 +130,8 @@ pub fn read(points: &[TrackPoint], tilt: f64, config: &WaggleConfig) -> Result<R
     if (filled.len() as f64) < 3.0 * period_frames {
         return Err(NotRead::NoRuns);
     }
-    let fine = smooth(&filled, 1.0);
-    let slow = smooth(&fine, 0.45 * period_frames);
+    let fine = smoothed_open(&filled, 1.0);
+    let slow = smoothed_open(&fine, 0.45 * period_frames);
     let rest: Vec<[f64; 2]> = fine
         .iter()
         .zip(&slow)
@@ -358,27 +358,6 @@ fn fill_gaps(points: &[TrackPoint]) -> Option<Vec<[f64; 2]>> {
     let mut padded = vec![[points[first].x, points[first].y]; first];
     padded.extend(out);
     Some(padded)
-}
-
-/// A Gaussian low-pass of standard deviation `sigma` frames, the ends held.
-fn smooth(points: &[[f64; 2]], sigma: f64) -> Vec<[f64; 2]> {
-    let reach = (3.0 * sigma).ceil() as i64;
-    let kernel: Vec<f64> = (-reach..=reach)
-        .map(|k| (-(k as f64).powi(2) / (2.0 * sigma * sigma)).exp())
-        .collect();
-    let total: f64 = kernel.iter().sum();
-    let n = points.len() as i64;
-    (0..n)
-        .map(|i| {
-            let mut acc = [0.0; 2];
-            for (j, w) in kernel.iter().enumerate() {
-                let p = points[(i + j as i64 - reach).clamp(0, n - 1) as usize];
-                acc[0] += w * p[0];
-                acc[1] += w * p[1];
-            }
-            [acc[0] / total, acc[1] / total]
-        })
-        .collect()
 }
 
 fn extent_of(points: &[[f64; 2]]) -> f64 {
@@ -1072,7 +1051,7 @@ pub(crate) mod tests {
             .iter()
             .map(|p| [p.x, p.y])
             .collect();
-        smooth(&fine, 0.45 * fps / 0.8)
+        smoothed_open(&fine, 0.45 * fps / 0.8)
     }
 
     fn dance(bearing_deg: f64, run_s: f64, runs: usize, scale: f64, noise: f64) -> Vec<TrackPoint> {

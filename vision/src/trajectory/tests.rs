@@ -684,3 +684,56 @@ fn the_take_off_and_landing_on_one_spot_are_cut_off_the_dance() {
     assert!((355..=365).contains(cut.end()), "{cut:?}");
     assert_eq!(classify_loop(&t, &config).pattern, Pattern::Triangle);
 }
+
+#[test]
+fn turning_legs_count_loops_turned_one_way_then_the_other() {
+    let dance = |runs| {
+        turning_legs(&crate::waggle::tests::figure_eight(
+            60.0,
+            6.0,
+            runs,
+            60.0,
+            0.5,
+            &|_| 0.0,
+        ))
+    };
+    // A dance's lobes, left and right in turn: one leg each, but for the
+    // last, whose return loop ends before it turns into another run.
+    assert_eq!(dance(3), 2);
+    assert_eq!(dance(6), 5);
+    // A shape flown twice round turns one way throughout: one leg, however
+    // long, and with tracker jitter on it.
+    let mut rng = Rng::new(3);
+    let laps: Vec<[f64; 2]> = along(&outline(Shape::Triangle, 0.4), 300)
+        .into_iter()
+        .cycle()
+        .take(600)
+        .map(|p| [p[0] + rng.gaussian(1.5), p[1] + rng.gaussian(1.5)])
+        .collect();
+    assert_eq!(turning_legs(&track(&laps)), 1);
+    // A settling loop the other way before the lap and after it: three legs.
+    let circle = |c: [f64; 2], r: f64, way: f64| -> Vec<[f64; 2]> {
+        (0..60)
+            .map(|i| {
+                let a = way * i as f64 / 60.0 * std::f64::consts::TAU;
+                [c[0] + r * a.sin(), c[1] - r + r * a.cos()]
+            })
+            .collect()
+    };
+    let tri = outline(Shape::Triangle, 0.0);
+    let lap = along(&tri, 300);
+    let way = if winding(&circle(tri[0], 20.0, 1.0)).signum() == winding(&lap).signum() {
+        -1.0
+    } else {
+        1.0
+    };
+    let mut settled = circle(tri[0], 20.0, way);
+    settled.extend(&lap);
+    settled.extend(circle(tri[0], 20.0, way));
+    assert_eq!(turning_legs(&track(&settled)), 3);
+    // Hovering in place, however long, turns no loop's worth at all.
+    let hover: Vec<[f64; 2]> = (0..900)
+        .map(|_| [CENTRE[0] + rng.gaussian(2.0), CENTRE[1] + rng.gaussian(2.0)])
+        .collect();
+    assert_eq!(turning_legs(&track(&hover)), 0);
+}
