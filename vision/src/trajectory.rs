@@ -374,8 +374,8 @@ pub fn turning_legs(track: &[TrackPoint]) -> usize {
 /// a pillar, or cut where the tracker coasted, turns less than a full one).
 const LOOP_TURN: f64 = 1.5 * PI;
 
-/// Frames (standard deviation) a path is smoothed over before its turning is
-/// measured.
+/// Seen points (standard deviation; about as many frames) a path is smoothed
+/// over before its turning is measured.
 const TURN_SMOOTHING: f64 = 3.0;
 
 /// Gaussian smoothing of an open path, `sigma` points, the ends held.
