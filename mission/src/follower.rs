@@ -563,7 +563,8 @@ impl Follower {
                     self.waggle_seen |=
                         o.pattern == Pattern::Waggle && o.confidence >= self.config.min_confidence;
                     let within = self.config.confirm_within;
-                    self.streak = match (self.countable(o), self.streak) {
+                    let counted = self.countable(o);
+                    self.streak = match (counted, self.streak) {
                         (true, (p, n, at)) if p == o.pattern && now - at <= within => {
                             (p, n + 1, now)
                         }
@@ -573,7 +574,10 @@ impl Follower {
                         }
                         (false, streak) => streak,
                     };
-                    if self.streak.1 >= self.config.confirmations {
+                    // Only a reading that counts may be acted on: one that
+                    // does not (unsure, `none`, a waggle of too few runs) leaves
+                    // the streak as it was, and is no reading of its dance.
+                    if counted && self.streak.1 >= self.config.confirmations {
                         let held = now - self.streak_began >= self.config.shape_hold;
                         if o.pattern == Pattern::Waggle {
                             self.keep_waiting(now, o);
@@ -1013,6 +1017,52 @@ mod tests {
         f.tick(t + 3.0, Some(&hover), Some(&waggle_read(all)));
         f.tick(t + 3.5, Some(&hover), Some(&waggle_read(all)));
         assert_eq!(f.report().unwrap().pattern, Pattern::Waggle);
+    }
+
+    #[test]
+    fn readings_that_do_not_count_are_not_concluded_on_when_a_streak_stands() {
+        // A lobe confirmed as a circle, not yet held; then a waggle read from
+        // two runs where three are asked for, for longer than the dance's
+        // period and a half: that reading is not acted on (it was, beside a
+        // busy core in CI, and the follower flew on two runs).
+        let config = FollowerConfig {
+            shape_hold: 10.0,
+            recruitment: Some(Recruitment::ahead(5.0)),
+            ..FollowerConfig::default()
+        };
+        let (mut f, t) = watching_with(config);
+        let hover = nav(MajorState::Hovering, 1600);
+        let circle = outcome(Pattern::Circle, 0.97);
+        f.tick(t, Some(&hover), Some(&circle));
+        f.tick(t + 0.5, Some(&hover), Some(&circle));
+        for k in 2..40 {
+            f.tick(t + 0.5 * k as f64, Some(&hover), Some(&waggle_read(2)));
+        }
+        assert!(f.watching(), "concluded on {:?}", f.concluded_on());
+        let all = crate::waggle::Protocol::default().runs as usize;
+        f.tick(t + 20.0, Some(&hover), Some(&waggle_read(all)));
+        f.tick(t + 20.5, Some(&hover), Some(&waggle_read(all)));
+        assert_eq!(f.report().unwrap().waggle.as_ref().unwrap().runs_seen, all);
+        // A circle confirmed, then only `none` past the hold: nothing to
+        // conclude on until the circle is read again.
+        let (mut f, t) = watching_with(FollowerConfig {
+            shape_hold: 10.0,
+            ..FollowerConfig::default()
+        });
+        f.tick(t, Some(&hover), Some(&circle));
+        f.tick(t + 0.5, Some(&hover), Some(&circle));
+        for k in 2..30 {
+            let none = outcome(Pattern::None, 0.7);
+            f.tick(t + 0.5 * k as f64, Some(&hover), Some(&none));
+        }
+        assert!(f.watching(), "concluded on {:?}", f.concluded_on());
+        let mut now = t + 15.0;
+        while f.watching() {
+            f.tick(now, Some(&hover), Some(&circle));
+            now += 0.5;
+            assert!(now < t + 40.0, "never concluded");
+        }
+        assert_eq!(f.report().unwrap().pattern, Pattern::Circle);
     }
 
     #[test]
