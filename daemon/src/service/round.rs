@@ -118,6 +118,13 @@ struct Watcher {
     verdict: Option<Outcome>,
 }
 
+impl Watcher {
+    /// The verdict its follower concluded on, else its last while it watched.
+    fn verdict(&self) -> Option<&Outcome> {
+        self.follower.concluded_on().or(self.verdict.as_ref())
+    }
+}
+
 /// One round in flight: one forager or more dancing, one follower or more
 /// watching, each deciding on its own video.
 #[derive(Debug)]
@@ -163,8 +170,7 @@ impl Round {
     /// Follower `i`'s verdict: the one it concluded on, else its last while it
     /// watched.
     pub fn verdict(&self, i: usize) -> Option<&Outcome> {
-        let w = self.watchers.get(i)?;
-        w.follower.concluded_on().or(w.verdict.as_ref())
+        self.watchers.get(i)?.verdict()
     }
 
     /// The machines and each follower's verdict (as [`Round::verdict`]), once
@@ -174,7 +180,7 @@ impl Round {
             .watchers
             .into_iter()
             .map(|w| {
-                let verdict = w.follower.concluded_on().cloned().or(w.verdict);
+                let verdict = w.verdict().cloned();
                 (w.follower, verdict)
             })
             .collect();
