@@ -3,15 +3,6 @@
 //! contrast) and picking its blob up again, so that another drone crossing the
 //! view, or a clutter blob, never takes the dancer's place. Which track is the
 //! dance is decided later, by the shape of the paths (`RobustPipeline::result`).
-//!
-//! A track remembers how big its object looks whole. A pillar in front of the
-//! middle of a dancer cuts its blob in two, too far apart to merge by distance:
-//! the pieces within one object's size of where the track expects it are
-//! joined, and centred on their box. Otherwise one piece, then the other, takes
-//! the track (or starts one of its own): the track jumps by half a drone, and
-//! what is kept out of the background's learning around it
-//! ([`MultiTracker::freeze_regions`], sized by its blob) is only that piece, so
-//! the model learns the rest of the dancer while it passes the pillar.
 
 use crate::background::mog2::Rect;
 use crate::mask::Mask;
@@ -91,12 +82,6 @@ impl Blob {
             bounds: [r.min_x, r.min_y, r.max_x, r.max_y],
             clipped: false,
         }
-    }
-
-    /// Its box's width and height.
-    fn extent(&self) -> [f64; 2] {
-        let [x0, y0, x1, y1] = self.bounds;
-        [(x1 - x0 + 1) as f64, (y1 - y0 + 1) as f64]
     }
 
     /// The larger side of its box.
@@ -206,9 +191,6 @@ pub struct Track {
     /// A running mean of its blobs' areas.
     #[serde(skip)]
     area: f64,
-    /// Its last blobs' widths and heights (see [`Track::whole_extent`]).
-    #[serde(skip)]
-    extents: std::collections::VecDeque<[f64; 2]>,
     alive: bool,
     /// Bounds of the visible points: min x, min y, max x, max y.
     #[serde(skip)]
@@ -227,7 +209,6 @@ impl Track {
             coasted: 0,
             radius: radius(blob),
             area: blob.area as f64,
-            extents: std::collections::VecDeque::from([blob.extent()]),
             alive: true,
             span: [
                 blob.centroid[0],
@@ -253,20 +234,6 @@ impl Track {
     pub fn moving(&self) -> bool {
         let [x0, y0, x1, y1] = self.span;
         (x1 - x0).hypot(y1 - y0) >= (6.0 * self.radius).max(15.0)
-    }
-
-    /// How wide and tall its object looks whole, pixels, once it has been
-    /// seen a few times: the upper quartile of its last blobs' (a blob cut by
-    /// a pillar is smaller than its object; one merged with clutter, larger).
-    fn whole_extent(&self) -> Option<[f64; 2]> {
-        if self.extents.len() < 8 {
-            return None;
-        }
-        Some([0, 1].map(|axis| {
-            let mut sides: Vec<f64> = self.extents.iter().map(|e| e[axis]).collect();
-            sides.sort_by(f64::total_cmp);
-            sides[sides.len() * 3 / 4]
-        }))
     }
 
     /// The last visible point.
@@ -308,10 +275,6 @@ impl Track {
     }
 
     fn hit(&mut self, blob: &Blob, config: &TrackerConfig) {
-        if self.extents.len() == EXTENT_MEMORY {
-            self.extents.pop_front();
-        }
-        self.extents.push_back(blob.extent());
         let predicted = self.predicted();
         let r = [
             blob.centroid[0] - predicted[0],
@@ -367,14 +330,6 @@ impl Track {
     }
 }
 
-/// Pieces are one object's while their union is at most this much bigger
-/// than the object whole (its size is only estimated).
-const JOINED_AT_MOST: f64 = 1.2;
-
-/// Blobs a track remembers the size of: five seconds, so that most of them
-/// are of its object whole even while a run passes behind a pillar.
-const EXTENT_MEMORY: usize = 150;
-
 fn radius(blob: &Blob) -> f64 {
     let [x0, y0, x1, y1] = blob.bounds;
     0.5 * ((x1 - x0 + 1) as f64).max((y1 - y0 + 1) as f64)
@@ -410,7 +365,7 @@ impl MultiTracker {
     /// flooded mask, a failed alignment) coasts every track.
     pub fn update(&mut self, blobs: Option<&[Blob]>) {
         self.frame += 1;
-        let blobs = self.join_pieces(blobs.unwrap_or(&[]));
+        let blobs = blobs.unwrap_or(&[]);
         let config = self.config;
         // Established tracks choose first, then the cheapest pairs; each track
         // and each blob is used once.
@@ -444,65 +399,6 @@ impl MultiTracker {
             }
         }
         self.prune();
-    }
-
-    /// `blobs` with the pieces of one object joined: for each live,
-    /// established track (the longest first), the blobs about where it expects
-    /// its object, nearest first, for as long as their union is no bigger than
-    /// the object whole (see [`JOINED_AT_MOST`]). The union is centred on its
-    /// box: how much of each piece is hidden says nothing of where the object is.
-    fn join_pieces(&self, blobs: &[Blob]) -> Vec<Blob> {
-        let mut out: Vec<Option<Blob>> = blobs.iter().copied().map(Some).collect();
-        let mut tracks: Vec<&Track> = self
-            .tracks
-            .iter()
-            .filter(|t| t.alive && t.detections >= ESTABLISHED && t.coasted <= 3)
-            .collect();
-        tracks.sort_by_key(|t| std::cmp::Reverse(t.detections));
-        for t in tracks {
-            let Some(whole) = t.whole_extent() else {
-                continue;
-            };
-            let p = t.predicted();
-            let mut pieces: Vec<(f64, usize)> = out
-                .iter()
-                .enumerate()
-                .filter_map(|(i, b)| {
-                    let b = b.as_ref()?;
-                    let [dx, dy] = [b.centroid[0] - p[0], b.centroid[1] - p[1]];
-                    let about = !b.clipped && dx.abs() <= whole[0] && dy.abs() <= whole[1];
-                    about.then(|| (dx.hypot(dy), i))
-                })
-                .collect();
-            if pieces.len() < 2 {
-                continue;
-            }
-            pieces.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let mut union: Option<Blob> = None;
-            let mut joined = Vec::new();
-            for &(_, i) in &pieces {
-                let Some(piece) = out[i] else { continue };
-                let grown = union.map_or(piece, |u| u.merge(&piece));
-                let [w, h] = grown.extent();
-                if union.is_none()
-                    || w <= JOINED_AT_MOST * whole[0] && h <= JOINED_AT_MOST * whole[1]
-                {
-                    union = Some(grown);
-                    joined.push(i);
-                }
-            }
-            let Some(mut union) = union else { continue };
-            if joined.len() < 2 {
-                continue;
-            }
-            let [x0, y0, x1, y1] = union.bounds.map(|v| v as f64);
-            union.centroid = [(x0 + x1) / 2.0, (y0 + y1) / 2.0];
-            out[joined[0]] = Some(union);
-            for &i in &joined[1..] {
-                out[i] = None;
-            }
-        }
-        out.into_iter().flatten().collect()
     }
 
     fn start(&mut self, blob: &Blob) {
@@ -655,66 +551,6 @@ mod tests {
         assert_eq!(track.points.len(), 100);
         assert_eq!(track.detections, 75);
         assert!(!track.points[50].visible);
-    }
-
-    /// What is seen of a 30×20 px drone centred at `x` behind a pillar
-    /// covering columns 200 to 215: the blobs of its parts either side.
-    fn behind_pillar(x: f64, y: f64) -> Vec<Blob> {
-        let (x0, x1) = ((x - 15.0).round() as usize, (x + 15.0).round() as usize - 1);
-        let (y0, y1) = ((y - 10.0) as usize, (y + 10.0) as usize - 1);
-        [(x0, x1.min(199)), (x0.max(216), x1)]
-            .into_iter()
-            .filter(|(a, b)| a <= b)
-            .map(|(a, b)| Blob {
-                centroid: [(a + b) as f64 / 2.0, (y0 + y1) as f64 / 2.0],
-                area: (b - a + 1) * (y1 - y0 + 1),
-                bounds: [a, y0, b, y1],
-                clipped: false,
-            })
-            .collect()
-    }
-
-    #[test]
-    fn a_drone_cut_in_two_by_a_pillar_is_tracked_and_kept_from_the_background_whole() {
-        let mut t = MultiTracker::new(TrackerConfig::default());
-        // Right, across the pillar, at 1.5 px a frame, swinging up and down.
-        let truth: Vec<[f64; 2]> = (0..140)
-            .map(|i| {
-                let i = f64::from(i);
-                [50.0 + 1.5 * i, 80.0 + 4.0 * (i / 6.0).sin()]
-            })
-            .collect();
-        for &[x, y] in &truth {
-            let seen = behind_pillar(x, y);
-            t.update(Some(&seen));
-            // Cut in two, the whole drone is kept out of the background's
-            // learning, not just the piece its track took.
-            if seen.len() == 2 {
-                let (x0, x1) = ((x - 15.0) as usize, (x + 15.0) as usize);
-                assert!(
-                    t.freeze_regions(400, 400)
-                        .iter()
-                        .any(|r| r.x0 <= x0 && x1 <= r.x1),
-                    "at {x:.0}: {:?}",
-                    t.freeze_regions(400, 400)
-                );
-            }
-        }
-        let track = t.tracks().iter().max_by_key(|t| t.detections).unwrap();
-        assert_eq!(track.detections, 140, "one track throughout");
-        for (i, (p, &[x, y])) in track.points.iter().zip(&truth).enumerate() {
-            // Cut in two, 16 px apart (too far to merge by distance alone),
-            // it is where the drone is; its parts' centroid strays by up to
-            // 7 px, and each part alone by 15.
-            if behind_pillar(x, y).len() == 2 {
-                assert!(
-                    (p.x - x).abs() <= 1.5 && (p.y - y).abs() <= 1.5,
-                    "frame {i}: at ({:.1}, {:.1}), the drone at ({x:.1}, {y:.1})",
-                    p.x,
-                    p.y
-                );
-            }
-        }
     }
 
     #[test]
