@@ -246,6 +246,20 @@ fn eval_refuses_a_manifest_that_points_outside_its_folder() {
     one_line_error(&mrocs(&["eval", "--videos", dir.to_str().unwrap()]));
 }
 
+#[test]
+fn eval_says_before_it_starts_that_a_condition_has_no_videos_to_save() {
+    let dir = scratch("no-videos");
+    let err = one_line_error(&mrocs(&[
+        "eval",
+        "--condition",
+        "simulation-like",
+        "--save-videos",
+        dir.to_str().unwrap(),
+    ]));
+    assert!(err.contains("only --condition field"), "{err}");
+    assert!(!dir.exists(), "nothing written");
+}
+
 fn trials_of(dir: &Path) -> Vec<serde_json::Value> {
     let text = std::fs::read_to_string(dir.join("trials.json")).unwrap();
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();

@@ -126,6 +126,8 @@ pub fn decode(points: &[TrackPoint], tilt: f64, config: &WaggleConfig) -> Option
 pub fn read(points: &[TrackPoint], tilt: f64, config: &WaggleConfig) -> Result<Reading, NotRead> {
     let fps = config.frame_rate;
     let period_frames = fps / config.waggle_hz;
+    let points = &without_pieces(points);
+    let seen: Vec<bool> = points.iter().map(|p| p.visible).collect();
     let filled = fill_gaps(points).ok_or(NotRead::NoRuns)?;
     if (filled.len() as f64) < 3.0 * period_frames {
         return Err(NotRead::NoRuns);
@@ -142,7 +144,7 @@ pub fn read(points: &[TrackPoint], tilt: f64, config: &WaggleConfig) -> Result<R
         .min_amplitude_px
         .max(config.min_amplitude_share * extent);
     let wobble = lock_in(&rest, period_frames);
-    let mut runs = find_runs(&wobble, &fine, &slow, floor, period_frames, fps);
+    let mut runs = find_runs(&wobble, &fine, &seen, &slow, floor, period_frames, fps);
     if runs.len() < config.min_runs {
         return Err(NotRead::NoRuns);
     }
@@ -157,7 +159,6 @@ pub fn read(points: &[TrackPoint], tilt: f64, config: &WaggleConfig) -> Result<R
             NotRead::NoRuns
         });
     }
-    let seen: Vec<bool> = points.iter().map(|p| p.visible).collect();
     let beat = beat_of(&runs, &slow, &seen, fps, config).ok_or(NotRead::NoRuns)?;
     // A run off the beat is no run of this dance (a loop's stretch seen
     // waggling): it is dropped, and the bearing is read without it.
@@ -336,6 +337,32 @@ fn true_median(values: impl Iterator<Item = f64>) -> f64 {
     }
 }
 
+/// A point seen this much smaller than the dancer mostly looks is a piece of
+/// it: the rest is behind a pillar, or lost against the background. Its centre
+/// is not the dancer's, and the jump of up to half the dancer's width as it goes
+/// behind passes for a swing, or breaks one; a pillar in front of part of the
+/// dance was behind most of the field evaluation's misses.
+const PIECE_SPAN: f64 = 0.6;
+
+/// `points` with the pieces (see [`PIECE_SPAN`]) taken for unseen: the decoder
+/// bridges them as it bridges any gap, and reads a run from what was seen of
+/// it whole either side.
+fn without_pieces(points: &[TrackPoint]) -> Vec<TrackPoint> {
+    let typical = true_median(
+        points
+            .iter()
+            .filter(|p| p.visible && p.span > 0.0)
+            .map(|p| p.span),
+    );
+    points
+        .iter()
+        .map(|p| TrackPoint {
+            visible: p.visible && !(p.span > 0.0 && p.span < PIECE_SPAN * typical),
+            ..*p
+        })
+        .collect()
+}
+
 /// The visible points with the gaps between them bridged by straight lines;
 /// `None` with fewer than two visible.
 fn fill_gaps(points: &[TrackPoint]) -> Option<Vec<[f64; 2]>> {
@@ -430,6 +457,7 @@ fn main_amplitude(in_phase: [f64; 2], quadrature: [f64; 2]) -> f64 {
 fn find_runs(
     wobble: &[f64],
     fine: &[[f64; 2]],
+    seen: &[bool],
     slow: &[[f64; 2]],
     floor: f64,
     period: f64,
@@ -464,7 +492,7 @@ fn find_runs(
             continue;
         }
         let (lo, hi) = (first + trim, last - trim);
-        let Some(fit) = fit_pieces(fine, lo, hi, period, floor) else {
+        let Some(fit) = fit_pieces(fine, seen, lo, hi, period, floor) else {
             continue;
         };
         // A run seen for under a swing says little of its direction.
@@ -524,7 +552,14 @@ struct RunLine {
 /// `floor`, a residual under half of it) and joins them into one line: a
 /// straight line through the pieces' middles against time. `None` unless the
 /// pieces kept cover half the run.
-fn fit_pieces(fine: &[[f64; 2]], lo: usize, hi: usize, period: f64, floor: f64) -> Option<RunLine> {
+fn fit_pieces(
+    fine: &[[f64; 2]],
+    seen: &[bool],
+    lo: usize,
+    hi: usize,
+    period: f64,
+    floor: f64,
+) -> Option<RunLine> {
     let span = hi - lo + 1;
     let count = ((span as f64 / (2.5 * period)).round() as usize).max(1);
     let size = span / count;
@@ -538,7 +573,7 @@ fn fit_pieces(fine: &[[f64; 2]], lo: usize, hi: usize, period: f64, floor: f64) 
                     lo + (i + 1) * size - 1
                 },
             );
-            let fit = fit_run(fine, a, b, period)?;
+            let fit = fit_run(fine, seen, a, b, period)?;
             (fit.waggle >= floor && fit.straight).then_some(((b - a + 1) as f64, fit))
         })
         .collect();
@@ -612,17 +647,23 @@ impl RunFit {
 /// number of half swings, so its rate differs from the nominal one), coarsely
 /// and then finely around the best: over a long run, a rate 1 % off drifts by a
 /// quarter swing.
-fn fit_run(points: &[[f64; 2]], from: usize, to: usize, period: f64) -> Option<RunFit> {
+fn fit_run(
+    points: &[[f64; 2]],
+    seen: &[bool],
+    from: usize,
+    to: usize,
+    period: f64,
+) -> Option<RunFit> {
     if to <= from + 8 || to >= points.len() {
         return None;
     }
     let nominal = std::f64::consts::TAU / period;
     let mut best = (0..=10)
-        .filter_map(|k| fit_at(points, from, to, nominal * (0.75 + 0.05 * k as f64)))
+        .filter_map(|k| fit_at(points, seen, from, to, nominal * (0.75 + 0.05 * k as f64)))
         .min_by(|a, b| a.0.total_cmp(&b.0))?;
     for k in -10..=10 {
         let omega = best.1.omega * (1.0 + 0.0025 * f64::from(k));
-        if let Some(fit) = fit_at(points, from, to, omega).filter(|f| f.0 < best.0) {
+        if let Some(fit) = fit_at(points, seen, from, to, omega).filter(|f| f.0 < best.0) {
             best = fit;
         }
     }
@@ -630,8 +671,20 @@ fn fit_run(points: &[[f64; 2]], from: usize, to: usize, period: f64) -> Option<R
 }
 
 /// The fit at one rate, with its mean squared residual.
-fn fit_at(points: &[[f64; 2]], from: usize, to: usize, omega: f64) -> Option<(f64, RunFit)> {
-    let n = to - from + 1;
+/// Only the frames `seen` are fitted: a gap bridged by a straight line has no
+/// swing, and the line's ends, at two phases of it, would turn the run.
+fn fit_at(
+    points: &[[f64; 2]],
+    seen: &[bool],
+    from: usize,
+    to: usize,
+    omega: f64,
+) -> Option<(f64, RunFit)> {
+    let fitted = || (from..=to).filter(|&k| seen.get(k).copied().unwrap_or(false));
+    let n = fitted().count();
+    if n < MIN_FITTED {
+        return None;
+    }
     let centre = (from + to) as f64 / 2.0;
     let basis = |k: usize| {
         let t = k as f64 - centre;
@@ -639,8 +692,8 @@ fn fit_at(points: &[[f64; 2]], from: usize, to: usize, omega: f64) -> Option<(f6
     };
     let mut ata = [[0.0f64; 4]; 4];
     let mut atb = [[0.0f64; 4]; 2];
-    for (k, p) in points.iter().enumerate().take(to + 1).skip(from) {
-        let row = basis(k);
+    for k in fitted() {
+        let (row, p) = (basis(k), points[k]);
         for r in 0..4 {
             for c in 0..4 {
                 ata[r][c] += row[r] * row[c];
@@ -669,7 +722,7 @@ fn fit_at(points: &[[f64; 2]], from: usize, to: usize, omega: f64) -> Option<(f6
         straight: false,
         rms: 0.0,
     };
-    let residual = (from..=to)
+    let residual = fitted()
         .map(|k| {
             let m = fit.at(k);
             (points[k][0] - m[0]).powi(2) + (points[k][1] - m[1]).powi(2)
@@ -680,6 +733,9 @@ fn fit_at(points: &[[f64; 2]], from: usize, to: usize, omega: f64) -> Option<(f6
     fit.straight = fit.rms < 0.5 * waggle;
     Some((residual, fit))
 }
+
+/// Fewer frames seen than this fit no run's model (four terms an axis).
+const MIN_FITTED: usize = 9;
 
 /// Each run's moment: when its fitted line passes the runs' common centre (the
 /// mean of their middles), measured along its own direction.
@@ -1156,6 +1212,102 @@ pub(crate) mod tests {
         let r = decode(&points, 0.0, &WaggleConfig::default()).unwrap();
         assert!((r.run_seconds - 5.0).abs() < 0.15, "{r:?}");
         assert_eq!(r.runs_seen, 3, "{r:?}");
+    }
+
+    /// `points` as the mask shows a dancer `width` px wide behind an upright
+    /// pillar `x0..=x1`: a piece of it, its centre and size; unseen where the
+    /// pillar hides it all. With a piece either side, the path takes one, then
+    /// the other, for ten frames each (as it did on the field's seed 1).
+    fn behind_a_pillar(points: &[TrackPoint], width: f64, x0: f64, x1: f64) -> Vec<TrackPoint> {
+        points
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let (l, r) = (p.x - width / 2.0, p.x + width / 2.0);
+                let left = (l, r.min(x0));
+                let right = (l.max(x1), r);
+                let (a, b) = match (left.1 > left.0, right.1 > right.0) {
+                    (true, true) if (i / 10) % 2 == 0 => left,
+                    (true, true) => right,
+                    (true, false) => left,
+                    _ => right,
+                };
+                match b - a {
+                    w if w <= 0.0 => TrackPoint::unseen(p.x, p.y),
+                    w => TrackPoint {
+                        span: w,
+                        ..TrackPoint::seen((a + b) / 2.0, p.y)
+                    },
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_run_half_behind_a_pillar_is_read_from_what_was_seen_of_it_whole() {
+        let (bearing, run_s) = (75.0, 6.0);
+        let whole: Vec<TrackPoint> = dance(bearing, run_s, 4, 120.0, 0.3)
+            .into_iter()
+            .map(|p| TrackPoint { span: 30.0, ..p })
+            .collect();
+        let cut = behind_a_pillar(&whole, 30.0, 322.0, 332.0);
+        let config = WaggleConfig::default();
+        let r = decode(&cut, 0.0, &config).expect("a reading");
+        assert!(angle_between(r.bearing_deg, bearing) < 3.0, "{r:?}");
+        assert!((r.run_seconds - run_s).abs() < 0.2, "{r:?}");
+        assert!(r.runs_seen >= 3, "{r:?}");
+    }
+
+    #[test]
+    fn a_run_is_fitted_on_what_was_seen_of_it_not_on_a_bridged_gap() {
+        // A level run, 0.5 px a frame, swinging 8 px up and down every 40
+        // frames; unseen from a crest to a trough one and a half swings later
+        // (a pillar), the gap bridged by a straight line that slopes down.
+        let (period, amplitude) = (40.0, 8.0);
+        let at = |k: usize| {
+            let t = k as f64;
+            [
+                100.0 + 0.5 * t,
+                200.0 + amplitude * (std::f64::consts::TAU * t / period).sin(),
+            ]
+        };
+        let (gap_from, gap_to) = (90, 150); // sin peaks at 90, troughs at 150
+        let mut points: Vec<[f64; 2]> = (0..240).map(at).collect();
+        for k in gap_from + 1..gap_to {
+            let t = (k - gap_from) as f64 / (gap_to - gap_from) as f64;
+            let (a, b) = (at(gap_from), at(gap_to));
+            points[k] = [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t];
+        }
+        let seen: Vec<bool> = (0..240).map(|k| k <= gap_from || k >= gap_to).collect();
+        let direction = |seen: &[bool]| {
+            let fit = fit_run(&points, seen, 0, 239, period).unwrap();
+            fit.velocity[1].atan2(fit.velocity[0]).to_degrees()
+        };
+        assert!(direction(&seen).abs() < 0.1, "{}", direction(&seen));
+        // Fitted through the bridge as though seen, the run turns.
+        let all = vec![true; 240];
+        assert!(direction(&all).abs() > 0.5, "{}", direction(&all));
+    }
+
+    #[test]
+    fn pieces_of_the_dancer_are_taken_for_unseen() {
+        let sized = |x: f64, span: f64| TrackPoint {
+            span,
+            ..TrackPoint::seen(x, 0.0)
+        };
+        let points = [
+            sized(0.0, 30.0),
+            sized(1.0, 28.0),
+            sized(2.0, 12.0), // a piece: under 60 % of the usual 30
+            sized(3.0, 0.0),  // not measured: kept
+            TrackPoint::unseen(4.0, 0.0),
+            sized(5.0, 31.0),
+            sized(6.0, 30.0),
+        ];
+        let seen: Vec<bool> = without_pieces(&points).iter().map(|p| p.visible).collect();
+        assert_eq!(seen, [true, true, false, true, false, true, true]);
+        // Where the points went is kept: the gap is bridged from them later.
+        assert_eq!(without_pieces(&points)[2].x, 2.0);
     }
 
     #[test]
