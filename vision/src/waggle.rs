@@ -1273,10 +1273,15 @@ pub(crate) mod tests {
         };
         let (gap_from, gap_to) = (90, 150); // sin peaks at 90, troughs at 150
         let mut points: Vec<[f64; 2]> = (0..240).map(at).collect();
-        for k in gap_from + 1..gap_to {
+        let (a, b) = (at(gap_from), at(gap_to));
+        for (k, p) in points
+            .iter_mut()
+            .enumerate()
+            .take(gap_to)
+            .skip(gap_from + 1)
+        {
             let t = (k - gap_from) as f64 / (gap_to - gap_from) as f64;
-            let (a, b) = (at(gap_from), at(gap_to));
-            points[k] = [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t];
+            *p = [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t];
         }
         let seen: Vec<bool> = (0..240).map(|k| k <= gap_from || k >= gap_to).collect();
         let direction = |seen: &[bool]| {
