@@ -170,7 +170,6 @@ impl Trial {
 }
 
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
-    use clap::ValueEnum;
     // Only the field condition's sequences are compressed files; the others
     // are fed to the recognisers frame by frame, so there would be nothing to
     // keep (said before an evaluation of many minutes, not after it).
@@ -180,8 +179,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         anyhow::bail!(
             "--save-videos {}: the {} condition is rendered frame by frame and has no videos to keep; only --condition field has them",
             dir.display(),
-            c.to_possible_value()
-                .map_or_else(String::new, |v| v.get_name().to_owned())
+            c.title()
         );
     }
     let size = args.size;
