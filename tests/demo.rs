@@ -18,6 +18,7 @@ static FLYING: Mutex<()> = Mutex::new(());
 fn the_demo_recognises_the_three_shapes_then_flies_to_the_waggles_place() {
     let _turn = FLYING.lock().unwrap_or_else(|p| p.into_inner());
     let out_dir = common::scratch("demo", "reports");
+    let truth = common::scratch("demo", "truth.csv");
     // This process's own loopback block: a `mrocs sim` the user left running on
     // 127.0.0.2 (the demo's default) is not disturbed, nor disturbs us.
     let addr = common::fleet_base(60).to_string();
@@ -35,11 +36,17 @@ fn the_demo_recognises_the_three_shapes_then_flies_to_the_waggles_place() {
         &addr,
         "--out",
         out_dir.to_str().unwrap(),
+        "--truth",
+        truth.to_str().unwrap(),
     ]);
     let summary = common::json(&out);
     let rounds = summary["rounds"].as_array().unwrap();
     let sent: Vec<_> = rounds.iter().map(|r| r["sent"].clone()).collect();
     assert_eq!(sent, ["triangle", "circle", "rectangle", "waggle"]);
+    // The waggle's swing is flown under a raised tilt limit (the firmware's
+    // default 12° would clip it): the forager leaned past 12°.
+    let steepest = forager_steepest_roll_deg(&truth);
+    assert!((14.0..22.0).contains(&steepest), "{steepest:.1}°");
     let mut right = 0;
     for r in rounds {
         // Never a dance taken for another: a follower not sure reads nothing.
@@ -98,6 +105,20 @@ fn the_demo_recognises_the_three_shapes_then_flies_to_the_waggles_place() {
         progress.contains("round 3/4 (rectangle): forager Dancing(1)"),
         "{progress}"
     );
+}
+
+/// The forager's steepest roll in a `--truth` file, degrees.
+fn forager_steepest_roll_deg(truth: &std::path::Path) -> f64 {
+    let text = std::fs::read_to_string(truth).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let column = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (who, roll) = (column("name"), column("roll"));
+    lines
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|f| f[who] == "forager")
+        .map(|f| f[roll].parse::<f64>().unwrap().abs().to_degrees())
+        .fold(0.0, f64::max)
 }
 
 #[test]

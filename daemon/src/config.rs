@@ -213,6 +213,7 @@ impl DanceConfig {
             plane: Plane::Vertical {
                 facing_yaw_deg: 180.0,
             },
+            swing_emphasis: 1.0,
         })
     }
 }
@@ -234,6 +235,7 @@ impl DanceConfig {
             plane: Plane::Vertical {
                 facing_yaw_deg: 180.0,
             },
+            swing_emphasis: 1.0,
         }
     }
 }

@@ -63,6 +63,10 @@ pub struct Gains {
     /// command reaches the drone a navdata step late. Without it a waggle's
     /// swing is flown late and its runs wander.
     pub acceleration_lead: f64,
+    /// The drone's tilt limit (`control:euler_angle_max`), radians. The gains
+    /// are tuned at the firmware's default 12°: a PCMD is a fraction of the
+    /// limit, so under a higher one the same error asks for the same tilt.
+    pub tilt_limit: f64,
 }
 
 impl Default for Gains {
@@ -80,12 +84,13 @@ impl Default for Gains {
             acceleration_feed_forward: 1.0 / (10.15 * DEFAULT_TILT),
             vertical_lead: 0.7,
             acceleration_lead: 0.2,
+            tilt_limit: DEFAULT_TILT,
         }
     }
 }
 
 /// The firmware's default tilt limit, radians (12°).
-const DEFAULT_TILT: f64 = 0.2094;
+pub const DEFAULT_TILT: f64 = 0.209_44;
 
 /// Position and heading control for one drone.
 #[derive(Debug, Clone)]
@@ -129,6 +134,10 @@ impl Controller {
         let uz = self.z.update(e[2], de[2], dt)
             + g.vertical_feed_forward * (v[2] + g.vertical_lead * a[2]);
         let uyaw = self.yaw.update(wrap(heading - pose.yaw), 0.0, dt);
+        let (ux, uy) = {
+            let per_tilt = DEFAULT_TILT / g.tilt_limit;
+            (ux * per_tilt, uy * per_tilt)
+        };
         // World (north, east) to body (forward, right).
         let (s, c) = pose.yaw.sin_cos();
         let forward = c * ux + s * uy;

@@ -62,11 +62,31 @@ pub struct FlightPlan {
     #[serde(default)]
     pub vertex_hover: f64,
     pub plane: Plane,
+    /// A waggle's swing is asked for this many times the protocol's size. A
+    /// controller and airframe fly a 0.8 Hz swing at about half its set-point's
+    /// size (`mission/tests/flight.rs`), so the forager asks for twice the swing
+    /// it means to be seen, under a tilt limit that lets it: the firmware's
+    /// default 12° clips such a swing.
+    #[serde(default = "unit")]
+    pub swing_emphasis: f64,
 }
 
 fn one() -> u32 {
     1
 }
+
+fn unit() -> f64 {
+    1.0
+}
+
+/// The swing emphasis a forager flies under [`WAGGLE_TILT`]: the dances of
+/// `mission/tests/flight.rs` are then flown with swings of 0.09 to 0.11 m
+/// (0.05 m with no emphasis, at 12° or 20°).
+pub const WAGGLE_EMPHASIS: f64 = 2.0;
+
+/// The tilt limit a waggle dance is flown under, radians: the firmware's
+/// outdoor default, 20°.
+pub const WAGGLE_TILT: f64 = 0.349_066;
 
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum PlanError {
@@ -128,6 +148,7 @@ impl FlightPlan {
             }
         };
         positive(self.speed, "speed")?;
+        positive(self.swing_emphasis, "swing_emphasis")?;
         match self.shape {
             Shape::Circle { radius, .. } => positive(radius, "radius")?,
             Shape::Triangle { side } | Shape::Square { side } => positive(side, "side")?,
@@ -228,7 +249,11 @@ impl FlightPlan {
             Shape::Square { side } => rectangle(side, side),
             Shape::Rectangle { width, height } => rectangle(width, height),
             Shape::Waggle { .. } => {
-                let protocol = crate::waggle::Protocol::default();
+                let nominal = crate::waggle::Protocol::default();
+                let protocol = crate::waggle::Protocol {
+                    waggle_amplitude: nominal.waggle_amplitude * self.swing_emphasis,
+                    ..nominal
+                };
                 match self.waggle() {
                     Some((message, times)) => times
                         .into_iter()
@@ -423,6 +448,7 @@ mod tests {
             plane: Plane::Vertical {
                 facing_yaw_deg: 0.0,
             },
+            swing_emphasis: 1.0,
         }
     }
 
@@ -508,5 +534,35 @@ mod tests {
         assert_eq!(p.vertices().len(), 36);
         p.plane = Plane::Horizontal;
         assert!(p.vertices().iter().all(|v| v[2] == p.altitude));
+    }
+
+    #[test]
+    fn the_swing_emphasis_scales_the_waggles_swing_alone() {
+        let with = |swing_emphasis: f64| FlightPlan {
+            shape: Shape::Waggle {
+                bearing_deg: 30.0,
+                distance_m: 8.0,
+            },
+            swing_emphasis,
+            ..square()
+        };
+        let (plain, twice) = (with(1.0).vertices(), with(2.0).vertices());
+        assert_eq!(plain.len(), twice.len(), "the same timing");
+        // The swing is sideways in the follower's picture (here, along y):
+        // twice as far off the run at every instant, the loops untouched.
+        let off: Vec<f64> = plain.iter().zip(&twice).map(|(a, b)| b[1] - a[1]).collect();
+        assert!(
+            plain
+                .iter()
+                .zip(&twice)
+                .all(|(a, b)| a[0] == b[0] && a[2] == b[2])
+        );
+        let widest = off.iter().copied().fold(0.0, f64::max);
+        assert!((widest - 0.2).abs() < 2e-3, "the extra swing is {widest} m");
+        assert!(off.iter().filter(|o| o.abs() < 1e-12).count() > off.len() / 3);
+        assert_eq!(
+            with(0.0).validate(),
+            Err(PlanError::NotPositive("swing_emphasis"))
+        );
     }
 }

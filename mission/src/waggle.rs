@@ -93,8 +93,10 @@ pub struct Protocol {
 
 impl Default for Protocol {
     /// A dance an AR.Drone 2.0 can fly inside 2.5 × 2 m: the waggle's peak
-    /// acceleration, `A/2·(2πf)²` = 2.5 m/s², needs about 14° of tilt, at the
-    /// default 12° limit's edge (so the flown swing falls a little short).
+    /// acceleration, `A/2·(2πf)²` = 2.5 m/s², needs about 14° of tilt, past
+    /// the default 12° limit; and the swing is flown at half the size asked.
+    /// So a forager flies it under 20°, asking for twice the swing
+    /// ([`crate::plan::FlightPlan::swing_emphasis`]): what it flies is this.
     fn default() -> Self {
         Self {
             runs: 6,

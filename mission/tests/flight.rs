@@ -10,7 +10,8 @@ mod common;
 use ardrone::proto::navdata::MajorState;
 use common::secs;
 use mission::control::{Controller, Gains};
-use mission::plan::{FlightPlan, SetPoint, Shape};
+use mission::plan::{FlightPlan, SetPoint, Shape, WAGGLE_EMPHASIS, WAGGLE_TILT};
+use mission::waggle::Message;
 use sim::dynamics::Weather;
 
 /// A flight against its plan.
@@ -26,12 +27,28 @@ struct Flight {
     flown: Vec<(f64, [f64; 3])>,
 }
 
-/// Flies `plan` and scores the flight.
+/// Flies `plan` and scores the flight. A waggle dance is flown as the daemon's
+/// forager flies it: its swing emphasised, under the raised tilt limit.
 fn fly(plan: &FlightPlan, weather: Weather) -> Flight {
     plan.validate().unwrap();
     let mut rig = common::rig();
     rig.weather = weather;
     rig.run_until(secs(5.0), |r| r.session.is_ready());
+    let (plan, gains) = match plan.shape {
+        Shape::Waggle { .. } => {
+            common::set_tilt_limit(&mut rig, WAGGLE_TILT);
+            let plan = FlightPlan {
+                swing_emphasis: WAGGLE_EMPHASIS,
+                ..plan.clone()
+            };
+            let gains = Gains {
+                tilt_limit: WAGGLE_TILT,
+                ..Gains::default()
+            };
+            (plan, gains)
+        }
+        _ => (plan.clone(), Gains::default()),
+    };
     rig.session.takeoff();
     rig.run_until(secs(10.0), |r| r.major() == Some(MajorState::Hovering));
     // The mission's origin is where the drone hovers after take-off (in wind it
@@ -39,7 +56,6 @@ fn fly(plan: &FlightPlan, weather: Weather) -> Flight {
     rig.estimate
         .reset([rig.body.position[0], rig.body.position[1]], 0.0);
     let trajectory = plan.trajectory();
-    let gains = Gains::default();
     let mut controller = Controller::new(gains);
     let mut last_command = rig.t();
     // Go to the start and settle there.
@@ -219,12 +235,73 @@ fn mean_and_deviation(v: &[f64]) -> (f64, f64) {
     (mean, var.sqrt())
 }
 
+/// The size of each run's swing as flown (half its width, metres): the swing
+/// across the middle two swings of the run fitted, with the run's own motion,
+/// as a line plus a sinusoid at the run's waggle rate.
+fn flown_swings(flown: &[(f64, [f64; 3])], message: &Message) -> Vec<f64> {
+    let protocol = mission::waggle::Protocol::default();
+    let run = protocol.run_seconds(message.distance_m);
+    let omega = std::f64::consts::TAU * protocol.waggle_rate(run);
+    let swing = std::f64::consts::TAU / omega;
+    (0..protocol.runs)
+        .filter_map(|k| {
+            let middle = f64::from(k) * (run + protocol.loop_seconds) + run / 2.0;
+            let (mut ata, mut atb) = ([[0.0; 4]; 4], [0.0; 4]);
+            for (t, p) in flown.iter().filter(|(t, _)| (t - middle).abs() <= swing) {
+                let dt = t - middle;
+                let row = [1.0, dt, (omega * dt).sin(), (omega * dt).cos()];
+                for i in 0..4 {
+                    for j in 0..4 {
+                        ata[i][j] += row[i] * row[j];
+                    }
+                    // The swing is across the follower's view: its right is west.
+                    atb[i] += row[i] * -p[1];
+                }
+            }
+            let c = vision::linear::solve(ata, atb)?;
+            Some(c[2].hypot(c[3]))
+        })
+        .collect()
+}
+
+#[test]
+fn a_waggle_is_flown_with_the_swing_the_follower_expects() {
+    // A 0.8 Hz swing is flown at about half its set-point's size (0.05 m of
+    // 0.1 m, whether under 12° or 20°): the forager asks for twice the swing,
+    // under 20°, so that what it flies is the protocol's.
+    let protocol = mission::waggle::Protocol::default();
+    for bearing_deg in [0.0, 90.0, 200.0] {
+        let message = Message {
+            bearing_deg,
+            distance_m: 8.0,
+        };
+        let flight = fly(
+            &common::facing_follower(Shape::Waggle {
+                bearing_deg,
+                distance_m: 8.0,
+            }),
+            Weather::calm(),
+        );
+        let swings = flown_swings(&flight.flown, &message);
+        eprintln!("{bearing_deg}°: swings flown {swings:.3?} m");
+        assert_eq!(swings.len(), protocol.runs as usize);
+        for s in swings {
+            let share = s / (protocol.waggle_amplitude / 2.0);
+            assert!(
+                (0.8..1.25).contains(&share),
+                "{bearing_deg}°: a swing of {s:.3} m flown, {share:.2} of the protocol's"
+            );
+        }
+    }
+}
+
 #[test]
 fn flown_waggle_dances_read_back_as_their_messages() {
     // The flight, not the reading, sets these bounds: read off the rendered
     // protocol path, the same dances come within a degree and 1 %. (With the
     // controller's earlier gains, 0.8 and 0.6 and no acceleration lead, these
-    // dances read −2.2° ± 6.1°; with the new, −0.3° ± 3.0°.)
+    // dances read −2.2° ± 6.1°; with the new, −0.3° ± 3.0°; with the swing
+    // flown at the protocol's size, +0.6° ± 2.3°.)
     let (mut bearings, mut distances, mut unread) = (Vec::new(), Vec::new(), 0);
     for distance_m in [8.0, 15.0] {
         let (b, d, u) = flown_readings(distance_m, &Weather::calm());
@@ -249,8 +326,8 @@ fn flown_waggle_dances_read_back_as_their_messages() {
 #[test]
 fn a_waggle_dance_flown_in_a_crosswind_still_reads() {
     // A gusting 4 m/s crosswind: a run that bends in a gust is dropped, and
-    // the others still point the right way (+2.3° ± 3.4°; with the earlier
-    // gains, ± 8.5°).
+    // the others still point the right way (+0.3° ± 2.6°; with the swing
+    // flown at half its size, +2.3° ± 3.4°; with the earlier gains, ± 8.5°).
     let (bearings, distances, unread) =
         flown_readings(10.0, &Weather::blowing(4.0, 270f64.to_radians()));
     let (mean, deviation) = mean_and_deviation(&bearings);

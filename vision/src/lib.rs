@@ -15,7 +15,7 @@
 
 pub mod background;
 pub mod filter;
-mod linear;
+pub mod linear;
 pub mod mask;
 pub mod motion;
 pub mod overlay;

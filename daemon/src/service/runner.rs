@@ -10,12 +10,14 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use ardrone::Drone;
+use ardrone::proto::config::ConfigIds;
 use ardrone::proto::navdata::{DroneState, Navdata};
 use ardrone::proto::session::LinkState;
 use ardrone::video::{VideoClient, VideoOptions};
+use mission::control::{DEFAULT_TILT, Gains};
 use mission::follower::{Follower, FollowerConfig, Recruitment};
 use mission::forager::{Abort, Command, Forager, ForagerConfig, Phase};
-use mission::plan::FlightPlan;
+use mission::plan::{FlightPlan, WAGGLE_EMPHASIS, WAGGLE_TILT};
 use mission::safety::SafetyPolicy;
 use mission::vocabulary::Vocabulary;
 use mission::waggle::Message;
@@ -395,6 +397,26 @@ async fn ready_to_fly(member: &Member) -> Result<(), String> {
     Ok(())
 }
 
+/// Sets `member`'s tilt limit (`control:euler_angle_max`, radians). It is a
+/// user key, which the firmware takes only under multiconfig: the ids are
+/// switched on first (the same ones again on later rounds).
+async fn set_tilt_limit(member: &Member, radians: f64) -> Result<(), ardrone::DroneError> {
+    let ids = ConfigIds::generate("mrocs", env!("CARGO_PKG_VERSION"), &member.name, *SESSION);
+    member.drone.activate_multiconfig(ids).await?;
+    member
+        .drone
+        .set_config("control:euler_angle_max", &format!("{radians:.6}"))
+        .await
+}
+
+/// This process's multiconfig session id: drawn once (the SDK draws it at
+/// random), never 0 (which means no multiconfig).
+static SESSION: std::sync::LazyLock<u32> = std::sync::LazyLock::new(|| {
+    use std::hash::BuildHasher;
+    let drawn = std::collections::hash_map::RandomState::new().hash_one(std::process::id());
+    (drawn as u32).max(1)
+});
+
 /// Once the recogniser's thread has finished: the round's debug images, and the
 /// verdict the follower concluded on, else its last while it watched
 /// (`verdict.json`: the features, the reason, every candidate path weighed, a
@@ -725,11 +747,42 @@ impl Run {
         }
         let mut foragers = Vec::new();
         for (i, dance) in &cast.foragers {
-            let plan = plan_for(&self.spec.dance, dance, self.campaign.first_spot(*i))
+            let mut plan = plan_for(&self.spec.dance, dance, self.campaign.first_spot(*i))
                 .ok_or_else(|| format!("{} cannot be danced", dance.pattern))?;
+            let gains = match dance.place() {
+                Some(_) => match set_tilt_limit(&self.crew[*i], WAGGLE_TILT).await {
+                    Ok(()) => {
+                        plan.swing_emphasis = WAGGLE_EMPHASIS;
+                        Gains {
+                            tilt_limit: WAGGLE_TILT,
+                            ..Gains::default()
+                        }
+                    }
+                    Err(e) => {
+                        tracing::warn!(
+                            drone = %self.crew[*i].name,
+                            "the tilt limit could not be raised for the waggle: its swing \
+                             is flown at about half its size, which a follower may not read: {e}"
+                        );
+                        Gains::default()
+                    }
+                },
+                None => {
+                    // A waggle round before may have raised it; the gains are
+                    // tuned to the default.
+                    if let Err(e) = set_tilt_limit(&self.crew[*i], DEFAULT_TILT).await {
+                        tracing::warn!(
+                            drone = %self.crew[*i].name,
+                            "the tilt limit is not confirmed as the default 12°: {e}"
+                        );
+                    }
+                    Gains::default()
+                }
+            };
             foragers.push(
                 Forager::new(ForagerConfig {
                     safety: self.spec.safety,
+                    gains,
                     ..ForagerConfig::new(plan)
                 })
                 .map_err(|e| e.to_string())?,

@@ -5,8 +5,9 @@
 
 use std::time::Duration;
 
+use ardrone::proto::config::ConfigIds;
 use ardrone::proto::navdata::Navdata;
-use ardrone::proto::session::SessionConfig;
+use ardrone::proto::session::{Event, SessionConfig};
 use mission::forager::Command;
 use mission::plan::{FlightPlan, Plane, Shape};
 use sim::firmware::FirmwareConfig;
@@ -53,6 +54,26 @@ impl Crew for Rig {
     }
 }
 
+/// Sets the rig's tilt limit (radians) as the daemon does: under multiconfig,
+/// which the firmware needs for a user key.
+pub fn set_tilt_limit(rig: &mut Rig, radians: f64) {
+    let ids = ConfigIds::generate("mrocs", "test", "forager", 1);
+    let [.., activated] = rig.session.activate_multiconfig(ids);
+    let id = rig
+        .session
+        .set_config("control:euler_angle_max", &format!("{radians:.6}"));
+    rig.run_until(secs(3.0), |r| {
+        [activated, id]
+            .iter()
+            .all(|&id| r.events.contains(&Event::ConfigAcked { id }))
+    });
+    assert_eq!(
+        rig.firmware.config().get("control:euler_angle_max"),
+        Some(&ardrone::proto::config::ConfigValue::Float(radians)),
+        "the tilt limit was not taken"
+    );
+}
+
 /// Seconds, as `run_until` takes them.
 pub fn secs(s: f64) -> Duration {
     Duration::from_secs_f64(s)
@@ -71,5 +92,6 @@ pub fn facing_follower(shape: Shape) -> FlightPlan {
         plane: Plane::Vertical {
             facing_yaw_deg: 180.0,
         },
+        swing_emphasis: 1.0,
     }
 }
