@@ -130,6 +130,21 @@ impl Recognizer {
         }
     }
 
+    /// The rate the frames pushed so far came at, measured (by their
+    /// timestamps): a live stream may deliver fewer than the drone's 30 a
+    /// second (a loaded simulator drops frames; so does a weak link), and a
+    /// waggle timed as if at 30 reads its period short, its distance shorter.
+    /// Rates outside 1 to 240 are ignored.
+    pub fn set_frame_rate(&mut self, fps: f64) {
+        if !(1.0..=240.0).contains(&fps) {
+            return;
+        }
+        self.frame_rate = fps;
+        if let Some(Inner::Robust(r)) = self.inner.as_mut() {
+            r.set_frame_rate(fps);
+        }
+    }
+
     /// The same, reading shapes only: for a follower whose mission has no waggle
     /// dance (agreed beforehand, like the vocabulary), a figure-eight is no message.
     pub fn without_waggles(self) -> Self {
@@ -350,6 +365,26 @@ mod tests {
         }
         assert_eq!("robust".parse::<Method>(), Ok(Method::Robust));
         assert!("magic".parse::<Method>().is_err());
+    }
+
+    #[test]
+    fn a_measured_frame_rate_times_the_waggle_reader() {
+        let timed = |r: &Recognizer| match &r.inner {
+            Some(Inner::Robust(p)) => p.config().waggle.map(|w| w.frame_rate),
+            _ => None,
+        };
+        let mut r = Recognizer::new(Method::Robust);
+        // Told before the first frame: the pipeline is built with it.
+        r.set_frame_rate(28.5);
+        r.push(&RgbImage::new(64, 48));
+        assert_eq!(timed(&r), Some(28.5));
+        // Told later (measured as frames come): passed on.
+        r.set_frame_rate(25.0);
+        assert_eq!(timed(&r), Some(25.0));
+        for absurd in [0.0, -3.0, f64::NAN, 1e6] {
+            r.set_frame_rate(absurd);
+        }
+        assert_eq!(timed(&r), Some(25.0));
     }
 
     #[test]

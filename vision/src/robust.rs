@@ -378,6 +378,18 @@ impl RobustPipeline {
         }
     }
 
+    pub fn config(&self) -> &RobustConfig {
+        &self.config
+    }
+
+    /// The rate the frames came at, frames per second: a waggle's swing and
+    /// period are timed by it (see [`crate::Recognizer::set_frame_rate`]).
+    pub fn set_frame_rate(&mut self, fps: f64) {
+        if let Some(w) = self.config.waggle.as_mut() {
+            w.frame_rate = fps;
+        }
+    }
+
     /// The decision: the path it is about and its classification (see
     /// [`crate::paths::decide`]).
     pub fn decide(&self) -> Decision {
