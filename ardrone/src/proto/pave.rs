@@ -410,6 +410,37 @@ fn nal_starts(payload: &[u8]) -> Vec<(usize, usize)> {
     starts
 }
 
+/// The rate frames came at, from their PaVE timestamps (milliseconds): the
+/// frames seen over the time they span (a stall is time too). A stream that
+/// restarts (a timestamp going back) starts the count over; a stamp seen again
+/// (a stream that stamps nothing) adds nothing. Timestamps wrap at 2³² ms.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct FrameClock {
+    /// The first timestamp of the stretch, the last, and the frames in it.
+    span: Option<(u32, u32, u64)>,
+}
+
+impl FrameClock {
+    pub fn saw(&mut self, timestamp_ms: u32) {
+        self.span = match self.span {
+            Some((first, last, frames)) => match timestamp_ms.wrapping_sub(last) {
+                0 => Some((first, last, frames)),
+                ahead if ahead < u32::MAX / 2 => Some((first, timestamp_ms, frames + 1)),
+                _ => Some((timestamp_ms, timestamp_ms, 1)),
+            },
+            None => Some((timestamp_ms, timestamp_ms, 1)),
+        };
+    }
+
+    /// Frames per second, once the stretch spans at least `least_span_ms`
+    /// (and more than nothing).
+    pub fn rate_over(&self, least_span_ms: u32) -> Option<f64> {
+        let (first, last, frames) = self.span?;
+        let span = last.wrapping_sub(first);
+        (span >= least_span_ms.max(1)).then(|| (frames - 1) as f64 * 1000.0 / f64::from(span))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -551,5 +582,32 @@ mod tests {
                 }
             }
         }
+    }
+
+    fn clock_of(stamps: impl IntoIterator<Item = u32>) -> FrameClock {
+        let mut clock = FrameClock::default();
+        for t in stamps {
+            clock.saw(t);
+        }
+        clock
+    }
+
+    #[test]
+    fn the_frame_clock_measures_the_rate_frames_came_at() {
+        // 28.6 frames a second (35 ms apart) for 4 s, a frame dropped now and then.
+        let stamps = (0..115u32).filter(|i| i % 23 != 7).map(|i| 1_000 + i * 35);
+        let rate = clock_of(stamps.clone()).rate_over(2_000).unwrap();
+        let expected = (stamps.clone().count() - 1) as f64 * 1000.0 / (114.0 * 35.0);
+        assert!((rate - expected).abs() < 1e-9, "{rate}");
+        // Too short a stretch says nothing; nor does a stream with no stamps.
+        assert_eq!(clock_of((0..30).map(|i| i * 33)).rate_over(2_000), None);
+        assert_eq!(clock_of(std::iter::repeat_n(0, 200)).rate_over(0), None);
+        // Across the u32 wrap.
+        let wrapping = (0..120u32).map(|i| (u32::MAX - 1_000).wrapping_add(i * 40));
+        assert!((clock_of(wrapping).rate_over(2_000).unwrap() - 25.0).abs() < 1e-9);
+        // A restarted stream starts the stretch over: its rate is the new one's.
+        let before = (0..100u32).map(|i| 50_000 + i * 33);
+        let after = (0..100u32).map(|i| i * 40);
+        assert!((clock_of(before.chain(after)).rate_over(2_000).unwrap() - 25.0).abs() < 1e-9);
     }
 }

@@ -13,7 +13,7 @@ use std::time::Duration;
 
 use ffmpeg_next as ffmpeg;
 
-use crate::proto::pave::PaveFrame;
+use crate::proto::pave::{FrameClock, PaveFrame};
 use crate::video::h264::init_ffmpeg;
 
 #[derive(Debug, thiserror::Error)]
@@ -46,8 +46,7 @@ pub struct Recorder {
     out: BufWriter<File>,
     frames: u64,
     skipped: u64,
-    first_ts: Option<u32>,
-    last_ts: u32,
+    clock: FrameClock,
     syncer: Syncer,
 }
 
@@ -120,8 +119,7 @@ impl Recorder {
             out: BufWriter::with_capacity(256 * 1024, file),
             frames: 0,
             skipped: 0,
-            first_ts: None,
-            last_ts: 0,
+            clock: FrameClock::default(),
             syncer,
         })
     }
@@ -153,22 +151,16 @@ impl Recorder {
         if let Some(cause) = self.syncer.failure() {
             return Err(io(cause));
         }
-        self.first_ts.get_or_insert(frame.header.timestamp);
-        self.last_ts = frame.header.timestamp;
+        self.clock.saw(frame.header.timestamp);
         self.frames += 1;
         Ok(())
     }
 
     /// The frame rate the timestamps imply (30 fps, the drone's default, if unknown).
     fn fps(&self) -> f64 {
-        let span_ms = self
-            .last_ts
-            .wrapping_sub(self.first_ts.unwrap_or(self.last_ts));
-        if self.frames >= 2 && span_ms > 0 {
-            ((self.frames - 1) as f64 * 1000.0 / span_ms as f64).clamp(1.0, 120.0)
-        } else {
-            30.0
-        }
+        self.clock
+            .rate_over(1)
+            .map_or(30.0, |fps| fps.clamp(1.0, 120.0))
     }
 
     /// Flushes the raw stream and remuxes it into the MP4. The raw file is kept.

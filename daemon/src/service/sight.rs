@@ -12,6 +12,7 @@ use std::sync::mpsc::{self, Receiver, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
+use ardrone::proto::pave::FrameClock;
 use ardrone::video::DecodedFrame;
 use tokio::sync::watch;
 use vision::stabilise::Attitude;
@@ -185,41 +186,8 @@ impl Drop for Sight {
     }
 }
 
-/// The rate frames came at, from their PaVE timestamps (milliseconds): the
-/// frames the recogniser was given, over the time they span. A stream that
-/// restarts (a timestamp going back, or a jump of seconds) starts it over.
-#[derive(Debug, Clone, Copy, Default)]
-struct FrameClock {
-    /// The first timestamp of the stretch, the last, and the frames in it.
-    span: Option<(u32, u32, u64)>,
-}
-
-impl FrameClock {
-    /// A gap longer than this is a restart, not dropped frames.
-    const RESTART_MS: u32 = 2_000;
-    /// Under this span the rate is not believed (a few frames' jitter).
-    const LEAST_SPAN_MS: u32 = 2_000;
-
-    fn saw(&mut self, timestamp_ms: u32) {
-        self.span = match self.span {
-            Some((first, last, frames))
-                if timestamp_ms.wrapping_sub(last) <= Self::RESTART_MS && timestamp_ms != last =>
-            {
-                Some((first, timestamp_ms, frames + 1))
-            }
-            // The same stamp again (a stream that stamps nothing) adds nothing.
-            Some(span) if timestamp_ms == span.1 => Some(span),
-            _ => Some((timestamp_ms, timestamp_ms, 1)),
-        };
-    }
-
-    /// Frames per second, once the stretch is long enough.
-    fn rate(&self) -> Option<f64> {
-        let (first, last, frames) = self.span?;
-        let span = last.wrapping_sub(first);
-        (span >= Self::LEAST_SPAN_MS).then(|| (frames - 1) as f64 * 1000.0 / f64::from(span))
-    }
-}
+/// Under this span a frame rate is not believed (a few frames' jitter).
+const LEAST_SPAN_MS: u32 = 2_000;
 
 fn work(
     mut recognizer: Recognizer,
@@ -244,7 +212,7 @@ fn work(
                 }
             }
             Job::Verdict => {
-                if let Some(fps) = clock.rate() {
+                if let Some(fps) = clock.rate_over(LEAST_SPAN_MS) {
                     recognizer.set_frame_rate(fps);
                 }
                 let outcome = recognizer.outcome();
@@ -311,33 +279,6 @@ mod tests {
         assert!(sight.take().is_none());
         let recognizer = sight.finish().unwrap();
         assert_eq!(recognizer.outcome().frames, o.frames);
-    }
-
-    fn clock_of(stamps: impl IntoIterator<Item = u32>) -> FrameClock {
-        let mut clock = FrameClock::default();
-        for t in stamps {
-            clock.saw(t);
-        }
-        clock
-    }
-
-    #[test]
-    fn the_frame_clock_measures_the_rate_frames_came_at() {
-        // 28.6 frames a second (35 ms apart) for 4 s, a frame dropped now and then.
-        let stamps = (0..115u32).filter(|i| i % 23 != 7).map(|i| 1_000 + i * 35);
-        let rate = clock_of(stamps.clone()).rate().unwrap();
-        let expected = (stamps.clone().count() - 1) as f64 * 1000.0 / (114.0 * 35.0);
-        assert!((rate - expected).abs() < 1e-9, "{rate}");
-        // Too short a stretch says nothing; nor does a stream with no stamps.
-        assert_eq!(clock_of((0..30).map(|i| i * 33)).rate(), None);
-        assert_eq!(clock_of(std::iter::repeat_n(0, 200)).rate(), None);
-        // Across the u32 wrap.
-        let wrapping = (0..120u32).map(|i| (u32::MAX - 1_000).wrapping_add(i * 40));
-        assert!((clock_of(wrapping).rate().unwrap() - 25.0).abs() < 1e-9);
-        // A restarted stream starts the stretch over: its rate is the new one's.
-        let before = (0..100u32).map(|i| 50_000 + i * 33);
-        let after = (0..100u32).map(|i| i * 40);
-        assert!((clock_of(before.chain(after)).rate().unwrap() - 25.0).abs() < 1e-9);
     }
 
     #[test]
