@@ -246,19 +246,15 @@ fn flown_swings(flown: &[(f64, [f64; 3])], message: &Message) -> Vec<f64> {
     (0..protocol.runs)
         .filter_map(|k| {
             let middle = f64::from(k) * (run + protocol.loop_seconds) + run / 2.0;
-            let (mut ata, mut atb) = ([[0.0; 4]; 4], [0.0; 4]);
-            for (t, p) in flown.iter().filter(|(t, _)| (t - middle).abs() <= swing) {
-                let dt = t - middle;
-                let row = [1.0, dt, (omega * dt).sin(), (omega * dt).cos()];
-                for i in 0..4 {
-                    for j in 0..4 {
-                        ata[i][j] += row[i] * row[j];
-                    }
+            let rows = flown
+                .iter()
+                .filter(|(t, _)| (t - middle).abs() <= swing)
+                .map(|(t, p)| {
+                    let dt = t - middle;
                     // The swing is across the follower's view: its right is west.
-                    atb[i] += row[i] * -p[1];
-                }
-            }
-            let c = vision::linear::solve(ata, atb)?;
+                    ([1.0, dt, (omega * dt).sin(), (omega * dt).cos()], [-p[1]])
+                });
+            let [c] = vision::linear::least_squares(rows)?;
             Some(c[2].hypot(c[3]))
         })
         .collect()

@@ -28,9 +28,51 @@ pub fn solve<const N: usize>(mut m: [[f64; N]; N], mut v: [f64; N]) -> Option<[f
     Some(x)
 }
 
+/// Least squares of `M` quantities on the same `N` terms: each of `rows` is a
+/// row of the terms and the `M` values it should give. The normal equations
+/// are built once and solved per quantity; `None` if they are singular.
+pub fn least_squares<const N: usize, const M: usize>(
+    rows: impl IntoIterator<Item = ([f64; N], [f64; M])>,
+) -> Option<[[f64; N]; M]> {
+    let mut ata = [[0.0f64; N]; N];
+    let mut atb = [[0.0f64; N]; M];
+    for (row, values) in rows {
+        for r in 0..N {
+            for c in 0..N {
+                ata[r][c] += row[r] * row[c];
+            }
+            for (m, v) in values.iter().enumerate() {
+                atb[m][r] += row[r] * v;
+            }
+        }
+    }
+    let mut out = [[0.0; N]; M];
+    for (x, b) in out.iter_mut().zip(atb) {
+        *x = solve(ata, b)?;
+    }
+    Some(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fits_a_line_and_a_parabola_at_once() {
+        let rows = (0..5).map(|k| {
+            let t = f64::from(k);
+            ([1.0, t, t * t], [2.0 + 3.0 * t, 1.0 - t * t])
+        });
+        let [line, parabola] = least_squares(rows).unwrap();
+        for (got, want) in line
+            .iter()
+            .chain(&parabola)
+            .zip([2.0, 3.0, 0.0, 1.0, 0.0, -1.0])
+        {
+            assert!((got - want).abs() < 1e-9, "{line:?} {parabola:?}");
+        }
+        assert_eq!(least_squares([([1.0, 1.0], [1.0])]), None);
+    }
 
     #[test]
     fn solves_a_system_that_needs_pivoting_and_refuses_a_singular_one() {

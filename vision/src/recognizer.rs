@@ -123,11 +123,9 @@ impl Recognizer {
 
     /// The same, for video at `fps` frames per second (30, the drone's, unless
     /// told). Set before the first frame.
-    pub fn at_frame_rate(self, fps: f64) -> Self {
-        Self {
-            frame_rate: fps,
-            ..self
-        }
+    pub fn at_frame_rate(mut self, fps: f64) -> Self {
+        self.set_frame_rate(fps);
+        self
     }
 
     /// The rate the frames pushed so far came at, measured (by their

@@ -964,18 +964,10 @@ fn ellipse_residual(points: &[[f64; 2]]) -> f64 {
         .map(|p| [(p[0] - c[0]) / scale, (p[1] - c[1]) / scale])
         .collect();
     // Unknowns [A, B, D, E, F]; C = 1 − A:  A(x² − y²) + Bxy + Dx + Ey + F = −y².
-    let mut ata = [[0.0; 5]; 5];
-    let mut atb = [0.0; 5];
-    for &[x, y] in &q {
-        let row = [x * x - y * y, x * y, x, y, 1.0];
-        for i in 0..5 {
-            for j in 0..5 {
-                ata[i][j] += row[i] * row[j];
-            }
-            atb[i] += row[i] * -(y * y);
-        }
-    }
-    let Some([a, b, d, e, f]) = crate::linear::solve(ata, atb) else {
+    let rows = q
+        .iter()
+        .map(|&[x, y]| ([x * x - y * y, x * y, x, y, 1.0], [-(y * y)]));
+    let Some([[a, b, d, e, f]]) = crate::linear::least_squares(rows) else {
         return f64::INFINITY;
     };
     let cc = 1.0 - a;

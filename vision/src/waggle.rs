@@ -15,7 +15,7 @@
 //! clock, since a crossing happens at full speed, whereas where a run starts and
 //! ends is blurred by the turns into and out of the loops.
 
-use crate::linear::solve;
+use crate::linear::least_squares;
 use crate::trajectory::{TrackPoint, smoothed_open};
 
 /// What the decoder assumes about the dance (the protocol's constants) and the
@@ -690,19 +690,7 @@ fn fit_at(
         let t = k as f64 - centre;
         [1.0, t, (omega * t).sin(), (omega * t).cos()]
     };
-    let mut ata = [[0.0f64; 4]; 4];
-    let mut atb = [[0.0f64; 4]; 2];
-    for k in fitted() {
-        let (row, p) = (basis(k), points[k]);
-        for r in 0..4 {
-            for c in 0..4 {
-                ata[r][c] += row[r] * row[c];
-            }
-            atb[0][r] += row[r] * p[0];
-            atb[1][r] += row[r] * p[1];
-        }
-    }
-    let (x, y) = (solve(ata, atb[0])?, solve(ata, atb[1])?);
+    let [x, y] = least_squares(fitted().map(|k| (basis(k), points[k])))?;
     let velocity = [x[1], y[1]];
     let speed = velocity[0].hypot(velocity[1]);
     if speed <= 0.0 {
@@ -1272,18 +1260,18 @@ pub(crate) mod tests {
             ]
         };
         let (gap_from, gap_to) = (90, 150); // sin peaks at 90, troughs at 150
-        let mut points: Vec<[f64; 2]> = (0..240).map(at).collect();
-        let (a, b) = (at(gap_from), at(gap_to));
-        for (k, p) in points
-            .iter_mut()
-            .enumerate()
-            .take(gap_to)
-            .skip(gap_from + 1)
-        {
-            let t = (k - gap_from) as f64 / (gap_to - gap_from) as f64;
-            *p = [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t];
-        }
-        let seen: Vec<bool> = (0..240).map(|k| k <= gap_from || k >= gap_to).collect();
+        let track: Vec<TrackPoint> = (0..240)
+            .map(|k| {
+                let [x, y] = at(k);
+                if k <= gap_from || k >= gap_to {
+                    TrackPoint::seen(x, y)
+                } else {
+                    TrackPoint::unseen(x, y)
+                }
+            })
+            .collect();
+        let points = fill_gaps(&track).unwrap();
+        let seen: Vec<bool> = track.iter().map(|p| p.visible).collect();
         let direction = |seen: &[bool]| {
             let fit = fit_run(&points, seen, 0, 239, period).unwrap();
             fit.velocity[1].atan2(fit.velocity[0]).to_degrees()
