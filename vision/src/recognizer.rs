@@ -121,26 +121,16 @@ impl Recognizer {
         }
     }
 
-    /// The same, for video at `fps` frames per second (30, the drone's, unless
-    /// told). Set before the first frame.
+    /// The same, for video taken at `fps` frames per second (a file's declared
+    /// rate; 30, the drone's, unless told): a waggle's swing and period are
+    /// timed by it. A live stream that loses frames keeps its camera's rate and
+    /// reports the losses ([`Recognizer::lost`]). Rates outside 1 to 240 are
+    /// ignored. Set before the first frame.
     pub fn at_frame_rate(mut self, fps: f64) -> Self {
-        self.set_frame_rate(fps);
+        if (1.0..=240.0).contains(&fps) {
+            self.frame_rate = fps;
+        }
         self
-    }
-
-    /// The rate the frames pushed so far came at, measured (by their
-    /// timestamps): a live stream may deliver fewer than the drone's 30 a
-    /// second (a loaded simulator drops frames; so does a weak link), and a
-    /// waggle timed as if at 30 reads its period short, its distance shorter.
-    /// Rates outside 1 to 240 are ignored.
-    pub fn set_frame_rate(&mut self, fps: f64) {
-        if !(1.0..=240.0).contains(&fps) {
-            return;
-        }
-        self.frame_rate = fps;
-        if let Some(Inner::Robust(r)) = self.inner.as_mut() {
-            r.set_frame_rate(fps);
-        }
     }
 
     /// The same, reading shapes only: for a follower whose mission has no waggle
@@ -203,6 +193,22 @@ impl Recognizer {
                 r.push_luma(&gray, attitude);
             }
         }
+    }
+
+    /// `frames` frames the camera took that never came, between the last one
+    /// pushed and the next (a live stream's loss, counted by its timestamps:
+    /// `ardrone::proto::pave::FrameSlots`). The robust method keeps the
+    /// camera's time through them; the paper's, which fuses masks and times
+    /// nothing, has nothing to keep.
+    pub fn lost(&mut self, frames: u64) {
+        if let Some(Inner::Robust(r)) = self.inner.as_mut() {
+            r.lost(frames);
+        }
+    }
+
+    /// The frame rate the waggle reader times the frames by.
+    pub fn frame_rate(&self) -> f64 {
+        self.frame_rate
     }
 
     /// The robust method's first stage (stabilisation), to run on another thread;
@@ -366,23 +372,67 @@ mod tests {
     }
 
     #[test]
-    fn a_measured_frame_rate_times_the_waggle_reader() {
-        let timed = |r: &Recognizer| match &r.inner {
-            Some(Inner::Robust(p)) => p.config().waggle.map(|w| w.frame_rate),
-            _ => None,
+    fn a_declared_frame_rate_times_the_waggle_reader() {
+        let timed = |fps: f64| {
+            let mut r = Recognizer::new(Method::Robust).at_frame_rate(fps);
+            r.push(&RgbImage::new(64, 48));
+            match &r.inner {
+                Some(Inner::Robust(p)) => p.config().waggle.map(|w| w.frame_rate),
+                _ => None,
+            }
         };
-        let mut r = Recognizer::new(Method::Robust);
-        // Told before the first frame: the pipeline is built with it.
-        r.set_frame_rate(28.5);
-        r.push(&RgbImage::new(64, 48));
-        assert_eq!(timed(&r), Some(28.5));
-        // Told later (measured as frames come): passed on.
-        r.set_frame_rate(25.0);
-        assert_eq!(timed(&r), Some(25.0));
+        assert_eq!(timed(28.5), Some(28.5));
         for absurd in [0.0, -3.0, f64::NAN, 1e6] {
-            r.set_frame_rate(absurd);
+            assert_eq!(timed(absurd), Some(30.0), "{absurd}");
         }
-        assert_eq!(timed(&r), Some(25.0));
+    }
+
+    #[test]
+    fn frames_lost_in_transit_keep_the_waggles_time() {
+        // A dot dancing three waggle runs of 4 s (loops of 4 s), 30 frames a
+        // second, after the camera's 30 settling frames.
+        let dance = crate::waggle::tests::figure_eight(30.0, 4.0, 3, 40.0, 0.0, &|_| 0.12);
+        let dots = std::iter::repeat_n(None, 30)
+            .chain(dance.iter().map(|p| Some([p.x - 160.0, p.y - 90.0])));
+        let video = crate::synth::dot_video(320, 180, dots, 5);
+        // Lost on the way: one frame in six, and four in a row every 97.
+        let lost = |i: usize| i > 30 && (i.is_multiple_of(6) || i % 97 < 4);
+        let read = |drop: &dyn Fn(usize) -> bool, keep_time: bool| {
+            let mut r = Recognizer::new(Method::Robust);
+            let mut missed = 0;
+            for (i, frame) in video.iter().enumerate() {
+                if drop(i) {
+                    missed += 1;
+                    continue;
+                }
+                if keep_time {
+                    r.lost(missed);
+                }
+                missed = 0;
+                r.push(frame);
+            }
+            let o = r.outcome();
+            assert_eq!(o.pattern, Pattern::Waggle, "{o:?}");
+            o.waggle.unwrap()
+        };
+        let whole = read(&|_| false, true);
+        let kept = read(&lost, true);
+        let closed_up = read(&lost, false);
+        assert!((whole.run_seconds - 4.0).abs() < 0.2, "{whole:?}");
+        assert!(
+            (kept.run_seconds - whole.run_seconds).abs() < 0.1,
+            "{kept:?}"
+        );
+        assert!(
+            (kept.bearing_deg - whole.bearing_deg).abs() < 1.0,
+            "{kept:?}"
+        );
+        // A fifth of the frames gone and the rest closed up: the period read a
+        // fifth short, and the run (the period less the loop) far shorter.
+        assert!(
+            closed_up.run_seconds < 0.8 * whole.run_seconds,
+            "{closed_up:?}"
+        );
     }
 
     #[test]

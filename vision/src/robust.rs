@@ -55,6 +55,10 @@ impl Default for RobustConfig {
     }
 }
 
+/// The most frames [`RobustPipeline::lost`] counts at once: ten seconds of an
+/// AR.Drone's video (no track coasts that long anyway).
+pub const MOST_LOST_AT_ONCE: u64 = 300;
+
 /// How the pipeline saw its frames.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct PipelineStats {
@@ -66,6 +70,9 @@ pub struct PipelineStats {
     pub keyframes: u64,
     /// Tracks started.
     pub tracks: u64,
+    /// Frames the camera took that never came (see [`RobustPipeline::lost`]):
+    /// their time went by with nothing seen.
+    pub lost: u64,
 }
 
 /// The robust pipeline's first stage: each frame stabilised into the canvas. It
@@ -261,6 +268,22 @@ impl RobustPipeline {
         self.detect(frame);
     }
 
+    /// `frames` frames the camera took that never came (a stream that lost
+    /// them, by its timestamps): the tracks coast through their time as through
+    /// a frame not believed, so what is timed by frames (a waggle's swing and
+    /// runs) keeps the camera's time. Before the first frame there is no time
+    /// to keep; more than [`MOST_LOST_AT_ONCE`] at once are that many.
+    pub fn lost(&mut self, frames: u64) {
+        if self.stats.frames == 0 {
+            return;
+        }
+        for _ in 0..frames.min(MOST_LOST_AT_ONCE) {
+            self.stats.lost += 1;
+            self.tracker.update(None);
+            self.detections.push(None, &self.config.paths);
+        }
+    }
+
     /// The later stages: background model, filter, blobs, tracks.
     fn detect(&mut self, frame: Stabilised) {
         if self.stats.frames == 0 {
@@ -380,14 +403,6 @@ impl RobustPipeline {
 
     pub fn config(&self) -> &RobustConfig {
         &self.config
-    }
-
-    /// The rate the frames came at, frames per second: a waggle's swing and
-    /// period are timed by it (see [`crate::Recognizer::set_frame_rate`]).
-    pub fn set_frame_rate(&mut self, fps: f64) {
-        if let Some(w) = self.config.waggle.as_mut() {
-            w.frame_rate = fps;
-        }
     }
 
     /// The decision: the path it is about and its classification (see

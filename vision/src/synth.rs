@@ -153,15 +153,27 @@ pub fn synthetic_video(
     frames: usize,
     seed: u64,
 ) -> Vec<RgbImage> {
-    let mut noise = crate::rng::Rng::new(seed);
     let centre = [width as f64 / 2.0, height as f64 / 2.0];
     let size = height as f64 * 0.35;
     let warm_up = 30.min(frames);
     let path = along(&shape.outline(centre, size, 0.0), frames - warm_up);
+    let dots = std::iter::repeat_n(None, warm_up).chain(path.into_iter().map(Some));
+    dot_video(width, height, dots, seed)
+}
+
+/// One frame per item of `dots`: the dark dot at that point (pixels), or the
+/// background alone for `None`, over the textured background with fresh
+/// sensor noise each frame.
+pub fn dot_video(
+    width: usize,
+    height: usize,
+    dots: impl IntoIterator<Item = Option<[f64; 2]>>,
+    seed: u64,
+) -> Vec<RgbImage> {
+    let mut noise = crate::rng::Rng::new(seed);
     let r = (height as f64 * 0.03).max(2.0);
-    (0..frames)
-        .map(|t| {
-            let dot = t.checked_sub(warm_up).map(|i| path[i]);
+    dots.into_iter()
+        .map(|dot| {
             RgbImage::from_fn(width as u32, height as u32, |x, y| {
                 let (xf, yf) = (f64::from(x) + 0.5, f64::from(y) + 0.5);
                 if dot.is_some_and(|d| (xf - d[0]).hypot(yf - d[1]) <= r) {

@@ -441,6 +441,76 @@ impl FrameClock {
     }
 }
 
+/// Places frames on the camera's clock by their PaVE timestamps: a stream
+/// that loses frames (a loaded sender, a weak link, a reader that fell behind)
+/// or delivers them unevenly still stamps each one with when it was taken, and
+/// a reader that counts frames as time must see the lost ones as holes rather
+/// than have the rest close up over them (a waggle run timed short names a
+/// place too near).
+///
+/// Each frame gets the slot of the `fps` clock nearest its timestamp. A frame
+/// whose slot is already filled (a camera running fast) is left out; a stamp
+/// seen again (a stream that stamps nothing) takes the next slot, as frames
+/// counted would; a timestamp going back (a restarted stream) continues from
+/// the next slot. Timestamps wrap at 2³² ms.
+#[derive(Debug, Clone, Copy)]
+pub struct FrameSlots {
+    period_ms: f64,
+    /// A timestamp, the slot it was given, and the last slot filled.
+    anchor: Option<(u32, u64, u64)>,
+}
+
+/// A gap over this many slots is one stall (a link that came back): holes up
+/// to it are counted, and the clock starts over from the frame after it, so a
+/// hostile timestamp cannot ask for a year of holes.
+pub const MOST_SLOTS_MISSED: u64 = 300;
+
+impl FrameSlots {
+    /// A clock of `fps` slots a second (the camera's rate; 30 for an AR.Drone
+    /// 2.0), clamped to 1..=240.
+    pub fn new(fps: f64) -> Self {
+        let fps = if fps.is_finite() {
+            fps.clamp(1.0, 240.0)
+        } else {
+            30.0
+        };
+        Self {
+            period_ms: 1000.0 / fps,
+            anchor: None,
+        }
+    }
+
+    /// The frame stamped `timestamp_ms`: how many slots went by empty since the
+    /// last frame placed, or `None` if its slot is taken (leave the frame out).
+    pub fn place(&mut self, timestamp_ms: u32) -> Option<u64> {
+        let Some((stamp, slot_at_stamp, last)) = self.anchor else {
+            self.anchor = Some((timestamp_ms, 0, 0));
+            return Some(0);
+        };
+        let elapsed = timestamp_ms.wrapping_sub(stamp);
+        let (missed, slot) = if elapsed == 0 || elapsed >= u32::MAX / 2 {
+            // Nothing to time it by, or a stream started over: the next slot.
+            (0, last + 1)
+        } else {
+            let slot = slot_at_stamp + (f64::from(elapsed) / self.period_ms).round() as u64;
+            if slot <= last {
+                return None;
+            }
+            match slot - last - 1 {
+                missed if missed > MOST_SLOTS_MISSED => {
+                    (MOST_SLOTS_MISSED, last + MOST_SLOTS_MISSED + 1)
+                }
+                missed => {
+                    self.anchor = Some((stamp, slot_at_stamp, slot));
+                    return Some(missed);
+                }
+            }
+        };
+        self.anchor = Some((timestamp_ms, slot, slot));
+        Some(missed)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -609,5 +679,73 @@ mod tests {
         let before = (0..100u32).map(|i| 50_000 + i * 33);
         let after = (0..100u32).map(|i| i * 40);
         assert!((clock_of(before.chain(after)).rate_over(2_000).unwrap() - 25.0).abs() < 1e-9);
+    }
+    /// The slots missed before each of `stamps` (`None`: left out).
+    fn placed(fps: f64, stamps: impl IntoIterator<Item = u32>) -> Vec<Option<u64>> {
+        let mut slots = FrameSlots::new(fps);
+        stamps.into_iter().map(|t| slots.place(t)).collect()
+    }
+
+    #[test]
+    fn frame_slots_count_the_frames_a_stream_lost() {
+        // Every frame at 30 a second, stamped to the millisecond: no hole.
+        let even = placed(30.0, (0..300u32).map(|i| 5_000 + i * 1000 / 30));
+        assert!(even.iter().all(|&m| m == Some(0)), "{even:?}");
+        // Frames 10, 11 and 40 lost: holes where they were, nowhere else.
+        let stamps = (0..60u32)
+            .filter(|i| ![10, 11, 40].contains(i))
+            .map(|i| i * 1000 / 30);
+        let lost = placed(30.0, stamps);
+        assert_eq!(lost[10], Some(2));
+        assert_eq!(lost[38], Some(1));
+        assert_eq!(lost.iter().flatten().sum::<u64>(), 3);
+        // A camera slow by a tenth (36.7 ms apart): a hole every ten frames or
+        // so, never two frames closed up, never a slot taken twice.
+        let slow = placed(30.0, (0..100u32).map(|i| i * 110 / 3));
+        assert_eq!(slow.iter().flatten().sum::<u64>(), 10);
+        // A camera fast by half: every third frame finds its slot taken.
+        let fast = placed(30.0, (0..90u32).map(|i| i * 1000 / 45));
+        assert_eq!(fast.iter().filter(|m| m.is_none()).count(), 30);
+    }
+
+    #[test]
+    fn frame_slots_without_timestamps_or_across_a_restart() {
+        // A stream that stamps nothing: frames counted, as without a clock.
+        assert!(placed(30.0, [0; 50]).iter().all(|&m| m == Some(0)));
+        // Across the u32 wrap, and after a restart (time going back).
+        let wrapping = (0..60u32).map(|i| (u32::MAX - 500).wrapping_add(i * 200 / 3));
+        assert!(placed(15.0, wrapping).iter().all(|&m| m == Some(0)));
+        let restart = (0..30u32)
+            .map(|i| 90_000 + i * 33)
+            .chain((0..30).map(|i| i * 33));
+        assert!(placed(30.0, restart).iter().all(|&m| m == Some(0)));
+        // A stall of a minute: counted up to the bound, then the clock goes on.
+        let stall = placed(30.0, [0, 33, 60_033, 60_066, 60_133]);
+        assert_eq!(
+            stall,
+            [Some(0), Some(0), Some(MOST_SLOTS_MISSED), Some(0), Some(1)]
+        );
+    }
+
+    proptest! {
+        #[test]
+        fn frame_slots_keep_each_frame_within_half_a_slot_of_its_time(
+            gaps in proptest::collection::vec(1u32..200, 1..300),
+        ) {
+            // Frames at any spacing: the slots filled so far, holes and frames,
+            // span the stamps' time to within a slot, so the reader's clock
+            // never runs ahead of the camera's or falls behind it.
+            let mut slots = FrameSlots::new(30.0);
+            let (mut t, mut filled) = (0u32, 0u64);
+            slots.place(t);
+            for gap in gaps {
+                t += gap;
+                if let Some(missed) = slots.place(t) {
+                    filled += missed + 1;
+                }
+                let clock = f64::from(t) * 30.0 / 1000.0;
+                prop_assert!((filled as f64 - clock).abs() <= 1.0, "{filled} slots at {t} ms");
+            }
+        }
     }
 }

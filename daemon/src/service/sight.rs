@@ -12,7 +12,7 @@ use std::sync::mpsc::{self, Receiver, SyncSender};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 
-use ardrone::proto::pave::FrameClock;
+use ardrone::proto::pave::FrameSlots;
 use ardrone::video::DecodedFrame;
 use tokio::sync::watch;
 use vision::stabilise::Attitude;
@@ -186,9 +186,6 @@ impl Drop for Sight {
     }
 }
 
-/// Under this span a frame rate is not believed (a few frames' jitter).
-const LEAST_SPAN_MS: u32 = 2_000;
-
 fn work(
     mut recognizer: Recognizer,
     queue: &Receiver<Job>,
@@ -196,11 +193,17 @@ fn work(
     live: &Live,
 ) -> Recognizer {
     let mut verdicts = 0;
-    let mut clock = FrameClock::default();
+    // Frames lost on the way (the link, the decoder, this queue) are holes in
+    // the camera's time, not time that never passed: a waggle's runs are timed
+    // by frames.
+    let mut slots = FrameSlots::new(recognizer.frame_rate());
     while let Ok(job) = queue.recv() {
         match job {
             Job::Frame(frame, attitude) => {
-                clock.saw(frame.frame.timestamp_ms);
+                let Some(missed) = slots.place(frame.frame.timestamp_ms) else {
+                    continue;
+                };
+                recognizer.lost(missed);
                 recognizer.push_with_attitude(&frame.frame.image, attitude);
                 // Drawn only once the last picture was taken, so a slow or
                 // stalled page never makes the recogniser draw more.
@@ -212,9 +215,6 @@ fn work(
                 }
             }
             Job::Verdict => {
-                if let Some(fps) = clock.rate_over(LEAST_SPAN_MS) {
-                    recognizer.set_frame_rate(fps);
-                }
                 let outcome = recognizer.outcome();
                 verdicts += 1;
                 *out.lock().unwrap_or_else(|p| p.into_inner()) = Some((verdicts, outcome));
@@ -231,12 +231,17 @@ mod tests {
     use vision::synth::{Shape, synthetic_video};
     use vision::{Method, Pattern};
 
+    /// A picture of a stream that stamps no time.
     fn decoded(index: u64, image: image::RgbImage) -> Arc<DecodedFrame> {
+        stamped(index, 0, image)
+    }
+
+    fn stamped(index: u64, timestamp_ms: u32, image: image::RgbImage) -> Arc<DecodedFrame> {
         Arc::new(DecodedFrame {
             index,
             frame: VideoFrame {
                 number: index as u32,
-                timestamp_ms: 0,
+                timestamp_ms,
                 image,
             },
             decoded_at: std::time::SystemTime::now(),
@@ -279,6 +284,32 @@ mod tests {
         assert!(sight.take().is_none());
         let recognizer = sight.finish().unwrap();
         assert_eq!(recognizer.outcome().frames, o.frames);
+    }
+
+    #[test]
+    fn frames_lost_on_the_way_are_holes_in_the_recognisers_time() {
+        let (jobs, queue) = mpsc::sync_channel(200);
+        let video = synthetic_video(Shape::Circle, 160, 120, 150, 3);
+        for (i, image) in video.into_iter().enumerate() {
+            // Five in a row never came, and every tenth later on.
+            if (50..55).contains(&i) || (i > 60 && i.is_multiple_of(10)) {
+                continue;
+            }
+            let at = 40_000 + i as u32 * 100 / 3;
+            jobs.send(Job::Frame(stamped(i as u64, at, image), None))
+                .unwrap();
+        }
+        drop(jobs);
+        let o = work(
+            Recognizer::new(Method::Robust),
+            &queue,
+            &Mutex::new(None),
+            &Live::default(),
+        )
+        .outcome();
+        let lost = o.pipeline.unwrap().lost;
+        assert_eq!(lost, 5 + 8, "{o:?}");
+        assert_eq!(o.frames + lost, 150, "{o:?}");
     }
 
     #[test]
