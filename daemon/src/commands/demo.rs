@@ -24,7 +24,7 @@ use crate::config::Config;
 use crate::config::RoundConfig;
 use crate::service::fleet::{self, Slot};
 use crate::service::live::Live;
-use crate::service::report::{RunState, Summary, WaggleReport};
+use crate::service::report::{RoundReport, RunState, Summary, WaggleReport};
 use crate::service::runner::{self, Directive, Member, MissionSpec, MissionStatus, shortest_dance};
 use crate::service::{self, DaemonStatus, Refusal, Request, api};
 use mission::waggle::Message;
@@ -236,6 +236,22 @@ impl Stage<'_> {
         }
         // The follower of a pair: the simulator's drone 1.
         let pair_follower = crew.get(1).map(|m| m.name.clone());
+        let follower_at = self
+            .config
+            .drones
+            .iter()
+            .position(|d| Some(&d.name) == pair_follower.as_ref())
+            .unwrap_or(1);
+        let sim = self.sim;
+        // Where the follower stands once a waggle round is reported: it has
+        // landed at the place it read.
+        let arrived = |rounds: &[RoundReport], arrivals: &mut Vec<(usize, [f64; 3])>| {
+            for r in rounds {
+                if r.waggle.is_some() && !arrivals.iter().any(|(i, _)| *i == r.round) {
+                    arrivals.push((r.round, sim.body(follower_at).position));
+                }
+            }
+        };
         let names = spec.crew.names.clone();
         let (directive, directives) = watch::channel(Directive::Fly);
         let (progress_tx, mut progress) = watch::channel(None);
@@ -256,12 +272,7 @@ impl Stage<'_> {
                 }
                 Ok(()) = progress.changed() => {
                     if let Some(status) = progress.borrow().as_ref() {
-                        for r in &status.summary.rounds {
-                            if r.waggle.is_some() && !arrivals.iter().any(|(i, _)| *i == r.round) {
-                                let at = self.config.drones.iter().position(|d| Some(&d.name) == pair_follower.as_ref());
-                                arrivals.push((r.round, self.sim.body(at.unwrap_or(1)).position));
-                            }
-                        }
+                        arrived(&status.summary.rounds, &mut arrivals);
                     }
                     let line = progress.borrow_and_update().as_ref().and_then(live_line);
                     if let Some(line) = line.filter(|l| *l != shown) {
@@ -276,6 +287,9 @@ impl Stage<'_> {
                 }
             }
         };
+        // The last round's report may come with the mission's end, the
+        // progress that also says it never looked at.
+        arrived(&summary.rounds, &mut arrivals);
         Ok(Flown {
             summary,
             crew: names,
