@@ -425,12 +425,19 @@ const FIGURE_EIGHT_MARGIN: f64 = DISAGREEING_RUNS_MARGIN;
 /// `waggle` (the decoder's settings and the canvas's tilt, radians) reads each
 /// path as a waggle dance too: a path with waggle runs is a waggle, whatever its
 /// outline (a figure-eight's is no simple loop).
+///
+/// `clock`, where frames were lost on the way (see
+/// [`crate::RobustPipeline::lost`]): each frame's slot on the camera's clock.
+/// Only the waggle reader times its path; it reads it placed on that clock,
+/// the lost slots unseen between the frames around them. Shapes are judged on
+/// the frames as they came: a stream thinned to a third is no dancer hidden.
 pub fn decide(
     det: &Detections,
     paths: &PathConfig,
     config: &ClassifierConfig,
     expected: Option<([f64; 2], f64)>,
     waggle: Option<(&crate::waggle::WaggleConfig, f64)>,
+    clock: Option<&[u64]>,
 ) -> Decision {
     let mut found = best_paths(det, paths);
     let spliced = swaps(&found, 2.0 * paths.tolerance, paths.max_swaps);
@@ -458,7 +465,13 @@ pub fn decide(
                     },
                     None => *w,
                 };
-                crate::waggle::read(&p.points, tilt, &w)
+                match clock {
+                    Some(clock) => {
+                        let timed = OnTheClock::of(&p, clock);
+                        crate::waggle::read(&timed.points, tilt, &w).map(|r| timed.back(r))
+                    }
+                    None => crate::waggle::read(&p.points, tilt, &w),
+                }
             });
             let c = match &reading {
                 Some(Ok(r)) => Classification {
@@ -643,6 +656,46 @@ fn holds_most_of_one(path: &Path, ranges: &[std::ops::Range<u64>]) -> bool {
     ranges.iter().any(|r| 2 * shared(&own, r) > r.end - r.start)
 }
 
+/// A path placed on the camera's clock: a point per slot from its first
+/// frame's, the slots no frame came in unseen (bridged like any gap).
+struct OnTheClock {
+    points: Vec<TrackPoint>,
+    /// Each of the path's frames' slot, counted from its first frame's.
+    slots: Vec<usize>,
+}
+
+impl OnTheClock {
+    fn of(path: &Path, clock: &[u64]) -> Self {
+        let first = path.start as usize;
+        let at = |j: usize| clock.get(first + j).copied().unwrap_or(0);
+        let slots: Vec<usize> = (0..path.points.len())
+            .map(|j| at(j).saturating_sub(at(0)) as usize)
+            .collect();
+        let mut points = Vec::with_capacity(slots.last().map_or(0, |s| s + 1));
+        for (p, &slot) in path.points.iter().zip(&slots) {
+            while points.len() < slot {
+                points.push(TrackPoint {
+                    visible: false,
+                    ..*p
+                });
+            }
+            points.push(*p);
+        }
+        Self { points, slots }
+    }
+
+    /// The reading with its runs' frames the path's again (a run's first
+    /// frame: the first that came in its slots; its last, the last).
+    fn back(&self, mut reading: crate::waggle::Reading) -> crate::waggle::Reading {
+        let frame_at = |slot: usize| self.slots.partition_point(|&s| s <= slot).saturating_sub(1);
+        for run in &mut reading.runs {
+            run.first = self.slots.partition_point(|&s| s < run.first);
+            run.last = frame_at(run.last);
+        }
+        reading
+    }
+}
+
 fn frames_of(path: &Path) -> std::ops::Range<u64> {
     path.start..path.start + path.points.len() as u64
 }
@@ -655,6 +708,49 @@ fn shared(a: &std::ops::Range<u64>, b: &std::ops::Range<u64>) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_path_on_the_clock_has_its_lost_slots_unseen_and_its_runs_frames_back() {
+        let points: Vec<TrackPoint> = (0..5).map(|i| TrackPoint::seen(i as f64, 0.0)).collect();
+        let path = Path {
+            start: 2,
+            points,
+            rank: 0,
+            swap: None,
+        };
+        // Frames 2 to 6 of the stream came in slots 10, 11, 14, 15, 16.
+        let clock = [0, 5, 10, 11, 14, 15, 16];
+        let timed = OnTheClock::of(&path, &clock);
+        let seen: Vec<bool> = timed.points.iter().map(|p| p.visible).collect();
+        assert_eq!(seen, [true, true, false, false, true, true, true]);
+        assert_eq!(timed.points[4].x, 2.0, "the third frame in its own slot");
+        let run = |first, last| crate::waggle::Run {
+            first,
+            last,
+            direction_deg: 0.0,
+            crossing_s: 0.0,
+            amplitude_px: 0.0,
+            middle_px: [0.0; 2],
+            speed_px: 0.0,
+            residual_px: 0.0,
+            weight: 0.0,
+            outlier: false,
+        };
+        let reading = crate::waggle::Reading {
+            bearing_deg: 0.0,
+            bearing_spread_deg: 0.0,
+            run_seconds: 0.0,
+            run_seconds_spread: 0.0,
+            runs_seen: 2,
+            confidence: 0.0,
+            runs: vec![run(0, 3), run(2, 6)],
+        };
+        let back = timed.back(reading);
+        // A run's first frame is the first that came in its slots, its last
+        // the last.
+        assert_eq!((back.runs[0].first, back.runs[0].last), (0, 1));
+        assert_eq!((back.runs[1].first, back.runs[1].last), (2, 4));
+    }
 
     fn blob(p: [f64; 2]) -> Blob {
         let (x, y) = (p[0] as usize, p[1] as usize);
@@ -669,7 +765,7 @@ mod tests {
     /// The decision on `det`, which must be `pattern`.
     fn decided(det: &Detections, pattern: Pattern) -> Decision {
         let config = (PathConfig::default(), ClassifierConfig::default());
-        let d = decide(det, &config.0, &config.1, None, None);
+        let d = decide(det, &config.0, &config.1, None, None, None);
         assert_eq!(d.classification.pattern, pattern, "{:#?}", d.candidates);
         d
     }
@@ -749,7 +845,7 @@ mod tests {
         for p in &held {
             det.push(Some(&[blob([p.x, p.y])]), &config.0);
         }
-        let d = decide(&det, &config.0, &config.1, None, None);
+        let d = decide(&det, &config.0, &config.1, None, None, None);
         assert_eq!(
             d.classification.pattern,
             Pattern::None,
@@ -766,7 +862,7 @@ mod tests {
                 &config.0,
             );
         }
-        let d = decide(&det, &config.0, &config.1, None, None);
+        let d = decide(&det, &config.0, &config.1, None, None, None);
         assert_eq!(
             d.classification.pattern,
             Pattern::Rectangle,
@@ -790,14 +886,14 @@ mod tests {
             let other = [lap[0] + 300.0, lap[1]];
             det.push(Some(&[blob([p.x, p.y]), blob(other)]), &config.0);
         }
-        let without = decide(&det, &config.0, &config.1, None, None);
+        let without = decide(&det, &config.0, &config.1, None, None, None);
         assert_eq!(
             without.classification.pattern,
             Pattern::Rectangle,
             "{:#?}",
             without.candidates
         );
-        let d = decide(&det, &config.0, &config.1, None, Some((&waggle, 0.0)));
+        let d = decide(&det, &config.0, &config.1, None, Some((&waggle, 0.0)), None);
         assert_eq!(
             d.classification.pattern,
             Pattern::None,
@@ -821,7 +917,7 @@ mod tests {
             let other = [lap[0] + 300.0, lap[1]];
             det.push(Some(&[blob([p.x, p.y]), blob(other)]), &config.0);
         }
-        let d = decide(&det, &config.0, &config.1, None, Some((&waggle, 0.0)));
+        let d = decide(&det, &config.0, &config.1, None, Some((&waggle, 0.0)), None);
         assert_eq!(
             d.classification.pattern,
             Pattern::Waggle,
@@ -830,7 +926,7 @@ mod tests {
         );
         assert_eq!(d.waggle.as_ref().map(|r| r.runs_seen), Some(2));
         // Read for shapes only, the square it is.
-        let shapes = decide(&det, &config.0, &config.1, None, None);
+        let shapes = decide(&det, &config.0, &config.1, None, None, None);
         assert_eq!(shapes.classification.pattern, Pattern::Rectangle);
     }
 
@@ -843,7 +939,7 @@ mod tests {
             det.push(Some(&[blob(square(i, n))]), &config.0);
         }
         // The square's centre is (160, 160).
-        let at = |e: [f64; 2]| decide(&det, &config.0, &config.1, Some((e, 100.0)), None);
+        let at = |e: [f64; 2]| decide(&det, &config.0, &config.1, Some((e, 100.0)), None, None);
         assert_eq!(
             at([200.0, 200.0]).classification.pattern,
             Pattern::Rectangle
@@ -931,7 +1027,14 @@ mod tests {
         }
         let paths = best_paths(&det, &config);
         assert!(paths.len() >= 2);
-        let d = decide(&det, &config, &ClassifierConfig::default(), None, None);
+        let d = decide(
+            &det,
+            &config,
+            &ClassifierConfig::default(),
+            None,
+            None,
+            None,
+        );
         assert_eq!(
             d.classification.pattern,
             Pattern::Circle,
@@ -1037,7 +1140,14 @@ mod tests {
         for _ in 0..50 {
             det.push(None, &config);
         }
-        let d = decide(&det, &config, &ClassifierConfig::default(), None, None);
+        let d = decide(
+            &det,
+            &config,
+            &ClassifierConfig::default(),
+            None,
+            None,
+            None,
+        );
         assert_eq!(d.classification.pattern, Pattern::None);
         assert!(d.path.is_none());
     }

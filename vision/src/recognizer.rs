@@ -436,6 +436,20 @@ mod tests {
     }
 
     #[test]
+    fn a_stream_thinned_to_a_third_still_shows_its_shape() {
+        // A loaded link delivers one frame in three: the shape is the same
+        // shape, and no frame of it was hidden.
+        let mut r = Recognizer::new(Method::Robust);
+        for frame in synthetic_video(Shape::Triangle, 160, 120, 220, 9) {
+            r.lost(2);
+            r.push(&frame);
+        }
+        let o = r.outcome();
+        assert_eq!(o.pattern, Pattern::Triangle, "{o:?}");
+        assert_eq!(o.pipeline.unwrap().lost, 2 * 219);
+    }
+
+    #[test]
     fn paper_confidence_peaks_mid_range() {
         assert!((paper_confidence(0.735) - 1.0).abs() < 1e-9);
         assert!((paper_confidence(0.65) - 0.5).abs() < 1e-9);

@@ -193,6 +193,10 @@ pub struct RobustPipeline {
     detections: Detections,
     stats: PipelineStats,
     tilt: Tilt,
+    /// The camera's clock: the newest frame's slot, and every frame's (kept
+    /// for the decision once a frame was lost, see [`RobustPipeline::lost`]).
+    slot: u64,
+    clock: Vec<u64>,
 }
 
 /// What is known of the canvas's tilt from gravity (see [`RobustPipeline::tilt`]).
@@ -234,6 +238,8 @@ impl RobustPipeline {
             detections: Detections::default(),
             stats: PipelineStats::default(),
             tilt: Tilt::default(),
+            slot: 0,
+            clock: Vec::new(),
         }
     }
 
@@ -269,19 +275,18 @@ impl RobustPipeline {
     }
 
     /// `frames` frames the camera took that never came (a stream that lost
-    /// them, by its timestamps): the tracks coast through their time as through
-    /// a frame not believed, so what is timed by frames (a waggle's swing and
-    /// runs) keeps the camera's time. Before the first frame there is no time
-    /// to keep; more than [`MOST_LOST_AT_ONCE`] at once are that many.
+    /// them, by its timestamps): their time goes by, so what is timed (a
+    /// waggle's swing and runs) keeps the camera's clock. Nothing else counts
+    /// them: the tracks and the shapes see the frames as they came. Before the
+    /// first frame there is no time to keep; more than [`MOST_LOST_AT_ONCE`]
+    /// at once are that many.
     pub fn lost(&mut self, frames: u64) {
         if self.stats.frames == 0 {
             return;
         }
-        for _ in 0..frames.min(MOST_LOST_AT_ONCE) {
-            self.stats.lost += 1;
-            self.tracker.update(None);
-            self.detections.push(None, &self.config.paths);
-        }
+        let frames = frames.min(MOST_LOST_AT_ONCE);
+        self.stats.lost += frames;
+        self.slot += frames;
     }
 
     /// The later stages: background model, filter, blobs, tracks.
@@ -293,6 +298,10 @@ impl RobustPipeline {
             self.tilt.turns += frame.turn;
             self.tilt.aligned += 1;
         }
+        if self.stats.frames > 0 {
+            self.slot += 1;
+        }
+        self.clock.push(self.slot);
         self.current = frame;
         self.stats.frames += 1;
         self.stats.aligned += u64::from(self.current.aligned);
@@ -420,6 +429,7 @@ impl RobustPipeline {
             &self.config.classifier,
             expected,
             self.config.waggle.as_ref().map(|w| (w, self.tilt())),
+            (self.stats.lost > 0).then_some(self.clock.as_slice()),
         )
     }
 
