@@ -56,7 +56,8 @@ impl Default for RobustConfig {
 }
 
 /// The most frames [`RobustPipeline::lost`] counts at once: ten seconds of an
-/// AR.Drone's video (no track coasts that long anyway).
+/// AR.Drone's video (a longer stall is no gap a waggle's run is read across,
+/// and a caller's absurd count must not move the clock by years).
 pub const MOST_LOST_AT_ONCE: u64 = 300;
 
 /// How the pipeline saw its frames.
@@ -193,8 +194,9 @@ pub struct RobustPipeline {
     detections: Detections,
     stats: PipelineStats,
     tilt: Tilt,
-    /// The camera's clock: the newest frame's slot, and every frame's (kept
-    /// for the decision once a frame was lost, see [`RobustPipeline::lost`]).
+    /// The camera's clock: the newest frame's slot, and every frame's (the
+    /// decision times the waggle by it once a frame was lost, see
+    /// [`RobustPipeline::lost`]).
     slot: u64,
     clock: Vec<u64>,
 }

@@ -449,10 +449,10 @@ impl FrameClock {
 /// place too near).
 ///
 /// Each frame gets the slot of the `fps` clock nearest its timestamp. A frame
-/// whose slot is already filled (a camera running fast) is left out; a stamp
-/// seen again (a stream that stamps nothing) takes the next slot, as frames
-/// counted would; a timestamp going back (a restarted stream) continues from
-/// the next slot. Timestamps wrap at 2³² ms.
+/// whose slot is already filled (a camera running fast, a frame sent twice)
+/// is left out; a stream that stamps nothing (one stamp for every frame) has
+/// its frames counted, each the next slot; a timestamp going back (a restarted
+/// stream) continues from the next slot. Timestamps wrap at 2³² ms.
 #[derive(Debug, Clone, Copy)]
 pub struct FrameSlots {
     period_ms: f64,
@@ -489,7 +489,8 @@ impl FrameSlots {
         };
         let elapsed = timestamp_ms.wrapping_sub(stamp);
         let (missed, slot) = if elapsed == 0 || elapsed >= u32::MAX / 2 {
-            // Nothing to time it by, or a stream started over: the next slot.
+            // The clock's own stamp again (nothing to time it by), or a
+            // stream started over: the next slot.
             (0, last + 1)
         } else {
             let slot = slot_at_stamp + (f64::from(elapsed) / self.period_ms).round() as u64;
