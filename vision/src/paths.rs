@@ -879,7 +879,7 @@ mod tests {
         // message), and over the same frames a square flown well apart: the
         // one rule lets neither be read.
         let eight =
-            crate::waggle::tests::figure_eight(60.0, 6.0, 3, 60.0, 0.5, &|k| [0.12, 0.3, 0.06][k]);
+            crate::waggle::tests::figure_eight(60.0, 6.0, 3, 60.0, 0.5, &|k| [0.12, 0.3, 0.045][k]);
         let mut det = Detections::default();
         for (i, p) in eight.iter().enumerate() {
             let lap = square(i, eight.len());

@@ -30,8 +30,7 @@ pub struct WaggleConfig {
     /// The least waggle amplitude believed, pixels (below it, tracker noise)...
     pub min_amplitude_px: f64,
     /// ...and as a share of the dance's extent (a drone's jitter on a big
-    /// pattern is not a waggle; the extent leaves out where the track strayed,
-    /// see `EXTENT_TRIM`).
+    /// pattern is not a waggle).
     pub min_amplitude_share: f64,
     /// A run's length over the swing's full width (out and back): how long a
     /// run lasts can be judged from its speed and its swing's size, roughly
@@ -51,9 +50,7 @@ impl Default for WaggleConfig {
             waggle_hz: 0.8,
             loop_seconds: 4.0,
             min_amplitude_px: 1.2,
-            // 2.5 % of the whole box: a waggle's trimmed box is 0.78 of its
-            // whole one (the median of field development seed 1's 24).
-            min_amplitude_share: 0.032,
+            min_amplitude_share: 0.025,
             // The protocol's: a 1.2 m run, a 0.2 m swing.
             run_per_swing: 1.2 / 0.2,
             min_runs: 2,
@@ -390,26 +387,15 @@ fn fill_gaps(points: &[TrackPoint]) -> Option<Vec<[f64; 2]>> {
     Some(padded)
 }
 
-/// The share of a path's frames left out at each end of each axis when its
-/// extent is taken: a few seconds where the track strayed (onto a pillar's
-/// edge, the background) are not the dance's size. On field development seed
-/// 1, one such stretch (3.5 % of a waggle's path, 115 px off) doubled the
-/// bounding box, and with it the swing's floor, past every run's swing.
-const EXTENT_TRIM: f64 = 0.05;
-
-/// The diagonal of the box holding the path's points from its 5th to its 95th
-/// percentile on each axis, pixels: a dance's size, whatever strays.
 fn extent_of(points: &[[f64; 2]]) -> f64 {
-    let range = |k: usize| {
-        let mut v: Vec<f64> = points.iter().map(|p| p[k]).collect();
-        v.sort_by(f64::total_cmp);
-        let at = |q: f64| v[((v.len() - 1) as f64 * q).round() as usize];
-        at(1.0 - EXTENT_TRIM) - at(EXTENT_TRIM)
-    };
-    if points.is_empty() {
-        return 0.0;
+    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+    for p in points {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
     }
-    range(0).hypot(range(1))
+    (hi[0] - lo[0]).hypot(hi[1] - lo[1])
 }
 
 /// Per frame, the oscillation's amplitude (pixels, along its main axis) at
@@ -1216,23 +1202,6 @@ pub(crate) mod tests {
         assert_eq!(r.runs_seen, 3, "{r:?}");
     }
 
-    #[test]
-    fn a_stretch_where_the_track_strayed_leaves_the_swings_floor_alone() {
-        // A far dancer's small swing, 0.07 of a 1.2 m run...
-        let mut points = figure_eight(250.0, 5.0, 4, 60.0, 0.3, &|_| 0.07);
-        assert!(decode(&points, 0.0, &WaggleConfig::default()).is_some());
-        // ...and the track off on something 150 px away for 4 % of the dance,
-        // between two runs: the dance's size is what it was.
-        let n = points.len();
-        for p in &mut points[n / 2 + 100..n / 2 + 100 + n / 25] {
-            p.x += 150.0;
-            p.y -= 60.0;
-        }
-        let strayed = decode(&points, 0.0, &WaggleConfig::default()).unwrap();
-        assert!((strayed.bearing_deg - 250.0).abs() < 3.0, "{strayed:?}");
-        assert!((strayed.run_seconds - 5.0).abs() < 0.15, "{strayed:?}");
-    }
-
     /// `points` as the mask shows a dancer `width` px wide behind an upright
     /// pillar `x0..=x1`: a piece of it, its centre and size; unseen where the
     /// pillar hides it all. With a piece either side, the path takes one, then
@@ -1499,7 +1468,7 @@ pub(crate) mod tests {
         }
         assert_eq!(read(&turned, 0.0, &config), Err(NotRead::NoRuns));
         // Three runs, each swinging unlike the others: runs, but no reading.
-        let three = figure_eight(60.0, 6.0, 3, 60.0, 0.5, &|k| [0.12, 0.3, 0.06][k]);
+        let three = figure_eight(60.0, 6.0, 3, 60.0, 0.5, &|k| [0.12, 0.3, 0.045][k]);
         assert_eq!(read(&three, 0.0, &config), Err(NotRead::Disagree));
         // No swing anywhere: no runs.
         let flat = figure_eight(60.0, 6.0, 2, 60.0, 0.5, &|_| 0.0);
