@@ -287,8 +287,9 @@ impl Stage<'_> {
                 }
             }
         };
-        // The last round's report may come with the mission's end, the
-        // progress that also says it never looked at.
+        // The last round's report may come only with the mission's end: the
+        // loop above can take the task's result before the progress that
+        // carried the same report.
         arrived(&summary.rounds, &mut arrivals);
         Ok(Flown {
             summary,
