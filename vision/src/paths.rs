@@ -709,6 +709,12 @@ fn shared(a: &std::ops::Range<u64>, b: &std::ops::Range<u64>) -> u64 {
 mod tests {
     use super::*;
 
+    /// The decision on shapes alone: nowhere expected, no waggle read, every
+    /// frame as it came.
+    fn shapes_of(det: &Detections, paths: &PathConfig, config: &ClassifierConfig) -> Decision {
+        decide(det, paths, config, None, None, None)
+    }
+
     #[test]
     fn a_path_on_the_clock_has_its_lost_slots_unseen_and_its_runs_frames_back() {
         let points: Vec<TrackPoint> = (0..5).map(|i| TrackPoint::seen(i as f64, 0.0)).collect();
@@ -765,7 +771,7 @@ mod tests {
     /// The decision on `det`, which must be `pattern`.
     fn decided(det: &Detections, pattern: Pattern) -> Decision {
         let config = (PathConfig::default(), ClassifierConfig::default());
-        let d = decide(det, &config.0, &config.1, None, None, None);
+        let d = shapes_of(det, &config.0, &config.1);
         assert_eq!(d.classification.pattern, pattern, "{:#?}", d.candidates);
         d
     }
@@ -845,7 +851,7 @@ mod tests {
         for p in &held {
             det.push(Some(&[blob([p.x, p.y])]), &config.0);
         }
-        let d = decide(&det, &config.0, &config.1, None, None, None);
+        let d = shapes_of(&det, &config.0, &config.1);
         assert_eq!(
             d.classification.pattern,
             Pattern::None,
@@ -862,7 +868,7 @@ mod tests {
                 &config.0,
             );
         }
-        let d = decide(&det, &config.0, &config.1, None, None, None);
+        let d = shapes_of(&det, &config.0, &config.1);
         assert_eq!(
             d.classification.pattern,
             Pattern::Rectangle,
@@ -886,7 +892,7 @@ mod tests {
             let other = [lap[0] + 300.0, lap[1]];
             det.push(Some(&[blob([p.x, p.y]), blob(other)]), &config.0);
         }
-        let without = decide(&det, &config.0, &config.1, None, None, None);
+        let without = shapes_of(&det, &config.0, &config.1);
         assert_eq!(
             without.classification.pattern,
             Pattern::Rectangle,
@@ -926,7 +932,7 @@ mod tests {
         );
         assert_eq!(d.waggle.as_ref().map(|r| r.runs_seen), Some(2));
         // Read for shapes only, the square it is.
-        let shapes = decide(&det, &config.0, &config.1, None, None, None);
+        let shapes = shapes_of(&det, &config.0, &config.1);
         assert_eq!(shapes.classification.pattern, Pattern::Rectangle);
     }
 
@@ -1027,14 +1033,7 @@ mod tests {
         }
         let paths = best_paths(&det, &config);
         assert!(paths.len() >= 2);
-        let d = decide(
-            &det,
-            &config,
-            &ClassifierConfig::default(),
-            None,
-            None,
-            None,
-        );
+        let d = shapes_of(&det, &config, &ClassifierConfig::default());
         assert_eq!(
             d.classification.pattern,
             Pattern::Circle,
@@ -1140,14 +1139,7 @@ mod tests {
         for _ in 0..50 {
             det.push(None, &config);
         }
-        let d = decide(
-            &det,
-            &config,
-            &ClassifierConfig::default(),
-            None,
-            None,
-            None,
-        );
+        let d = shapes_of(&det, &config, &ClassifierConfig::default());
         assert_eq!(d.classification.pattern, Pattern::None);
         assert!(d.path.is_none());
     }
