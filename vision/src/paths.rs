@@ -73,6 +73,11 @@ struct Sighting {
     /// See [`Blob::clipped`]: the path may go through it, but it does not say
     /// where the object was, nor how big it is.
     clipped: bool,
+    /// For the two ends of one object seen either side of something in front
+    /// of its middle (see [`pieces_joined`]): the frame's sightings it joins.
+    joins: Option<[usize; 2]>,
+    /// It is such an end: the whole accounts for more of what was seen.
+    an_end: bool,
 }
 
 impl Sighting {
@@ -82,8 +87,62 @@ impl Sighting {
             at: b.centroid,
             span: (x1 - x0).max(y1 - y0) as f64 + 1.0,
             clipped: b.clipped,
+            joins: None,
+            an_end: false,
         }
     }
+}
+
+/// What a path earns for one end of a drone seen whole in the same frame (see
+/// [`pieces_joined`]): a path following one end of a dancer behind a pillar
+/// changes to the whole as soon as both ends show, though the jump of half its
+/// width costs a stray.
+const END_EARNS: f64 = 0.5;
+
+/// How much wider than tall (or taller than wide) a drone may look: an AR.Drone
+/// 2.0 in its indoor hull seen edge-on is 0.52 m wide and 8 cm tall from hull
+/// top to body bottom, 6.5 times.
+const MOST_ASPECT: usize = 7;
+
+/// Two blobs that may be the two ends of one drone with a pillar in front of
+/// its middle, joined: they lie side by side (their rows mostly shared, and
+/// alike in height), and the box around both is no wider than a drone that
+/// tall could be. Which to believe, the ends or the whole, is the path search's to
+/// say: the whole where it follows the motion better. The whole is placed at
+/// the middle of the box around both (the ends are the drone's own; the pixels
+/// each shows are not).
+///
+/// A far dancer passing behind a pillar was otherwise seen by one end or the
+/// other in turn, its centre jumping by half its width from frame to frame:
+/// on the field development seeds, most of the waggle runs not read.
+fn pieces_joined(a: &Blob, b: &Blob) -> Option<Blob> {
+    if a.clipped || b.clipped {
+        return None;
+    }
+    // Either way round: side by side across a standing occluder, or one above
+    // the other across a lying one.
+    let across = |k: usize| {
+        let (a0, a1, b0, b1) = (a.bounds[k], a.bounds[k + 2], b.bounds[k], b.bounds[k + 2]);
+        let shared = (a1.min(b1) + 1).saturating_sub(a0.max(b0));
+        let (ha, hb) = (a1 - a0 + 1, b1 - b0 + 1);
+        let (short, tall) = (ha.min(hb), ha.max(hb));
+        // A far drone is a few pixels tall, and its ends' heights differ
+        // by a pixel or two in the mask.
+        2 * shared >= short && tall <= (2 * short).max(short + 2)
+    };
+    let joined = a.merge(b);
+    let [x0, y0, x1, y1] = joined.bounds;
+    let (w, h) = (x1 - x0 + 1, y1 - y0 + 1);
+    let larger = a.size().max(b.size());
+    let fits = if across(1) {
+        w <= MOST_ASPECT * h && w > larger
+    } else {
+        across(0) && h <= MOST_ASPECT * w && h > larger
+    };
+    fits.then_some(Blob {
+        centroid: [0.5 * (x0 + x1) as f64, 0.5 * (y0 + y1) as f64],
+        ..joined
+    })
 }
 
 /// Every frame's blobs, in order.
@@ -99,8 +158,20 @@ impl Detections {
         let mut kept: Vec<&Blob> = blobs.unwrap_or(&[]).iter().collect();
         kept.sort_by_key(|b| std::cmp::Reverse(b.area));
         kept.truncate(config.blobs_per_frame);
-        self.frames
-            .push(kept.iter().map(|b| Sighting::of(b)).collect());
+        let mut sightings: Vec<Sighting> = kept.iter().map(|b| Sighting::of(b)).collect();
+        for i in 0..kept.len() {
+            for j in i + 1..kept.len() {
+                if let Some(whole) = pieces_joined(kept[i], kept[j]) {
+                    sightings[i].an_end = true;
+                    sightings[j].an_end = true;
+                    sightings.push(Sighting {
+                        joins: Some([i, j]),
+                        ..Sighting::of(&whole)
+                    });
+                }
+            }
+        }
+        self.frames.push(sightings);
     }
 
     pub fn frames(&self) -> usize {
@@ -225,7 +296,14 @@ pub fn best_paths(det: &Detections, config: &PathConfig) -> Vec<Path> {
             break;
         };
         for &(f, j) in &nodes {
-            used[f][j] = true;
+            // A whole uses its ends, and an end every whole it is part of.
+            let parts = frames[f][j].joins.unwrap_or([j, j]);
+            for (k, s) in frames[f].iter().enumerate() {
+                let shares = s.joins.is_some_and(|p| p.iter().any(|q| parts.contains(q)));
+                if k == j || parts.contains(&k) || shares {
+                    used[f][k] = true;
+                }
+            }
         }
         if nodes.len() < config.min_detections {
             continue;
@@ -298,7 +376,11 @@ fn one_path(
                     // A dancer pauses at its corners, but keeps moving: a blob
                     // that stays put for longer is residue (a flickering edge),
                     // or a drone hovering, and earns nothing more.
-                    let earned = if still > config.max_still { 0.0 } else { 1.0 };
+                    let earned = match (still > config.max_still, frames[f][j].an_end) {
+                        (true, _) => 0.0,
+                        (false, true) => END_EARNS,
+                        (false, false) => 1.0,
+                    };
                     let score = prev.score - gap - config.stray_cost * stray * stray + earned;
                     if score > b.score {
                         // Velocity follows the measurements, smoothed.
@@ -1142,5 +1224,89 @@ mod tests {
         let d = shapes_of(&det, &config, &ClassifierConfig::default());
         assert_eq!(d.classification.pattern, Pattern::None);
         assert!(d.path.is_none());
+    }
+
+    /// A far drone's blob, `[x0, y0, x1, y1]`, as the mask shows it.
+    fn boxed(bounds: [usize; 4]) -> Blob {
+        let [x0, y0, x1, y1] = bounds;
+        Blob {
+            centroid: [0.5 * (x0 + x1) as f64, 0.5 * (y0 + y1) as f64],
+            area: (x1 - x0 + 1) * (y1 - y0 + 1),
+            bounds,
+            clipped: false,
+        }
+    }
+
+    #[test]
+    fn the_ends_of_a_drone_either_side_of_a_pillar_are_one_drone() {
+        // A 31 px wide, 5 px tall drone with a pillar over x 341..351.
+        let (left, right) = (boxed([330, 153, 340, 156]), boxed([352, 154, 360, 157]));
+        let whole = pieces_joined(&left, &right).expect("joined");
+        assert_eq!(whole.bounds, [330, 153, 360, 157]);
+        assert_eq!(
+            whole.centroid,
+            [345.0, 155.0],
+            "the box's middle, not the pixels'"
+        );
+        assert_eq!(whole.area, left.area + right.area);
+        // Either way round, and across a lying occluder too.
+        assert!(pieces_joined(&right, &left).is_some());
+        assert!(pieces_joined(&boxed([100, 40, 104, 50]), &boxed([101, 58, 104, 70])).is_some());
+    }
+
+    #[test]
+    fn what_could_not_be_one_drone_is_not_joined() {
+        let end = boxed([330, 153, 340, 156]);
+        // Two drones side by side: together far wider than a drone that tall.
+        assert!(pieces_joined(&end, &boxed([372, 153, 382, 156])).is_none());
+        // Not side by side: different rows, or one much taller.
+        assert!(pieces_joined(&end, &boxed([350, 162, 356, 166])).is_none());
+        assert!(pieces_joined(&end, &boxed([350, 150, 356, 165])).is_none());
+        // An end at the edge of the picture says nothing of where the rest is.
+        let clipped = Blob {
+            clipped: true,
+            ..boxed([352, 154, 360, 157])
+        };
+        assert!(pieces_joined(&end, &clipped).is_none());
+    }
+
+    #[test]
+    fn a_drone_seen_in_pieces_behind_a_pillar_is_followed_whole() {
+        // A 30 px wide drone flies right at 1 px a frame; over x 200..215 a
+        // pillar hides its middle, and the mask shows its two ends, each of
+        // them sometimes too faint to be seen.
+        let config = PathConfig::default();
+        let mut det = Detections::default();
+        let mut both_ends = Vec::new();
+        let centre = |i: usize| 120.0 + i as f64;
+        for i in 0..160 {
+            let (x0, x1) = (120 + i - 15, 120 + i + 15);
+            let blobs: Vec<Blob> = if x1 < 200 || x0 > 215 {
+                vec![boxed([x0, 100, x1, 104])]
+            } else {
+                let mut ends = Vec::new();
+                if x0 < 200 && i % 7 != 3 {
+                    ends.push(boxed([x0, 100, 199.min(x1), 104]));
+                }
+                if x1 > 215 && i % 5 != 1 {
+                    ends.push(boxed([216.max(x0), 100, x1, 104]));
+                }
+                if ends.len() == 2 {
+                    both_ends.push(i);
+                }
+                ends
+            };
+            det.push(Some(&blobs), &config);
+        }
+        assert!(both_ends.len() >= 8, "the test sees the drone in pieces");
+        let path = &best_paths(&det, &config)[0];
+        for &i in &both_ends {
+            let p = path.at(i as u64).expect("followed behind the pillar");
+            assert!(
+                p.visible && (p.x - centre(i)).abs() < 1.0,
+                "frame {i}: {p:?}"
+            );
+            assert_eq!(p.span, 31.0, "frame {i}: seen whole");
+        }
     }
 }

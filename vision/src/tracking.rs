@@ -85,7 +85,7 @@ impl Blob {
     }
 
     /// The larger side of its box.
-    fn size(&self) -> usize {
+    pub(crate) fn size(&self) -> usize {
         let [x0, y0, x1, y1] = self.bounds;
         (x1 - x0 + 1).max(y1 - y0 + 1)
     }
@@ -100,7 +100,7 @@ impl Blob {
         a0 <= b2 + gap && b0 <= a2 + gap && a1 <= b3 + gap && b1 <= a3 + gap
     }
 
-    fn merge(&self, other: &Blob) -> Blob {
+    pub(crate) fn merge(&self, other: &Blob) -> Blob {
         let total = (self.area + other.area) as f64;
         let (wa, wb) = (self.area as f64 / total, other.area as f64 / total);
         Blob {
