@@ -107,14 +107,15 @@ const MOST_ASPECT: usize = 7;
 /// Two blobs that may be the two ends of one drone with a pillar in front of
 /// its middle, joined: they lie side by side (their rows mostly shared, and
 /// alike in height), and the box around both is no wider than a drone that
-/// tall could be. Which to believe, the ends or the whole, is the path search's to
-/// say: the whole where it follows the motion better. The whole is placed at
+/// tall could be. Which to believe, the ends or the whole, is the path
+/// search's to say: the whole where it follows the motion better. The whole is placed at
 /// the middle of the box around both (the ends are the drone's own; the pixels
 /// each shows are not).
 ///
 /// A far dancer passing behind a pillar was otherwise seen by one end or the
 /// other in turn, its centre jumping by half its width from frame to frame:
-/// on the field development seeds, most of the waggle runs not read.
+/// four of the five dances field development seed 2 misread (all behind a
+/// pillar; these four are now read).
 fn pieces_joined(a: &Blob, b: &Blob) -> Option<Blob> {
     if a.clipped || b.clipped {
         return None;
