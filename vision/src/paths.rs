@@ -489,6 +489,21 @@ const DISAGREEING_RUNS_MARGIN: f64 = 0.3;
 /// other way, makes three.
 const FIGURE_EIGHT_LEGS: usize = 4;
 
+/// The largest share of a splice's frames coasted for it to be read as a
+/// shape: chords drawn across its gaps, and another path's frames, make easy
+/// polygons. On the field development seeds, the splices read right as shapes
+/// coasted 0.25 at most, and a waggle's splice read as a triangle 0.44; live, a
+/// far watcher's splice coasted 0.48 of a rectangle into a triangle.
+const MOST_SPLICE_OCCLUDED: f64 = 0.3;
+
+/// What a splice is judged by (see [`decide`]).
+fn splice_standard(config: &ClassifierConfig) -> ClassifierConfig {
+    ClassifierConfig {
+        max_occluded: config.max_occluded.min(MOST_SPLICE_OCCLUDED),
+        ..config.strict()
+    }
+}
+
 const FIGURE_EIGHT: &str = "loops left and right in turn";
 
 /// A figure-eight's `none`, as sure as one read from runs that disagree.
@@ -526,8 +541,8 @@ pub fn decide(
     let spliced = swaps(&found, 2.0 * paths.tolerance, paths.max_swaps);
     found.extend(spliced);
     // A splice is an extra guess, held to the higher standard (two paths
-    // joined can make a figure-eight look closed).
-    let strict = config.strict();
+    // joined can make a figure-eight look closed), and seen for most of it.
+    let strict = splice_standard(config);
     let mut readings = Vec::with_capacity(found.len());
     // Paths whose waggle runs disagree (see below: their stretches are no shapes).
     let mut disagreeing = Vec::new();
@@ -1132,6 +1147,27 @@ mod tests {
             rank,
             swap: None,
         }
+    }
+
+    #[test]
+    fn a_splice_mostly_coasted_is_no_shape() {
+        // A square lap seen along two sides, coasted across the corner between
+        // the other two: what was seen and the chord make a triangle.
+        let n = 400;
+        let track: Vec<TrackPoint> = (0..n)
+            .map(|i| {
+                let p = square(i, n);
+                TrackPoint {
+                    visible: !(110..290).contains(&i),
+                    ..TrackPoint::seen(p[0], p[1])
+                }
+            })
+            .collect();
+        let config = ClassifierConfig::default();
+        assert_eq!(classify_loop(&track, &config).pattern, Pattern::Triangle);
+        let spliced = classify_loop(&track, &splice_standard(&config));
+        assert_eq!(spliced.pattern, Pattern::None);
+        assert_eq!(spliced.reason, Some("mostly unseen"));
     }
 
     #[test]

@@ -573,7 +573,9 @@ fn fit_pieces(
                     lo + (i + 1) * size - 1
                 },
             );
-            let fit = fit_run(fine, seen, a, b, period)?;
+            // A run fitted in pieces follows its wander piece by piece; one
+            // fitted whole may bow (see `fit_run`).
+            let fit = fit_run(fine, seen, a, b, period, count == 1)?;
             (fit.waggle >= floor && fit.straight).then_some(((b - a + 1) as f64, fit))
         })
         .collect();
@@ -612,15 +614,16 @@ fn fit_pieces(
 }
 
 /// A run's model fitted to its points: a straight line flown at constant speed
-/// plus a sinusoid across it.
+/// (or a slightly bowed one, see [`fit_run`]) plus a sinusoid across it.
 #[derive(Debug, Clone, Copy)]
 struct RunFit {
     /// The frame the model's time counts from (the fit's middle)...
     centre: f64,
     omega: f64,
-    /// ...and its coefficients of `[1, t, sin ωt, cos ωt]` per axis.
-    x: [f64; 4],
-    y: [f64; 4],
+    /// ...and its coefficients of `[1, t, t², sin ωt, cos ωt]` per axis (`t²`
+    /// 0 for a straight run).
+    x: [f64; 5],
+    y: [f64; 5],
     /// Where the line is at the centre frame, pixels...
     middle: [f64; 2],
     /// ...and its velocity, pixels per frame.
@@ -636,8 +639,14 @@ struct RunFit {
 impl RunFit {
     fn at(&self, k: usize) -> [f64; 2] {
         let t = k as f64 - self.centre;
-        let row = [1.0, t, (self.omega * t).sin(), (self.omega * t).cos()];
-        let dot = |c: &[f64; 4]| (0..4).map(|i| c[i] * row[i]).sum::<f64>();
+        let row = [
+            1.0,
+            t,
+            t * t,
+            (self.omega * t).sin(),
+            (self.omega * t).cos(),
+        ];
+        let dot = |c: &[f64; 5]| (0..5).map(|i| c[i] * row[i]).sum::<f64>();
         [dot(&self.x), dot(&self.y)]
     }
 }
@@ -647,30 +656,50 @@ impl RunFit {
 /// number of half swings, so its rate differs from the nominal one), coarsely
 /// and then finely around the best: over a long run, a rate 1 % off drifts by a
 /// quarter swing.
+///
+/// A run the straight line leaves more than half its swing unexplained is
+/// fitted again bowed (a `t²` term per axis), if it `may_bow`: a flown run sags
+/// and drifts while the drone leans (the demo's forager, 0.5 m in altitude over
+/// a 4.7 s run). Its direction is then its tangent at the middle, which for a
+/// parabola is its chord's. Only then: the extra term would take up part of a
+/// short, straight run's swing, and spread the bearings read (field
+/// development seed 2). And only for a run fitted whole: a piece of a long one
+/// that will not fit straight is mostly its turn into a loop (on field test
+/// seed 18, bowed pieces turned two dances' last runs by 17° and 37°).
 fn fit_run(
     points: &[[f64; 2]],
     seen: &[bool],
     from: usize,
     to: usize,
     period: f64,
+    may_bow: bool,
 ) -> Option<RunFit> {
     if to <= from + 8 || to >= points.len() {
         return None;
     }
-    let nominal = std::f64::consts::TAU / period;
-    let mut best = (0..=10)
-        .filter_map(|k| fit_at(points, seen, from, to, nominal * (0.75 + 0.05 * k as f64)))
-        .min_by(|a, b| a.0.total_cmp(&b.0))?;
-    for k in -10..=10 {
-        let omega = best.1.omega * (1.0 + 0.0025 * f64::from(k));
-        if let Some(fit) = fit_at(points, seen, from, to, omega).filter(|f| f.0 < best.0) {
-            best = fit;
+    let search = |bowed: bool| {
+        let nominal = std::f64::consts::TAU / period;
+        let at = |omega| fit_at(points, seen, from, to, omega, bowed);
+        let mut best = (0..=10)
+            .filter_map(|k| at(nominal * (0.75 + 0.05 * k as f64)))
+            .min_by(|a, b| a.0.total_cmp(&b.0))?;
+        for k in -10..=10 {
+            if let Some(fit) =
+                at(best.1.omega * (1.0 + 0.0025 * f64::from(k))).filter(|f| f.0 < best.0)
+            {
+                best = fit;
+            }
         }
+        Some(best.1)
+    };
+    let line = search(false)?;
+    if line.straight || !may_bow {
+        return Some(line);
     }
-    Some(best.1)
+    Some(search(true).filter(|bowed| bowed.straight).unwrap_or(line))
 }
 
-/// The fit at one rate, with its mean squared residual.
+/// The fit at one rate, straight or `bowed`, with its mean squared residual.
 /// Only the frames `seen` are fitted: a gap bridged by a straight line has no
 /// swing, and the line's ends, at two phases of it, would turn the run.
 fn fit_at(
@@ -679,6 +708,7 @@ fn fit_at(
     from: usize,
     to: usize,
     omega: f64,
+    bowed: bool,
 ) -> Option<(f64, RunFit)> {
     let fitted = || (from..=to).filter(|&k| seen.get(k).copied().unwrap_or(false));
     let n = fitted().count();
@@ -686,11 +716,23 @@ fn fit_at(
         return None;
     }
     let centre = (from + to) as f64 / 2.0;
-    let basis = |k: usize| {
+    let wave = |k: usize| {
         let t = k as f64 - centre;
-        [1.0, t, (omega * t).sin(), (omega * t).cos()]
+        (t, (omega * t).sin(), (omega * t).cos())
     };
-    let [x, y] = least_squares(fitted().map(|k| (basis(k), points[k])))?;
+    let [x, y] = if bowed {
+        least_squares(fitted().map(|k| {
+            let (t, s, c) = wave(k);
+            ([1.0, t, t * t, s, c], points[k])
+        }))?
+    } else {
+        // A straight line: no t² term.
+        least_squares(fitted().map(|k| {
+            let (t, s, c) = wave(k);
+            ([1.0, t, s, c], points[k])
+        }))?
+        .map(|[a, b, s, c]| [a, b, 0.0, s, c])
+    };
     let velocity = [x[1], y[1]];
     let speed = velocity[0].hypot(velocity[1]);
     if speed <= 0.0 {
@@ -698,7 +740,7 @@ fn fit_at(
     }
     // The swing is sideways: across a steep run, along a level one; its size
     // along its own axis, whichever that is.
-    let waggle = main_amplitude([x[2], y[2]], [x[3], y[3]]);
+    let waggle = main_amplitude([x[3], y[3]], [x[4], y[4]]);
     let mut fit = RunFit {
         centre,
         omega,
@@ -718,11 +760,19 @@ fn fit_at(
         .sum::<f64>()
         / n as f64;
     fit.rms = residual.sqrt();
-    fit.straight = fit.rms < 0.5 * waggle;
+    // A bow's sag off its chord, over the chord: a parabola fits a loop's curve
+    // too, which turns far more.
+    let half = (to - from) as f64 / 2.0;
+    let sag = (x[2] * velocity[1] - y[2] * velocity[0]).abs() / speed * half * half;
+    fit.straight = fit.rms < 0.5 * waggle && sag <= MAX_BOW * 2.0 * speed * half;
     Some((residual, fit))
 }
 
-/// Fewer frames seen than this fit no run's model (four terms an axis).
+/// The most a run may bow: its sag a share of its chord. The demo's forager's
+/// runs sag up to 0.16 of theirs; a loop's quarter turn sags 0.21.
+const MAX_BOW: f64 = 0.2;
+
+/// Fewer frames seen than this fit no run's model (four terms an axis, five bowed).
 const MIN_FITTED: usize = 9;
 
 /// Each run's moment: when its fitted line passes the runs' common centre (the
@@ -1179,6 +1229,34 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn a_bowed_run_is_read_along_its_chord() {
+        // The demo's forager, 5 m off: a 4.7 s run sagging 0.2 m at its middle
+        // as it swings (a straight line leaves a residual over half the swing).
+        let (run_s, scale, bow) = (4.7, 60.0, 0.2);
+        let run_frames = (run_s * 30.0) as usize;
+        for bearing in [30.0, 120.0, 250.0] {
+            let mut dance = figure_eight(bearing, run_s, 4, scale, 0.5, &|_| 0.12);
+            // Each run's frames pushed to its right by a parabola (a run's
+            // right is (cos, sin) of its bearing in the picture, y down).
+            let (s, c) = f64::to_radians(bearing).sin_cos();
+            for (i, p) in dance.iter_mut().enumerate() {
+                let k = i % (run_frames + 120);
+                if k < run_frames {
+                    let along = k as f64 / run_frames as f64;
+                    let sag = scale * 4.0 * bow * along * (1.0 - along);
+                    p.x += sag * c;
+                    p.y += sag * s;
+                }
+            }
+            let r = decode(&dance, 0.0, &WaggleConfig::default())
+                .unwrap_or_else(|| panic!("{bearing}°: no reading"));
+            assert!(angle_between(r.bearing_deg, bearing) < 3.0, "{r:?}");
+            assert!((r.run_seconds - 4.7).abs() < 0.2, "{r:?}");
+            assert!(r.runs_seen >= 3, "{r:?}");
+        }
+    }
+
+    #[test]
     fn the_canvas_tilt_is_taken_out() {
         let r = decode(
             &dance(10.0, 4.0, 3, 60.0, 0.3),
@@ -1273,7 +1351,7 @@ pub(crate) mod tests {
         let points = fill_gaps(&track).unwrap();
         let seen: Vec<bool> = track.iter().map(|p| p.visible).collect();
         let direction = |seen: &[bool]| {
-            let fit = fit_run(&points, seen, 0, 239, period).unwrap();
+            let fit = fit_run(&points, seen, 0, 239, period, false).unwrap();
             fit.velocity[1].atan2(fit.velocity[0]).to_degrees()
         };
         assert!(direction(&seen).abs() < 0.1, "{}", direction(&seen));
