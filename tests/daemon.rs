@@ -244,7 +244,10 @@ async fn sigterm_mid_mission_lands_the_drones_and_keeps_the_report() {
         mp4.to_str().unwrap(),
         "--json",
     ]));
-    assert!(decoded["frames"].as_u64().unwrap() > 150, "{decoded}");
+    // Every frame it holds: how many depends on how far the round got before
+    // the signal, which a loaded machine slows (139 frames in one CI replica).
+    assert_eq!(decoded["frames"], round["frames_recorded"], "{decoded}");
+    assert!(decoded["frames"].as_u64().unwrap() > 30, "{decoded}");
     for png in ["fused.png", "filled.png", "track.png"] {
         assert!(mp4.with_file_name(png).is_file(), "{png}");
     }

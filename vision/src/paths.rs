@@ -489,6 +489,11 @@ const DISAGREEING_RUNS_MARGIN: f64 = 0.3;
 /// other way, makes three.
 const FIGURE_EIGHT_LEGS: usize = 4;
 
+const FIGURE_EIGHT: &str = "loops left and right in turn";
+
+/// A figure-eight's `none`, as sure as one read from runs that disagree.
+const FIGURE_EIGHT_MARGIN: f64 = DISAGREEING_RUNS_MARGIN;
+
 /// The largest share of a splice's frames coasted for it to be read as a
 /// shape: chords drawn across its gaps, and another path's frames, make easy
 /// polygons. On the field development seeds, the splices read right as shapes
@@ -503,11 +508,6 @@ fn splice_standard(config: &ClassifierConfig) -> ClassifierConfig {
         ..config.strict()
     }
 }
-
-const FIGURE_EIGHT: &str = "loops left and right in turn";
-
-/// A figure-eight's `none`, as sure as one read from runs that disagree.
-const FIGURE_EIGHT_MARGIN: f64 = DISAGREEING_RUNS_MARGIN;
 
 /// Classifies every path and picks: one that forms a dance beats one that does
 /// not; a waggle dance read from three runs or more beats a shape; among the
@@ -542,7 +542,7 @@ pub fn decide(
     found.extend(spliced);
     // A splice is an extra guess, held to the higher standard (two paths
     // joined can make a figure-eight look closed), and seen for most of it.
-    let strict = splice_standard(config);
+    let for_splices = splice_standard(config);
     let mut readings = Vec::with_capacity(found.len());
     // Paths whose waggle runs disagree (see below: their stretches are no shapes).
     let mut disagreeing = Vec::new();
@@ -553,7 +553,14 @@ pub fn decide(
     let judged: Vec<(Path, Classification)> = found
         .into_iter()
         .map(|p| {
-            let c = classify_loop(&p.points, if p.swap.is_some() { &strict } else { config });
+            let c = classify_loop(
+                &p.points,
+                if p.swap.is_some() {
+                    &for_splices
+                } else {
+                    config
+                },
+            );
             // A splice is held to the higher standard here too: three runs.
             let reading = waggle.map(|(w, tilt)| {
                 let w = match p.swap {
