@@ -53,7 +53,19 @@ fn three_followers_each_read_every_dance_of_one_forager() {
             // another: a follower not sure reads nothing.
             let read = f["recognized"].as_str().unwrap_or_else(|| panic!("{r}"));
             assert!(read == r["sent"] || read == "none", "{r}");
-            assert!(f["frames_recorded"].as_u64().unwrap() > 300, "{r}");
+            // Every frame it judged is in its recording (how many came
+            // depends on the machine: about 20 a second on a quiet one, 9
+            // beside a busy core).
+            let dir = std::path::PathBuf::from(r["report"].as_str().unwrap());
+            let verdict = match f["name"].as_str().unwrap() {
+                "follower" => dir.join("verdict.json"),
+                watcher => dir.join(watcher).join("verdict.json"),
+            };
+            let verdict: Value = serde_json::from_slice(&std::fs::read(&verdict).unwrap()).unwrap();
+            let judged = verdict["frames"].as_u64().unwrap();
+            let skipped = f["frames_skipped"].as_u64().unwrap();
+            let recorded = f["frames_recorded"].as_u64().unwrap();
+            assert!(judged > 30 && recorded >= judged + skipped, "{r}");
             if read == r["sent"] {
                 assert!(f["confidence"].as_f64().unwrap() >= 0.55, "{r}");
                 right += 1;

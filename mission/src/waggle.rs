@@ -114,15 +114,22 @@ impl Default for Protocol {
 /// The nearest and farthest targets a dance can name, metres.
 pub const DISTANCES: std::ops::RangeInclusive<f64> = 1.0..=60.0;
 
+/// How much longer than the farthest target's run a run may be read and still
+/// be that run measured long (beyond it, runs unseen between those seen).
+const RUN_TIMING_SLACK: f64 = 1.1;
+
 impl Protocol {
     /// How long a run to a target `distance` metres away lasts.
     pub fn run_seconds(&self, distance: f64) -> f64 {
         self.seconds_at_zero + self.seconds_per_metre * distance
     }
 
-    /// The distance a run of `seconds` names (the calibration's inverse).
+    /// The distance a run of `seconds` names (the calibration's inverse), in
+    /// [`DISTANCES`]: a run read a little longer or shorter than any the
+    /// protocol flies is its farthest or nearest target measured so.
     pub fn distance_for(&self, run_seconds: f64) -> f64 {
-        (run_seconds - self.seconds_at_zero) / self.seconds_per_metre
+        let (near, far) = DISTANCES.into_inner();
+        ((run_seconds - self.seconds_at_zero) / self.seconds_per_metre).clamp(near, far)
     }
 
     /// The whole dance's duration, seconds.
@@ -196,6 +203,7 @@ impl Protocol {
         vision::waggle::WaggleConfig {
             waggle_hz: self.waggle_hz,
             loop_seconds: self.loop_seconds,
+            longest_run_s: RUN_TIMING_SLACK * self.run_seconds(*DISTANCES.end()),
             run_per_swing: self.run_length / self.waggle_amplitude,
             ..vision::waggle::WaggleConfig::default()
         }
@@ -240,6 +248,9 @@ mod tests {
             assert!((p.distance_for(p.run_seconds(d)) - d).abs() < 1e-12);
         }
         assert!((p.run_seconds(3.0) - 2.7).abs() < 1e-12);
+        // A run read past the protocol's range names its end.
+        assert_eq!(p.distance_for(p.run_seconds(63.0)), 60.0);
+        assert_eq!(p.distance_for(0.5), 1.0);
     }
 
     proptest::proptest! {

@@ -27,6 +27,10 @@ pub struct WaggleConfig {
     pub waggle_hz: f64,
     /// Each return loop's duration, seconds.
     pub loop_seconds: f64,
+    /// The longest run the dancers' protocol flies, seconds, with room for
+    /// timing error: a longer period between runs seen is runs unseen between
+    /// them, and a reading past it names no place the protocol can.
+    pub longest_run_s: f64,
     /// The least waggle amplitude believed, pixels (below it, tracker noise)...
     pub min_amplitude_px: f64,
     /// ...and as a share of the dance's extent (a drone's jitter on a big
@@ -49,6 +53,8 @@ impl Default for WaggleConfig {
             frame_rate: 30.0,
             waggle_hz: 0.8,
             loop_seconds: 4.0,
+            // The mission protocol's 60 m run (25.5 s) and a tenth.
+            longest_run_s: 28.05,
             min_amplitude_px: 1.2,
             min_amplitude_share: 0.025,
             // The protocol's: a 1.2 m run, a 0.2 m swing.
@@ -170,7 +176,7 @@ pub fn read(points: &[TrackPoint], tilt: f64, config: &WaggleConfig) -> Result<R
     let (bearing, spread) =
         circular_mean_and_spread(kept.iter().map(|r| (r.direction_deg, r.weight)));
     let run_seconds = period - config.loop_seconds;
-    if run_seconds <= 0.0 {
+    if run_seconds <= 0.0 || run_seconds > config.longest_run_s {
         return Err(NotRead::NoRuns);
     }
     let confidence = (0.5 + 0.5 * ((kept.len() as f64 - 1.0) / 3.0).min(1.0))
@@ -844,7 +850,8 @@ fn beat_of(
         for to in &kept[i + 1..] {
             for k in 1..=4 {
                 let period = (to.crossing_s - from.crossing_s) / f64::from(k);
-                if period - loop_seconds < least_run || period <= 0.0 {
+                let run = period - loop_seconds;
+                if run < least_run || run > config.longest_run_s || period <= 0.0 {
                     continue;
                 }
                 let proposal = Proposal::new(runs, from.crossing_s, period);
@@ -1213,6 +1220,23 @@ pub(crate) mod tests {
                 assert!(r.runs_seen >= 3, "{r:?}");
             }
         }
+    }
+
+    #[test]
+    fn no_run_is_read_longer_than_the_protocol_flies() {
+        // Runs of 20 s, read as such; a protocol whose longest run is 15 s
+        // flies none of them, and two seen 24 s apart cannot be one period.
+        let points = dance(40.0, 20.0, 3, 60.0, 0.5);
+        let r = decode(&points, 0.0, &WaggleConfig::default()).unwrap();
+        assert!((r.run_seconds - 20.0).abs() < 0.2, "{r:?}");
+        let short = WaggleConfig {
+            longest_run_s: 15.0,
+            ..WaggleConfig::default()
+        };
+        assert_eq!(
+            read(&points, 0.0, &short).map(|r| r.run_seconds),
+            Err(NotRead::NoRuns)
+        );
     }
 
     #[test]
