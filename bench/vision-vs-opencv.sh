@@ -3,8 +3,9 @@
 # one run:
 #
 # - the footage: field sequences rendered by the simulator (`mrocs eval --condition
-#   field --split dev --save-videos`: a swaying follower, 4 to 11 m, noise, flicker,
-#   H.264 at 0.5 to 1.5 Mbit/s and MPEG-4) and sequences from the independent
+#   field --split dev --per-class 2 --waggles 2 --save-videos`: shapes and waggle
+#   dances, a swaying follower, 4 to 11 m, noise, flicker, H.264 at 0.5 to
+#   1.5 Mbit/s and MPEG-4) and sequences from the independent
 #   renderer (bench/python/field_render.py), 640x360, made once into
 #   bench/.scratch/footage/; or the video files given as arguments;
 # - whole process: `mrocs recognize FILE` (default method: decoding, stabilisation
@@ -36,7 +37,7 @@ if ((${#files[@]} == 0)); then
   footage="$scratch/footage"
   if [ ! -f "$footage/field/manifest.json" ]; then
     echo "rendering the footage into $footage (once)" >&2
-    "$mrocs" eval --condition field --split dev --per-class 2 --method robust \
+    "$mrocs" eval --condition field --split dev --per-class 2 --waggles 2 --method robust \
       --save-videos "$footage/field" >/dev/null
   fi
   if [ ! -f "$footage/independent/manifest.json" ]; then

@@ -71,9 +71,25 @@ pub fn warp_into(
                     let (fx, fy) = (((x >> 8) & 0xFF) as u32, ((y >> 8) & 0xFF) as u32);
                     x += dx;
                     y += dy;
-                    let top = u32::from(r0[ix]) * (256 - fx) + u32::from(r0[ix + 1]) * fx;
-                    let bottom = u32::from(r1[ix]) * (256 - fx) + u32::from(r1[ix + 1]) * fx;
-                    *o = ((top * (256 - fy) + bottom * fy + 32768) >> 16) as u8;
+                    *o = bilinear([r0[ix], r0[ix + 1]], [r1[ix], r1[ix + 1]], fx, fy);
+                }
+                row_valid[u0..u0 + n].fill(1);
+                start = end;
+                u0 += n;
+                continue;
+            }
+            if inside(start) && inside(last) {
+                // Inside throughout (the block is a straight run between its
+                // ends), but crossing a source row: a swaying camera's roll
+                // makes this the usual case, so no per-pixel bounds here either.
+                let (mut x, mut y) = start;
+                for o in block.iter_mut() {
+                    let i = (y >> 16) as usize * w + (x >> 16) as usize;
+                    let (fx, fy) = (((x >> 8) & 0xFF) as u32, ((y >> 8) & 0xFF) as u32);
+                    x += dx;
+                    y += dy;
+                    let (top, bottom) = (&pixels[i..i + 2], &pixels[i + w..i + w + 2]);
+                    *o = bilinear([top[0], top[1]], [bottom[0], bottom[1]], fx, fy);
                 }
                 row_valid[u0..u0 + n].fill(1);
                 start = end;
@@ -93,17 +109,25 @@ pub fn warp_into(
                 let (ix, iy) = ((sx >> 16) as usize, (sy >> 16) as usize);
                 let (fx, fy) = (((sx >> 8) & 0xFF) as u32, ((sy >> 8) & 0xFF) as u32);
                 let i = iy * w + ix;
-                let (p00, p01) = (u32::from(pixels[i]), u32::from(pixels[i + 1]));
-                let (p10, p11) = (u32::from(pixels[i + w]), u32::from(pixels[i + w + 1]));
-                let top = p00 * (256 - fx) + p01 * fx;
-                let bottom = p10 * (256 - fx) + p11 * fx;
-                row[k] = ((top * (256 - fy) + bottom * fy + 32768) >> 16) as u8;
+                row[k] = bilinear(
+                    [pixels[i], pixels[i + 1]],
+                    [pixels[i + w], pixels[i + w + 1]],
+                    fx,
+                    fy,
+                );
                 row_valid[k] = 1;
             }
             start = end;
             u0 += n;
         }
     }
+}
+
+/// Two source rows' neighbouring pixels blended at fractions `fx`, `fy` of 256.
+#[inline(always)]
+fn bilinear(top: [u8; 2], bottom: [u8; 2], fx: u32, fy: u32) -> u8 {
+    let row = |p: [u8; 2]| u32::from(p[0]) * (256 - fx) + u32::from(p[1]) * fx;
+    ((row(top) * (256 - fy) + row(bottom) * fy + 32768) >> 16) as u8
 }
 
 #[cfg(test)]
@@ -142,5 +166,52 @@ mod tests {
         warp_into(&src, &Homography::IDENTITY, &mut out, &mut valid);
         assert_eq!(out, src);
         assert!(valid.iter().all(|&v| v == 1));
+    }
+
+    #[test]
+    fn a_rolled_and_tilted_view_matches_per_pixel_sampling() {
+        // Rolled 2.5° (blocks crossing source rows), slightly projective and
+        // shifted past the left edge (blocks part outside): every pixel as an
+        // exact bilinear lookup through the map would give it, within the
+        // blocks' fixed-point stepping.
+        let src = GrayImage::from_fn(96, 64, |x, y| {
+            image::Luma([((x * 7 + y * 13) % 251) as u8 ^ ((x * y) % 17) as u8])
+        });
+        let mut m = Homography::similarity(1.0, 2.5f64.to_radians(), [48.0, 32.0], [-6.0, 1.5]);
+        m.0[6] = 2e-5;
+        let (mut out, mut valid) = (GrayImage::new(1, 1), Vec::new());
+        warp_into(&src, &m, &mut out, &mut valid);
+        let (mut inside, mut off) = (0, 0);
+        for v in 0..64u32 {
+            for u in 0..96u32 {
+                let [x, y] = m.apply([f64::from(u), f64::from(v)]);
+                let i = (v * 96 + u) as usize;
+                if x < 0.01 || y < 0.01 || x > 94.99 || y > 62.99 {
+                    // Near or past the edge: either verdict, but a pixel
+                    // marked valid holds the source's blend.
+                    if valid[i] == 0 {
+                        continue;
+                    }
+                }
+                if x < 0.0 || y < 0.0 || x >= 95.0 || y >= 63.0 {
+                    assert_eq!(valid[i], 0, "({u}, {v}) reads ({x}, {y})");
+                    continue;
+                }
+                assert_eq!(valid[i], 1, "({u}, {v}) reads ({x}, {y})");
+                let (ix, iy) = (x.floor() as u32, y.floor() as u32);
+                let (fx, fy) = (x - x.floor(), y - y.floor());
+                let p = |dx, dy| f64::from(src.get_pixel(ix + dx, iy + dy).0[0]);
+                let exact = (p(0, 0) * (1.0 - fx) + p(1, 0) * fx) * (1.0 - fy)
+                    + (p(0, 1) * (1.0 - fx) + p(1, 1) * fx) * fy;
+                let got = f64::from(out.get_pixel(u, v).0[0]);
+                assert!((got - exact).abs() <= 2.5, "({u}, {v}): {got} for {exact}");
+                inside += 1;
+            }
+            off += valid[(v * 96) as usize..((v + 1) * 96) as usize]
+                .iter()
+                .filter(|&&b| b == 0)
+                .count();
+        }
+        assert!(inside > 5000 && off > 300, "{inside} inside, {off} off");
     }
 }
