@@ -54,8 +54,8 @@ fn three_followers_each_read_every_dance_of_one_forager() {
             let read = f["recognized"].as_str().unwrap_or_else(|| panic!("{r}"));
             assert!(read == r["sent"] || read == "none", "{r}");
             // Every frame it judged is in its recording (how many came
-            // depends on the machine: about 20 a second on a quiet one, 9
-            // beside a busy core).
+            // depends on the machine: about 20 a second on a quiet one, 6
+            // to 10 in a loaded CI replica).
             let dir = std::path::PathBuf::from(r["report"].as_str().unwrap());
             let verdict = match f["name"].as_str().unwrap() {
                 "follower" => dir.join("verdict.json"),

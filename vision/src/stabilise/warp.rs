@@ -186,14 +186,15 @@ mod tests {
             for u in 0..96u32 {
                 let [x, y] = m.apply([f64::from(u), f64::from(v)]);
                 let i = (v * 96 + u) as usize;
+                let outside = x < 0.0 || y < 0.0 || x >= 95.0 || y >= 63.0;
                 if x < 0.01 || y < 0.01 || x > 94.99 || y > 62.99 {
-                    // Near or past the edge: either verdict, but a pixel
-                    // marked valid holds the source's blend.
-                    if valid[i] == 0 {
+                    // Within the fixed point's error of the edge: either
+                    // verdict, but a pixel marked valid there and inside
+                    // holds the source's blend.
+                    if valid[i] == 0 || outside {
                         continue;
                     }
-                }
-                if x < 0.0 || y < 0.0 || x >= 95.0 || y >= 63.0 {
+                } else if outside {
                     assert_eq!(valid[i], 0, "({u}, {v}) reads ({x}, {y})");
                     continue;
                 }
