@@ -45,6 +45,7 @@ fn three_followers_each_read_every_dance_of_one_forager() {
     assert_eq!(sent, ["triangle", "circle", "rectangle"]);
     let (mut right, mut agreed) = (0, 0);
     for r in rounds {
+        let dir = std::path::PathBuf::from(r["report"].as_str().unwrap());
         let followers = r["followers"].as_array().unwrap();
         let names: Vec<_> = followers.iter().map(|f| f["name"].clone()).collect();
         assert_eq!(names, ["follower", "watcher-east", "watcher-west"], "{r}");
@@ -56,7 +57,6 @@ fn three_followers_each_read_every_dance_of_one_forager() {
             // Every frame it judged is in its recording (how many came
             // depends on the machine: about 20 a second on a quiet one, 6
             // to 10 in a loaded CI replica).
-            let dir = std::path::PathBuf::from(r["report"].as_str().unwrap());
             let verdict = match f["name"].as_str().unwrap() {
                 "follower" => dir.join("verdict.json"),
                 watcher => dir.join(watcher).join("verdict.json"),
@@ -81,7 +81,6 @@ fn three_followers_each_read_every_dance_of_one_forager() {
             agreed += 1;
         }
         // Each follower's recording and images are kept.
-        let dir = std::path::PathBuf::from(r["report"].as_str().unwrap());
         assert!(dir.join("follower.mp4").is_file(), "{dir:?}");
         assert!(dir.join("follower-watcher-east.mp4").is_file(), "{dir:?}");
         assert!(

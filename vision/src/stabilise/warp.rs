@@ -58,7 +58,9 @@ pub fn warp_into(
             let last = (start.0 + dx * (n as i64 - 1), start.1 + dy * (n as i64 - 1));
             let inside = |(x, y): (i64, i64)| x >= 0 && y >= 0 && x < max_x && y < max_y;
             let block = &mut row[u0..u0 + n];
-            if inside(start) && inside(last) && start.1 >> 16 == last.1 >> 16 {
+            // Inside throughout: the block is a straight run between its ends.
+            let within = inside(start) && inside(last);
+            if within && start.1 >> 16 == last.1 >> 16 {
                 // The common case: the whole block reads one pair of source rows.
                 let iy = (start.1 >> 16) as usize;
                 let (r0, r1) = (
@@ -78,10 +80,9 @@ pub fn warp_into(
                 u0 += n;
                 continue;
             }
-            if inside(start) && inside(last) {
-                // Inside throughout (the block is a straight run between its
-                // ends), but crossing a source row: a swaying camera's roll
-                // makes this the usual case, so no per-pixel bounds here either.
+            if within {
+                // Crossing a source row: a swaying camera's roll makes this
+                // the usual case, so no per-pixel bounds here either.
                 let (mut x, mut y) = start;
                 for o in block.iter_mut() {
                     let i = (y >> 16) as usize * w + (x >> 16) as usize;
