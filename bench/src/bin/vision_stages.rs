@@ -55,17 +55,25 @@ fn main() {
     let aligned = motions.iter().filter(|m| m.aligned).count();
     println!("    aligned {aligned}/{n}");
 
-    // Buffers made once, as the pipeline reuses its own.
-    let mut warped: Vec<(GrayImage, Vec<u8>)> = frames
-        .iter()
-        .map(|f| (GrayImage::new(f.width(), f.height()), Vec::new()))
-        .collect();
+    // Into one buffer, as the pipeline warps each frame into the same one (a
+    // buffer per frame would time the memory's bandwidth, not the warp).
+    let (mut out, mut valid) = (GrayImage::new(w as u32, h as u32), Vec::new());
     let t = best_of_3(|| {
-        for ((f, m), (out, valid)) in frames.iter().zip(&motions).zip(&mut warped) {
-            warp_into(f, &m.frame_from_canvas, out, valid);
+        for (f, m) in frames.iter().zip(&motions) {
+            warp_into(f, &m.frame_from_canvas, &mut out, &mut valid);
+            std::hint::black_box((&out, &valid));
         }
     });
     println!("  warp                                    {:7.3}", ms(t));
+    let warped: Vec<(GrayImage, Vec<u8>)> = frames
+        .iter()
+        .zip(&motions)
+        .map(|(f, m)| {
+            let (mut out, mut valid) = (GrayImage::new(1, 1), Vec::new());
+            warp_into(f, &m.frame_from_canvas, &mut out, &mut valid);
+            (out, valid)
+        })
+        .collect();
 
     let mut masks = Vec::with_capacity(n);
     let mut general = 0;
