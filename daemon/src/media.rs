@@ -279,7 +279,9 @@ pub fn recognise_file(
         Some(mut front) => decode_file_pipelined(
             path,
             8,
-            |frame: &VideoFrame<GrayImage>| front.process(&frame.image, None),
+            |frame: &VideoFrame<GrayImage>| {
+                front.process(&frame.image, vision::CameraPose::default())
+            },
             |stabilised| {
                 recognizer.push_stabilised(stabilised);
                 after(recognizer)

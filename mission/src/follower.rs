@@ -146,6 +146,35 @@ pub enum FollowerPhase {
     Landed,
 }
 
+/// The follower's camera against the line from its stand-off to the dance:
+/// its own drift, which moves the dancer's image against the far background
+/// the recogniser steadies the picture by (a vision that took it for the
+/// dancer's would turn a waggle run drifted across).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sightline {
+    /// Metres right of the stand-off, across the line of sight...
+    pub right: f64,
+    /// ...and above it.
+    pub up: f64,
+    /// How far ahead the dance is, metres along the line of sight.
+    pub depth: f64,
+}
+
+impl Sightline {
+    /// A dance nearer than this (metres) is no line to watch along.
+    const NEAREST: f64 = 1.0;
+
+    /// How far the drift shifts the dancer's image, pixels right and down, for
+    /// a camera of `focal` pixels (near the picture's middle): moving right
+    /// moves what it watches left, moving up moves it down.
+    pub fn parallax(&self, focal: f64) -> [f64; 2] {
+        [
+            -focal * self.right / self.depth,
+            focal * self.up / self.depth,
+        ]
+    }
+}
+
 /// What the follower decoded.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Report {
@@ -307,6 +336,25 @@ impl Follower {
     /// The estimated position, metres in the frame of the take-off point.
     pub fn position(&self) -> [f64; 3] {
         self.seen.estimate.pose().position
+    }
+
+    /// Where the follower is across its line of sight to the dance (see
+    /// [`Sightline`]); `None` where it is told no place to watch from and to.
+    pub fn sightline(&self) -> Option<Sightline> {
+        let dance = self.config.recruitment.as_ref()?.dance_at;
+        let [sx, sy, sz] = self.config.standoff;
+        let (ax, ay) = (dance[0] - sx, dance[1] - sy);
+        let length = ax.hypot(ay);
+        if length < Sightline::NEAREST {
+            return None;
+        }
+        let (ux, uy) = (ax / length, ay / length);
+        let [x, y, z] = self.position();
+        Some(Sightline {
+            right: (x - sx) * -uy + (y - sy) * ux,
+            up: z - sz,
+            depth: ((dance[0] - x) * ux + (dance[1] - y) * uy).max(Sightline::NEAREST),
+        })
     }
 
     fn enter(&mut self, phase: FollowerPhase, now: f64) {
@@ -711,6 +759,42 @@ mod tests {
         f.tick(t, Some(&hovering), Some(&sure));
         f.tick(t + 0.5, Some(&hovering), Some(&sure));
         assert_eq!(f.report().map(|r| r.pattern), Some(Pattern::Triangle));
+    }
+
+    #[test]
+    fn the_sightline_is_the_drift_across_the_line_to_the_dance() {
+        // Watching a dance 5 m to its right (east) from a stand-off at take-off.
+        let mut f = Follower::new(FollowerConfig {
+            standoff: [0.0, 0.0, 1.6],
+            recruitment: Some(Recruitment {
+                dance_at: [0.0, 5.0],
+                ..Recruitment::ahead(5.0)
+            }),
+            ..FollowerConfig::default()
+        });
+        f.tick(0.0, None, None);
+        // Two seconds drifting 5 cm/s forward (north: to the left of a line
+        // looking east) and settling 8 cm high.
+        let mut drifting = nav(MajorState::Hovering, 1680);
+        if let Some(d) = drifting.options.demo.as_mut() {
+            d.vx = 50.0;
+        }
+        for i in 0..=20 {
+            f.tick(0.1 + 0.1 * f64::from(i), Some(&drifting), None);
+        }
+        let s = f.sightline().unwrap();
+        assert!((s.right + 0.1).abs() < 0.01, "{s:?}");
+        assert!((s.up - 0.08).abs() < 1e-9, "{s:?}");
+        assert!((s.depth - 5.0).abs() < 0.01, "{s:?}");
+        // 10 cm left at 5 m: what it watches moves right, 2 % of the focal
+        // length; 8 cm up moves it down.
+        let [dx, dy] = s.parallax(500.0);
+        assert!(
+            (dx - 10.0).abs() < 1.0 && (dy - 8.0).abs() < 1e-6,
+            "{dx} {dy}"
+        );
+        // Told no place, it watches along no line.
+        assert_eq!(Follower::new(FollowerConfig::default()).sightline(), None);
     }
 
     #[test]

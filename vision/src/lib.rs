@@ -33,6 +33,7 @@ pub mod waggle;
 
 pub use mask::Mask;
 pub use recognizer::{Method, Outcome, Recognizer};
+pub use robust::CameraPose;
 
 /// What a dance means geometrically.
 #[derive(

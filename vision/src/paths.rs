@@ -200,6 +200,33 @@ impl Path {
         self.start + self.points.len() as u64
     }
 
+    /// The path as a camera that never moved would have seen it: each frame's
+    /// `parallax` (pixels, indexed by frame) taken out. A frame past its end
+    /// keeps the last one's.
+    fn without_parallax(&self, parallax: &[[f64; 2]]) -> Path {
+        let at = |frame: u64| {
+            let last = parallax.len().checked_sub(1)?;
+            parallax.get((frame as usize).min(last)).copied()
+        };
+        let points = (self.start..)
+            .zip(&self.points)
+            .map(|(frame, p)| {
+                let [dx, dy] = at(frame).unwrap_or_default();
+                TrackPoint {
+                    x: p.x - dx,
+                    y: p.y - dy,
+                    ..*p
+                }
+            })
+            .collect();
+        Path {
+            start: self.start,
+            points,
+            rank: self.rank,
+            swap: self.swap,
+        }
+    }
+
     /// Frames in which it saw its object.
     fn seen(&self) -> usize {
         seen(&self.points)
@@ -509,6 +536,49 @@ fn splice_standard(config: &ClassifierConfig) -> ClassifierConfig {
     }
 }
 
+/// What the waggle reader is given beside a path.
+#[derive(Debug, Clone, Copy)]
+pub struct WaggleView<'a> {
+    pub config: &'a crate::waggle::WaggleConfig,
+    /// How far the canvas's up is turned clockwise from gravity's, radians.
+    pub tilt: f64,
+    /// Where frames were lost on the way (see [`crate::RobustPipeline::lost`]):
+    /// each frame's slot on the camera's clock. Only the waggle reader times
+    /// its path; it reads it placed on that clock, the lost slots unseen
+    /// between the frames around them. Shapes are judged on the frames as they
+    /// came: a stream thinned to a third is no dancer hidden.
+    pub clock: Option<&'a [u64]>,
+    /// Where the camera's own movement is known: each frame's parallax (see
+    /// [`crate::robust::CameraPose::parallax`]), taken out of the path before
+    /// it is read. Only the waggle's angle is measured finely enough to need
+    /// it: a few centimetres of drift are no change of shape.
+    pub parallax: Option<&'a [[f64; 2]]>,
+}
+
+impl WaggleView<'_> {
+    fn read(
+        &self,
+        path: &Path,
+        w: &crate::waggle::WaggleConfig,
+    ) -> Result<crate::waggle::Reading, NotRead> {
+        let steadied;
+        let path = match self.parallax {
+            Some(parallax) => {
+                steadied = path.without_parallax(parallax);
+                &steadied
+            }
+            None => path,
+        };
+        match self.clock {
+            Some(clock) => {
+                let timed = OnTheClock::of(path, clock);
+                crate::waggle::read(&timed.points, self.tilt, w).map(|r| timed.back(r))
+            }
+            None => crate::waggle::read(&path.points, self.tilt, w),
+        }
+    }
+}
+
 /// Classifies every path and picks: one that forms a dance beats one that does
 /// not; a waggle dance read from three runs or more beats a shape; among the
 /// rest, the one seen in more frames, then the more confident.
@@ -520,22 +590,15 @@ fn splice_standard(config: &ClassifierConfig) -> ClassifierConfig {
 /// is not taken; if it is the only one, the verdict is `none`, "away from the
 /// expected place".
 ///
-/// `waggle` (the decoder's settings and the canvas's tilt, radians) reads each
-/// path as a waggle dance too: a path with waggle runs is a waggle, whatever its
-/// outline (a figure-eight's is no simple loop).
-///
-/// `clock`, where frames were lost on the way (see
-/// [`crate::RobustPipeline::lost`]): each frame's slot on the camera's clock.
-/// Only the waggle reader times its path; it reads it placed on that clock,
-/// the lost slots unseen between the frames around them. Shapes are judged on
-/// the frames as they came: a stream thinned to a third is no dancer hidden.
+/// `waggle` (see [`WaggleView`]) reads each path as a waggle dance too: a path
+/// with waggle runs is a waggle, whatever its outline (a figure-eight's is no
+/// simple loop).
 pub fn decide(
     det: &Detections,
     paths: &PathConfig,
     config: &ClassifierConfig,
     expected: Option<([f64; 2], f64)>,
-    waggle: Option<(&crate::waggle::WaggleConfig, f64)>,
-    clock: Option<&[u64]>,
+    waggle: Option<WaggleView<'_>>,
 ) -> Decision {
     let mut found = best_paths(det, paths);
     let spliced = swaps(&found, 2.0 * paths.tolerance, paths.max_swaps);
@@ -562,21 +625,15 @@ pub fn decide(
                 },
             );
             // A splice is held to the higher standard here too: three runs.
-            let reading = waggle.map(|(w, tilt)| {
+            let reading = waggle.map(|view| {
                 let w = match p.swap {
                     Some(_) => crate::waggle::WaggleConfig {
-                        min_runs: w.min_runs.max(3),
-                        ..*w
+                        min_runs: view.config.min_runs.max(3),
+                        ..*view.config
                     },
-                    None => *w,
+                    None => *view.config,
                 };
-                match clock {
-                    Some(clock) => {
-                        let timed = OnTheClock::of(&p, clock);
-                        crate::waggle::read(&timed.points, tilt, &w).map(|r| timed.back(r))
-                    }
-                    None => crate::waggle::read(&p.points, tilt, &w),
-                }
+                view.read(&p, &w)
             });
             let c = match &reading {
                 Some(Ok(r)) => Classification {
@@ -817,7 +874,18 @@ mod tests {
     /// The decision on shapes alone: nowhere expected, no waggle read, every
     /// frame as it came.
     fn shapes_of(det: &Detections, paths: &PathConfig, config: &ClassifierConfig) -> Decision {
-        decide(det, paths, config, None, None, None)
+        decide(det, paths, config, None, None)
+    }
+
+    /// Waggles read on a level canvas, every frame as it came, from a camera
+    /// that stood still.
+    fn level(config: &crate::waggle::WaggleConfig) -> WaggleView<'_> {
+        WaggleView {
+            config,
+            tilt: 0.0,
+            clock: None,
+            parallax: None,
+        }
     }
 
     #[test]
@@ -1004,7 +1072,7 @@ mod tests {
             "{:#?}",
             without.candidates
         );
-        let d = decide(&det, &config.0, &config.1, None, Some((&waggle, 0.0)), None);
+        let d = decide(&det, &config.0, &config.1, None, Some(level(&waggle)));
         assert_eq!(
             d.classification.pattern,
             Pattern::None,
@@ -1012,6 +1080,36 @@ mod tests {
             d.candidates
         );
         assert_eq!(d.classification.reason, Some("waggle runs that disagree"));
+    }
+
+    #[test]
+    fn the_cameras_own_drift_is_taken_out_of_a_waggle() {
+        let config = (PathConfig::default(), ClassifierConfig::default());
+        let waggle = crate::waggle::WaggleConfig::default();
+        // A dance at 30°, filmed by a camera drifting steadily left and down:
+        // the dancer's image slides right and up, 10 px over each 72 px run.
+        let eight = crate::waggle::tests::figure_eight(30.0, 4.0, 4, 60.0, 0.3, &|_| 0.12);
+        let drift = |i: usize| [0.08 * i as f64, -0.03 * i as f64];
+        let mut det = Detections::default();
+        for (i, p) in eight.iter().enumerate() {
+            let [dx, dy] = drift(i);
+            det.push(Some(&[blob([p.x + dx, p.y + dy])]), &config.0);
+        }
+        let parallax: Vec<[f64; 2]> = (0..eight.len()).map(drift).collect();
+        let read = |parallax: Option<&[[f64; 2]]>| {
+            let view = WaggleView {
+                parallax,
+                ..level(&waggle)
+            };
+            let d = decide(&det, &config.0, &config.1, None, Some(view));
+            d.waggle
+                .unwrap_or_else(|| panic!("no waggle read: {:#?}", d.candidates))
+                .bearing_deg
+        };
+        let turned = read(None);
+        let steadied = read(Some(&parallax));
+        assert!((steadied - 30.0).abs() < 1.0, "{steadied}");
+        assert!((turned - 30.0).abs() > 3.0, "{turned}");
     }
 
     #[test]
@@ -1028,7 +1126,7 @@ mod tests {
             let other = [lap[0] + 300.0, lap[1]];
             det.push(Some(&[blob([p.x, p.y]), blob(other)]), &config.0);
         }
-        let d = decide(&det, &config.0, &config.1, None, Some((&waggle, 0.0)), None);
+        let d = decide(&det, &config.0, &config.1, None, Some(level(&waggle)));
         assert_eq!(
             d.classification.pattern,
             Pattern::Waggle,
@@ -1050,7 +1148,7 @@ mod tests {
             det.push(Some(&[blob(square(i, n))]), &config.0);
         }
         // The square's centre is (160, 160).
-        let at = |e: [f64; 2]| decide(&det, &config.0, &config.1, Some((e, 100.0)), None, None);
+        let at = |e: [f64; 2]| decide(&det, &config.0, &config.1, Some((e, 100.0)), None);
         assert_eq!(
             at([200.0, 200.0]).classification.pattern,
             Pattern::Rectangle

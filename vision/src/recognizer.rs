@@ -6,8 +6,9 @@ use crate::Pattern;
 use crate::mask::Mask;
 use crate::paper::PaperPipeline;
 use crate::region::{fill_holes, largest_region};
-use crate::robust::{FrontEnd, PipelineStats, RobustConfig, RobustPipeline, Stabilised};
-use crate::stabilise::Attitude;
+use crate::robust::{
+    CameraPose, FrontEnd, PipelineStats, RobustConfig, RobustPipeline, Stabilised,
+};
 use crate::trajectory::{Features, TrackPoint};
 
 /// Which recogniser.
@@ -178,19 +179,20 @@ impl Recognizer {
 
     /// One colour frame.
     pub fn push(&mut self, frame: &RgbImage) {
-        self.push_with_attitude(frame, None);
+        self.push_seen_from(frame, CameraPose::default());
     }
 
-    /// One colour frame and the camera's attitude when it was taken (the live
-    /// follower's navdata): the robust method's stabiliser starts from it.
-    pub fn push_with_attitude(&mut self, frame: &RgbImage, attitude: Option<Attitude>) {
+    /// One colour frame and what the camera knew of itself when it was taken
+    /// (the live follower's navdata): the robust method's stabiliser starts
+    /// from its attitude, and its waggle reader takes its parallax out.
+    pub fn push_seen_from(&mut self, frame: &RgbImage, pose: CameraPose) {
         let (w, h) = (frame.width() as usize, frame.height() as usize);
         match self.inner(w, h) {
             Inner::Paper(p) => p.push(frame),
             Inner::Robust(r) => {
                 let mut gray = GrayImage::new(0, 0);
                 crate::background::mog2::to_gray(frame, &mut gray);
-                r.push_luma(&gray, attitude);
+                r.push_luma(&gray, pose);
             }
         }
     }
@@ -235,7 +237,7 @@ impl Recognizer {
 
     /// One grey frame (the paper's method, which models colour, sees it as grey
     /// colour).
-    pub fn push_luma(&mut self, frame: &GrayImage, attitude: Option<Attitude>) {
+    pub fn push_luma(&mut self, frame: &GrayImage, pose: CameraPose) {
         let (w, h) = (frame.width() as usize, frame.height() as usize);
         match self.inner(w, h) {
             Inner::Paper(p) => {
@@ -245,7 +247,7 @@ impl Recognizer {
                 });
                 p.push(&rgb);
             }
-            Inner::Robust(r) => r.push_luma(frame, attitude),
+            Inner::Robust(r) => r.push_luma(frame, pose),
         }
     }
 

@@ -11,7 +11,7 @@ use image::{GrayImage, RgbImage};
 use crate::background::mog2::{Mog2, Mog2Config, Rect, Roles, to_gray};
 use crate::filter::MajorityFilter;
 use crate::mask::Mask;
-use crate::paths::{Decision, Detections, PathConfig, decide};
+use crate::paths::{Decision, Detections, PathConfig, WaggleView, decide};
 use crate::stabilise::{Attitude, Stabiliser, StabiliserConfig, warp::warp_into};
 use crate::tracking::{MultiTracker, Track, TrackerConfig, blobs, mark_clipped};
 use crate::trajectory::{Classification, ClassifierConfig, TrackPoint};
@@ -101,6 +101,35 @@ pub struct Stabilised {
     pub turn: f64,
     /// The camera's roll (right side down) when the frame was taken, if known.
     pub camera_roll: Option<f64>,
+    /// What the camera's own movement did to the watched drone's image, if
+    /// known (see [`CameraPose::parallax`]).
+    pub parallax: Option<[f64; 2]>,
+}
+
+/// What the camera's own drone knew of it when a frame was taken (a live
+/// follower's navdata and dead reckoning); a file's frames know nothing.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CameraPose {
+    /// Its attitude: the stabiliser starts from it, and gravity's up is the
+    /// canvas's first roll.
+    pub attitude: Option<Attitude>,
+    /// How far its own movement across the line of sight, since some fixed
+    /// moment, has shifted the watched drone's image: pixels right and down.
+    /// The stabiliser aligns the far background, which a camera drifting
+    /// sideways hardly moves; a dancer 5 m off moves `f · Δ / 5 m`, and a
+    /// follower drifting 5 cm across a 1.2 m waggle run turns it by 2.4°. The
+    /// waggle reader takes it out.
+    pub parallax: Option<[f64; 2]>,
+}
+
+impl CameraPose {
+    /// Only the attitude known.
+    pub fn at(attitude: Option<Attitude>) -> Self {
+        Self {
+            attitude,
+            parallax: None,
+        }
+    }
 }
 
 impl Stabilised {
@@ -113,6 +142,7 @@ impl Stabilised {
             rekeyed: false,
             turn: 0.0,
             camera_roll: None,
+            parallax: None,
         }
     }
 }
@@ -126,14 +156,10 @@ impl FrontEnd {
         }
     }
 
-    /// Stabilises one grey frame, taken at `attitude` if known, into `out`
-    /// (reusing its buffers).
-    pub fn process_into(
-        &mut self,
-        frame: &GrayImage,
-        attitude: Option<Attitude>,
-        out: &mut Stabilised,
-    ) {
+    /// Stabilises one grey frame, taken from `pose`, into `out` (reusing its
+    /// buffers).
+    pub fn process_into(&mut self, frame: &GrayImage, pose: CameraPose, out: &mut Stabilised) {
+        let attitude = pose.attitude;
         assert_eq!(
             *self.size.get_or_insert(frame.dimensions()),
             frame.dimensions(),
@@ -161,11 +187,12 @@ impl FrontEnd {
             }
         }
         out.camera_roll = attitude.map(|a| a.roll);
+        out.parallax = pose.parallax;
     }
 
-    pub fn process(&mut self, frame: &GrayImage, attitude: Option<Attitude>) -> Stabilised {
+    pub fn process(&mut self, frame: &GrayImage, pose: CameraPose) -> Stabilised {
         let mut out = Stabilised::blank(0, 0);
-        self.process_into(frame, attitude, &mut out);
+        self.process_into(frame, pose, &mut out);
         out
     }
 }
@@ -199,6 +226,9 @@ pub struct RobustPipeline {
     /// [`RobustPipeline::lost`]).
     slot: u64,
     clock: Vec<u64>,
+    /// Every frame's parallax, where the camera knew it (see
+    /// [`CameraPose::parallax`]).
+    parallax: Vec<Option<[f64; 2]>>,
 }
 
 /// What is known of the canvas's tilt from gravity (see [`RobustPipeline::tilt`]).
@@ -242,6 +272,7 @@ impl RobustPipeline {
             tilt: Tilt::default(),
             slot: 0,
             clock: Vec::new(),
+            parallax: Vec::new(),
         }
     }
 
@@ -254,15 +285,15 @@ impl RobustPipeline {
     pub fn push(&mut self, frame: &RgbImage) {
         let mut gray = std::mem::take(&mut self.gray);
         to_gray(frame, &mut gray);
-        self.push_luma(&gray, None);
+        self.push_luma(&gray, CameraPose::default());
         self.gray = gray;
     }
 
-    /// One grey frame (a decoder's luma plane), with the camera's attitude when
-    /// it was taken, if known.
-    pub fn push_luma(&mut self, frame: &GrayImage, attitude: Option<Attitude>) {
+    /// One grey frame (a decoder's luma plane), with what was known of the
+    /// camera when it was taken.
+    pub fn push_luma(&mut self, frame: &GrayImage, pose: CameraPose) {
         let mut current = std::mem::replace(&mut self.current, Stabilised::blank(0, 0));
-        self.front.process_into(frame, attitude, &mut current);
+        self.front.process_into(frame, pose, &mut current);
         self.detect(current);
     }
 
@@ -304,6 +335,7 @@ impl RobustPipeline {
             self.slot += 1;
         }
         self.clock.push(self.slot);
+        self.parallax.push(frame.parallax);
         self.current = frame;
         self.stats.frames += 1;
         self.stats.aligned += u64::from(self.current.aligned);
@@ -425,13 +457,35 @@ impl RobustPipeline {
                 self.width.max(self.height) as f64 / 3.0,
             )
         });
+        let parallax = self.parallax();
+        let waggle = self.config.waggle.as_ref().map(|config| WaggleView {
+            config,
+            tilt: self.tilt(),
+            clock: (self.stats.lost > 0).then_some(self.clock.as_slice()),
+            parallax: parallax.as_deref(),
+        });
         decide(
             &self.detections,
             &self.config.paths,
             &self.config.classifier,
             expected,
-            self.config.waggle.as_ref().map(|w| (w, self.tilt())),
-            (self.stats.lost > 0).then_some(self.clock.as_slice()),
+            waggle,
+        )
+    }
+
+    /// Every frame's parallax, if any frame knew it: a frame that did not
+    /// keeps the one before's (the first known, before it).
+    fn parallax(&self) -> Option<Vec<[f64; 2]>> {
+        let first = self.parallax.iter().find_map(|p| *p)?;
+        let mut held = first;
+        Some(
+            self.parallax
+                .iter()
+                .map(|p| {
+                    held = p.unwrap_or(held);
+                    held
+                })
+                .collect(),
         )
     }
 

@@ -27,6 +27,11 @@ pub use recorder::{RecordError, Recorder, Recording};
 
 use crate::proto::pave::{PaveDecoder, PaveFrame, keep_from_latest_keyframe};
 
+/// The front camera's focal length near the middle of its picture, as a share
+/// of the picture's width: tum_ardrone's calibration of the AR.Drone 2.0 (ATAN
+/// model fx/W 0.771557, ω 1.156010 rad) magnifies the middle by 2 tan(ω/2)/ω.
+pub const FRONT_CAMERA_FOCAL: f64 = 0.8708;
+
 /// Tunables for the video client.
 #[derive(Debug, Clone)]
 pub struct VideoOptions {

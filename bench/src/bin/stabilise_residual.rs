@@ -9,7 +9,7 @@
 use image::GrayImage;
 use sim::dance::{Clutter, Dance, DanceSpec, render_dance};
 use sim::render::Environment;
-use vision::robust::RobustPipeline;
+use vision::robust::{CameraPose, RobustPipeline};
 
 fn main() {
     println!("sway°  env      pillar  fg px/frame  flooded  aligned");
@@ -29,7 +29,7 @@ fn main() {
             let mut frames = 0usize;
             render_dance(&spec, 640, 360, |frame| {
                 vision::background::mog2::to_gray(frame, &mut gray);
-                pipeline.push_luma(&gray, None);
+                pipeline.push_luma(&gray, CameraPose::default());
                 frames += 1;
                 if frames > 30 {
                     foreground += pipeline.mask().count();

@@ -13,7 +13,7 @@
 //!   cargo run --release -p mrocs-bench --bin vision_footage -- FILE.mp4...
 
 use mrocs_bench::{Footage, best_of_3, decode_video};
-use vision::{Method, Recognizer};
+use vision::{CameraPose, Method, Recognizer};
 
 fn main() {
     let paths: Vec<String> = std::env::args().skip(1).collect();
@@ -25,7 +25,10 @@ fn main() {
             for f in &footage {
                 let mut r = Recognizer::new(method);
                 match method {
-                    Method::Robust => f.luma.iter().for_each(|g| r.push_luma(g, None)),
+                    Method::Robust => f
+                        .luma
+                        .iter()
+                        .for_each(|g| r.push_luma(g, CameraPose::default())),
                     Method::Paper => f.rgb.iter().for_each(|c| r.push(c)),
                 }
                 std::hint::black_box(r.outcome());

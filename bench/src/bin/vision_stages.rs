@@ -9,7 +9,7 @@ use mrocs_bench::best_of_3;
 use vision::Mask;
 use vision::background::mog2::{Mog2, Mog2Config, Roles};
 use vision::filter::MajorityFilter;
-use vision::robust::RobustPipeline;
+use vision::robust::{CameraPose, RobustPipeline};
 use vision::stabilise::pyramid::Pyramid;
 use vision::stabilise::warp::warp_into;
 use vision::stabilise::{Stabiliser, StabiliserConfig};
@@ -26,7 +26,7 @@ fn main() {
     let whole = best_of_3(|| {
         let mut p = RobustPipeline::new(w, h);
         for f in &frames {
-            p.push_luma(f, None);
+            p.push_luma(f, CameraPose::default());
         }
         std::hint::black_box(p.result());
     });

@@ -13,9 +13,9 @@ use ardrone::Drone;
 use ardrone::proto::config::ConfigIds;
 use ardrone::proto::navdata::{DroneState, Navdata};
 use ardrone::proto::session::LinkState;
-use ardrone::video::{VideoClient, VideoOptions};
+use ardrone::video::{DecodedFrame, FRONT_CAMERA_FOCAL, VideoClient, VideoOptions};
 use mission::control::{DEFAULT_TILT, Gains};
-use mission::follower::{Follower, FollowerConfig, Recruitment};
+use mission::follower::{Follower, FollowerConfig, Recruitment, Sightline};
 use mission::forager::{Abort, Command, Forager, ForagerConfig, Phase};
 use mission::plan::{FlightPlan, WAGGLE_EMPHASIS, WAGGLE_TILT};
 use mission::safety::SafetyPolicy;
@@ -25,7 +25,7 @@ use serde::Serialize;
 use tokio::sync::watch;
 use tokio_util::task::AbortOnDropHandle;
 use vision::stabilise::Attitude;
-use vision::{Outcome, Pattern, Recognizer};
+use vision::{CameraPose, Outcome, Pattern, Recognizer};
 
 use crate::config::{Config, Crew, DanceConfig, MissionConfig, RoundConfig, VisionConfig};
 use crate::service::fleet::link_name;
@@ -315,6 +315,9 @@ struct Flight {
 struct Eye {
     video: VideoClient,
     sight: Sight,
+    /// Its follower's drift across the line of sight, each tick, for the
+    /// frames the sight is fed.
+    sightline: watch::Sender<Option<Sightline>>,
     _shown: Option<AbortOnDropHandle<()>>,
 }
 
@@ -833,6 +836,7 @@ impl Run {
             )
             .map_err(|e| format!("no video decoder for {}: {e}", self.crew[i].name))?;
             let drone = self.crew[i].drone.clone();
+            let (sightline, drift) = watch::channel(None);
             let recognizer = Recognizer::expecting(vision.method, vision.expect_at);
             // The dashboard shows the first follower's eye.
             let live = if k == 0 {
@@ -847,7 +851,12 @@ impl Run {
                     recognizer.without_waggles()
                 },
                 video.subscribe(),
-                move || camera_attitude(&drone),
+                move |frame: &DecodedFrame| CameraPose {
+                    attitude: camera_attitude(&drone),
+                    parallax: drift.borrow().map(|s: Sightline| {
+                        s.parallax(FRONT_CAMERA_FOCAL * f64::from(frame.frame.image.width()))
+                    }),
+                },
                 live.clone(),
             )
             .map_err(|e| format!("no thread for the recogniser: {e}"))?;
@@ -858,6 +867,7 @@ impl Run {
             eyes.push(Eye {
                 video,
                 sight,
+                sightline,
                 _shown: shown,
             });
         }
@@ -939,6 +949,9 @@ impl Run {
                 .zip(step.foragers.into_iter().chain(step.followers))
             {
                 apply(&self.crew[i].drone, commands).await;
+            }
+            for (eye, follower) in flight.eyes.iter().zip(flight.round.followers()) {
+                eye.sightline.send_replace(follower.sightline());
             }
             let positions = flight
                 .round

@@ -15,16 +15,15 @@ use std::thread::JoinHandle;
 use ardrone::proto::pave::FrameSlots;
 use ardrone::video::DecodedFrame;
 use tokio::sync::watch;
-use vision::stabilise::Attitude;
 
 use super::live::Live;
-use vision::{Outcome, Recognizer};
+use vision::{CameraPose, Outcome, Recognizer};
 
 /// Frames queued for the worker at most: a few seconds of video.
 const QUEUE: usize = 90;
 
 enum Job {
-    Frame(Arc<DecodedFrame>, Option<Attitude>),
+    Frame(Arc<DecodedFrame>, CameraPose),
     /// A verdict on every frame queued before it.
     Verdict,
 }
@@ -38,8 +37,8 @@ struct Queue {
 }
 
 impl Queue {
-    fn frame(&self, frame: Arc<DecodedFrame>, attitude: Option<Attitude>) {
-        if self.jobs.try_send(Job::Frame(frame, attitude)).is_err() {
+    fn frame(&self, frame: Arc<DecodedFrame>, pose: CameraPose) {
+        if self.jobs.try_send(Job::Frame(frame, pose)).is_err() {
             self.dropped.fetch_add(1, Ordering::Relaxed);
         }
     }
@@ -82,12 +81,12 @@ impl Sight {
     }
 
     /// The worker, fed every picture of `frames` that arrives while
-    /// [`Sight::watch`] is on, with the camera's attitude from `attitude` at that
+    /// [`Sight::watch`] is on, with what `pose` says of the camera at that
     /// moment. Call it inside a tokio runtime.
     pub fn feeding(
         recognizer: Recognizer,
         mut frames: watch::Receiver<Option<Arc<DecodedFrame>>>,
-        attitude: impl Fn() -> Option<Attitude> + Send + 'static,
+        pose: impl Fn(&DecodedFrame) -> CameraPose + Send + 'static,
         live: Live,
     ) -> std::io::Result<Self> {
         let mut sight = Self::spawn(recognizer, live)?;
@@ -104,7 +103,8 @@ impl Sight {
                 last = Some(frame.index);
                 if watching.load(Ordering::Relaxed) {
                     queue.dropped.fetch_add(skipped, Ordering::Relaxed);
-                    queue.frame(frame, attitude());
+                    let pose = pose(&frame);
+                    queue.frame(frame, pose);
                 }
             }
         }));
@@ -117,9 +117,9 @@ impl Sight {
     }
 
     /// Hands a frame over; a frame the worker has no room for is dropped.
-    pub fn push(&self, frame: Arc<DecodedFrame>, attitude: Option<Attitude>) {
+    pub fn push(&self, frame: Arc<DecodedFrame>, pose: CameraPose) {
         if let Some(queue) = &self.queue {
-            queue.frame(frame, attitude);
+            queue.frame(frame, pose);
         }
     }
 
@@ -199,12 +199,12 @@ fn work(
     let mut slots = FrameSlots::new(recognizer.frame_rate());
     while let Ok(job) = queue.recv() {
         match job {
-            Job::Frame(frame, attitude) => {
+            Job::Frame(frame, pose) => {
                 let Some(missed) = slots.place(frame.frame.timestamp_ms) else {
                     continue;
                 };
                 recognizer.lost(missed);
-                recognizer.push_with_attitude(&frame.frame.image, attitude);
+                recognizer.push_seen_from(&frame.frame.image, pose);
                 // Drawn only once the last picture was taken, so a slow or
                 // stalled page never makes the recogniser draw more.
                 if live.overlay_wanted() {
@@ -264,7 +264,7 @@ mod tests {
         let mut sight = Sight::feeding(
             Recognizer::new(Method::Robust),
             rx,
-            || None,
+            |_: &DecodedFrame| CameraPose::default(),
             Live::default(),
         )
         .unwrap();
@@ -296,8 +296,11 @@ mod tests {
                 continue;
             }
             let at = 40_000 + i as u32 * 100 / 3;
-            jobs.send(Job::Frame(stamped(i as u64, at, image), None))
-                .unwrap();
+            jobs.send(Job::Frame(
+                stamped(i as u64, at, image),
+                CameraPose::default(),
+            ))
+            .unwrap();
         }
         drop(jobs);
         let o = work(
@@ -328,8 +331,8 @@ mod tests {
             taken: 0,
         };
         let frame = decoded(1, image::RgbImage::new(8, 8));
-        sight.push(Arc::clone(&frame), None);
-        sight.push(frame, None);
+        sight.push(Arc::clone(&frame), CameraPose::default());
+        sight.push(frame, CameraPose::default());
         assert_eq!(sight.dropped(), 1);
         sight.ask();
         assert!(sight.verdict_owed);
