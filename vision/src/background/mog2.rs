@@ -713,6 +713,48 @@ mod tests {
         assert!(!mask.get(40, 30), "absorbed once learning resumes");
     }
 
+    /// Pixel `i`'s modes in use: (weight, mean, variance), heaviest first.
+    fn modes_of(m: &Mog2, i: usize) -> Vec<(f32, f32, f32)> {
+        let n = m.width * m.height;
+        (0..usize::from(m.used[i]))
+            .map(|k| (m.weight[k * n + i], m.mean[k * n + i], m.var[k * n + i]))
+            .collect()
+    }
+
+    proptest::proptest! {
+        /// Whatever a pixel sees, its modes stay a mixture: every weight
+        /// positive, summing to one, every variance in bounds; a pixel only
+        /// compared keeps its modes as they were; the other pixels' are not
+        /// touched. (Not always heaviest first: a new mode joins at the end,
+        /// where the modes before it may have decayed below its weight.)
+        #[test]
+        fn a_pixels_modes_stay_a_mixture(
+            values in proptest::collection::vec((0u8..=255, 0u8..4), 1..300),
+        ) {
+            let c = Mog2Config::default();
+            let mut m = Mog2::new(3, 2, c);
+            for (t, &(x, role)) in values.iter().enumerate() {
+                let alpha = 1.0 / (2 * (t as u32 + 1)).min(c.history) as f32;
+                let learn = role != 0;
+                let before = modes_of(&m, 4);
+                m.update_pixel(4, f32::from(x), alpha, learn);
+                let after = modes_of(&m, 4);
+                if !learn {
+                    proptest::prop_assert_eq!(after, before);
+                    continue;
+                }
+                proptest::prop_assert!((1..=c.modes).contains(&after.len()));
+                let sum: f32 = after.iter().map(|m| m.0).sum();
+                proptest::prop_assert!((sum - 1.0).abs() < 1e-4, "{sum}");
+                for &(weight, _, var) in &after {
+                    proptest::prop_assert!(weight > 0.0);
+                    proptest::prop_assert!((c.var_min..=c.var_max).contains(&var));
+                }
+            }
+            proptest::prop_assert!(m.used.iter().enumerate().all(|(i, &u)| i == 4 || u == 0));
+        }
+    }
+
     #[test]
     fn grey_conversion() {
         let rgb = image::RgbImage::from_pixel(2, 1, image::Rgb([255, 255, 255]));
