@@ -122,16 +122,6 @@ pub struct CameraPose {
     pub parallax: Option<[f64; 2]>,
 }
 
-impl CameraPose {
-    /// Only the attitude known.
-    pub fn at(attitude: Option<Attitude>) -> Self {
-        Self {
-            attitude,
-            parallax: None,
-        }
-    }
-}
-
 impl Stabilised {
     /// An empty frame, to fill with [`FrontEnd::process_into`].
     pub fn blank(width: u32, height: u32) -> Self {
