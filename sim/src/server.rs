@@ -525,6 +525,23 @@ impl Simulator {
     }
 }
 
+/// The longest physics step, seconds: the bodies' integration stays stable.
+const MAX_STEP: f64 = 0.05;
+
+/// The longest stall caught up, seconds: a machine suspended for longer did
+/// not fly its drones meanwhile.
+const MAX_CATCH_UP: f64 = 1.0;
+
+/// How the `elapsed` seconds since the last step are flown: as many equal
+/// steps of at most [`MAX_STEP`] as they need. A stall (a loaded machine
+/// missing ticks) is caught up, as a real drone's flight would not have paused
+/// for it, up to [`MAX_CATCH_UP`].
+fn catch_up(elapsed: f64) -> (usize, f64) {
+    let elapsed = elapsed.clamp(0.0, MAX_CATCH_UP);
+    let steps = ((elapsed / MAX_STEP).ceil() as usize).max(1);
+    (steps, elapsed / steps as f64)
+}
+
 /// Steps the world at 200 Hz in real time and sends navdata as it falls due.
 async fn physics(
     world: Arc<Mutex<World>>,
@@ -540,21 +557,24 @@ async fn physics(
         let now = clock_now();
         {
             let mut w = lock(&world);
-            // Since the last step; a stall (a loaded machine) is absorbed in a
-            // few bounded steps.
-            let dt = now.duration_since(w.now).as_secs_f64().min(0.05);
+            let (steps, dt) = catch_up(now.duration_since(w.now).as_secs_f64());
             let t = w.time(now);
             w.now = now;
             let w = &mut *w;
-            w.wind = w.weather.step(dt, &mut w.weather_rng);
-            let wind = w.wind;
+            let mut winds = Vec::with_capacity(steps);
+            for _ in 0..steps {
+                winds.push(w.weather.step(dt, &mut w.weather_rng));
+            }
+            w.wind = winds.last().copied().unwrap_or(w.wind);
             for (i, d) in w.drones.iter_mut().enumerate() {
                 while let Some(datagram) = d.at_link.pop_due(now) {
                     if !d.cut(now) {
                         d.firmware.handle_at(now, &datagram, &d.body);
                     }
                 }
-                d.firmware.update_in(now, dt, &mut d.body, wind);
+                for &wind in &winds {
+                    d.firmware.update_in(now, dt, &mut d.body, wind);
+                }
                 while let Some(mut packet) = d.firmware.poll_navdata(now, &d.body) {
                     if d.rng.chance(d.faults.corrupt_checksum) {
                         let last = packet.len() - 1;
@@ -769,5 +789,25 @@ fn video_thread(world: &Mutex<World>, i: usize, frames: &mpsc::Sender<Vec<u8>>, 
             }
             Err(e) => tracing::warn!("drone {i}: encoding failed: {e}"),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_stall_is_flown_in_bounded_steps_not_dropped() {
+        // A normal tick: one step of its length.
+        assert_eq!(catch_up(0.005), (1, 0.005));
+        // A 230 ms stall: five steps that add up to it.
+        let (steps, dt) = catch_up(0.23);
+        assert_eq!(steps, 5);
+        assert!(dt <= MAX_STEP && (steps as f64 * dt - 0.23).abs() < 1e-12);
+        // A suspended machine: a second caught up, no more.
+        let (steps, dt) = catch_up(30.0);
+        assert!((steps as f64 * dt - MAX_CATCH_UP).abs() < 1e-12 && dt <= MAX_STEP);
+        // A clock that went back steps nothing.
+        assert_eq!(catch_up(-1.0), (1, 0.0));
     }
 }
