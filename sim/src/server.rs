@@ -572,8 +572,12 @@ async fn physics(
                         d.firmware.handle_at(now, &datagram, &d.body);
                     }
                 }
-                for &wind in &winds {
-                    d.firmware.update_in(now, dt, &mut d.body, wind);
+                // Each step at its own instant: the firmware's timers and its
+                // drift see the stall's time pass too.
+                for (k, &wind) in winds.iter().enumerate() {
+                    let ahead = Duration::from_secs_f64(dt * (steps - 1 - k) as f64);
+                    let at = now.checked_sub(ahead).unwrap_or(now);
+                    d.firmware.update_in(at, dt, &mut d.body, wind);
                 }
                 while let Some(mut packet) = d.firmware.poll_navdata(now, &d.body) {
                     if d.rng.chance(d.faults.corrupt_checksum) {
