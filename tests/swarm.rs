@@ -130,6 +130,11 @@ rounds = [{{ pattern = "triangle", message = "victim found" }}]
         "the passer-by flew where the follower sees it: {passer_moved:?}"
     );
     let round = &summary.rounds[0];
-    assert_eq!(round.recognized, Some(Pattern::Triangle), "{round:#?}");
+    assert_eq!(
+        round.recognized,
+        Some(Pattern::Triangle),
+        "{round:#?}\n{}",
+        common::event_trail(&round.dir)
+    );
     assert_eq!(round.message.as_deref(), Some("victim found"));
 }

@@ -51,6 +51,52 @@ pub fn scratch(tag: &str, name: &str) -> PathBuf {
     dir.join(name)
 }
 
+/// What happened in a mission, look by look: its `events.jsonl` (in the folder
+/// above `round_dir`), each change of a follower's reading and each phase, one
+/// line. For a failed assertion's message: a CI machine's scratch folder, and
+/// the recording in it, are gone by the time anyone reads the log.
+pub fn event_trail(round_dir: &Path) -> String {
+    let Some(events) = round_dir.parent().map(|d| d.join("events.jsonl")) else {
+        return String::new();
+    };
+    let Ok(text) = std::fs::read_to_string(&events) else {
+        return format!("(no {})", events.display());
+    };
+    // A string as it is, anything else as JSON, nothing for null.
+    let text_of = |v: &serde_json::Value| match v {
+        serde_json::Value::String(s) => s.clone(),
+        serde_json::Value::Null => String::new(),
+        other => other.to_string(),
+    };
+    let mut lines = Vec::new();
+    let mut last_reading = None;
+    for event in text
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+    {
+        let t = event["t"].as_f64().unwrap_or(f64::NAN);
+        let said = match event["event"].as_str() {
+            Some("phase") => format!("{} {}", text_of(&event["drone"]), text_of(&event["phase"])),
+            Some("verdict") => {
+                let (pattern, reason) = (text_of(&event["pattern"]), text_of(&event["reason"]));
+                let reading = match reason.is_empty() {
+                    true => pattern,
+                    false => format!("{pattern} ({reason})"),
+                };
+                // A reading repeated look after look is one line.
+                if last_reading.as_ref() == Some(&reading) {
+                    continue;
+                }
+                last_reading = Some(reading.clone());
+                format!("follower {} read {reading}", event["follower"])
+            }
+            _ => continue,
+        };
+        lines.push(format!("{t:7.2} s  {said}"));
+    }
+    lines.join("\n")
+}
+
 /// Removes `mrocs-{tag}-{pid}` folders under `root` whose process no longer runs.
 fn prune_dead_runs(root: &Path, tag: &str) {
     let prefix = format!("mrocs-{tag}-");
