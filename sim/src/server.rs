@@ -552,6 +552,8 @@ async fn physics(
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut next_truth = 0.0;
     let mut outgoing = Vec::new();
+    // The steps of a tick: each one's instant and wind.
+    let mut steps_due = Vec::new();
     loop {
         tick.tick().await;
         let now = clock_now();
@@ -561,22 +563,21 @@ async fn physics(
             let t = w.time(now);
             w.now = now;
             let w = &mut *w;
-            let mut winds = Vec::with_capacity(steps);
-            for _ in 0..steps {
-                winds.push(w.weather.step(dt, &mut w.weather_rng));
+            // Each step at its own instant: the firmware's timers and its
+            // drift see the stall's time pass too.
+            steps_due.clear();
+            for k in (0..steps).rev() {
+                let ahead = Duration::from_secs_f64(dt * k as f64);
+                w.wind = w.weather.step(dt, &mut w.weather_rng);
+                steps_due.push((now.checked_sub(ahead).unwrap_or(now), w.wind));
             }
-            w.wind = winds.last().copied().unwrap_or(w.wind);
             for (i, d) in w.drones.iter_mut().enumerate() {
                 while let Some(datagram) = d.at_link.pop_due(now) {
                     if !d.cut(now) {
                         d.firmware.handle_at(now, &datagram, &d.body);
                     }
                 }
-                // Each step at its own instant: the firmware's timers and its
-                // drift see the stall's time pass too.
-                for (k, &wind) in winds.iter().enumerate() {
-                    let ahead = Duration::from_secs_f64(dt * (steps - 1 - k) as f64);
-                    let at = now.checked_sub(ahead).unwrap_or(now);
+                for &(at, wind) in &steps_due {
                     d.firmware.update_in(at, dt, &mut d.body, wind);
                 }
                 while let Some(mut packet) = d.firmware.poll_navdata(now, &d.body) {

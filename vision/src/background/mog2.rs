@@ -713,7 +713,7 @@ mod tests {
         assert!(!mask.get(40, 30), "absorbed once learning resumes");
     }
 
-    /// Pixel `i`'s modes in use: (weight, mean, variance), heaviest first.
+    /// Pixel `i`'s modes in use: (weight, mean, variance), in the order kept.
     fn modes_of(m: &Mog2, i: usize) -> Vec<(f32, f32, f32)> {
         let n = m.width * m.height;
         (0..usize::from(m.used[i]))
