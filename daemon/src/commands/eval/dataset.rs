@@ -10,13 +10,10 @@ use ardrone::video::writer::Codec;
 use mission::waggle::Message;
 use serde::{Deserialize, Serialize};
 use sim::dance::{Clutter, Dance, DanceSpec, Rendered};
+use sim::rng::Rng;
 use vision::Pattern;
 
 use crate::cli::{Condition, Split};
-
-/// Seeds of the test split live this far from the development seeds, so no
-/// `--seed` a developer tunes with can reach them.
-const TEST_SEEDS: u64 = 1 << 40;
 
 /// The largest manifest read (a list of file names and labels).
 const MANIFEST_LIMIT: u64 = 16 << 20;
@@ -178,20 +175,27 @@ fn dance_for(actual: Pattern, i: usize) -> Dance {
     }
 }
 
-/// The seed of sequence `i` of `actual` in `condition`: development seeds start at
-/// `seed`, test seeds at `seed` + 2⁴⁰.
+/// The seed of sequence `i` of `actual` in `condition`. Base seed, condition,
+/// class and index are each mixed in through SplitMix64, so no two base seeds
+/// share a scene: the sum used until 2026-12-25 made seed S's rectangle `i` the
+/// same draw of distance, view, sway and pillars as seed S+1's circle `i` and
+/// seed S+2's triangle `i`. The top bit is the split's, so no `--seed` a
+/// developer tunes with reaches a test sequence.
 pub fn seed_of(split: Split, seed: u64, condition: Condition, actual: Pattern, i: usize) -> u64 {
-    let base = match split {
-        Split::Dev => 0,
-        Split::Test => TEST_SEEDS,
-    };
-    let condition_bits = match condition {
+    let condition_code = match condition {
         Condition::SimulationLike => 0,
         Condition::RealLike => 1,
         Condition::Field => 2,
     };
-    base.wrapping_add(seed)
-        .wrapping_add(((i as u64) << 8) | actual as u64 | (condition_bits << 4))
+    let mix = |h: u64, x: u64| Rng::new(h ^ x.wrapping_mul(0xD1B5_4A32_D192_ED03)).next_u64();
+    let scene = [condition_code, actual as u64, i as u64]
+        .into_iter()
+        .fold(mix(0, seed), mix);
+    let split_bit = match split {
+        Split::Dev => 0,
+        Split::Test => 1 << 63,
+    };
+    (scene >> 1) | split_bit
 }
 
 /// The rendered jobs of one condition and split: `per_class` of each shape and
@@ -323,27 +327,44 @@ fn kind_of_clutter(c: Clutter) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::collections::HashSet;
 
-    #[test]
-    fn dev_and_test_seeds_never_meet() {
-        // Every sequence seed of `split` with base seeds `bases`.
-        let seeds = |split, bases: std::ops::Range<u64>| {
-            let mut all = std::collections::HashSet::new();
-            for seed in bases {
-                for condition in [
-                    Condition::SimulationLike,
-                    Condition::RealLike,
-                    Condition::Field,
-                ] {
-                    for actual in Pattern::ALL {
-                        all.extend((0..40).map(|i| seed_of(split, seed, condition, actual, i)));
+    /// Every sequence seed of `split` with base seeds `bases`, with how many
+    /// sequences drew it.
+    fn sequence_seeds(split: Split, bases: std::ops::Range<u64>) -> (HashSet<u64>, usize) {
+        let mut all = HashSet::new();
+        let mut count = 0;
+        for seed in bases {
+            for condition in [
+                Condition::SimulationLike,
+                Condition::RealLike,
+                Condition::Field,
+            ] {
+                for actual in Pattern::ALL {
+                    for i in 0..40 {
+                        all.insert(seed_of(split, seed, condition, actual, i));
+                        count += 1;
                     }
                 }
             }
-            all
-        };
-        let dev = seeds(Split::Dev, 0..2000);
-        assert!(seeds(Split::Test, 1..2).is_disjoint(&dev));
+        }
+        (all, count)
+    }
+
+    #[test]
+    fn dev_and_test_seeds_never_meet() {
+        let (dev, _) = sequence_seeds(Split::Dev, 0..2000);
+        let (test, _) = sequence_seeds(Split::Test, 0..50);
+        assert!(test.is_disjoint(&dev));
+    }
+
+    #[test]
+    fn no_two_sequences_share_a_scene() {
+        // Neighbouring base seeds, classes and indices: each sequence its own draw.
+        for split in [Split::Dev, Split::Test] {
+            let (distinct, count) = sequence_seeds(split, 0..300);
+            assert_eq!(distinct.len(), count);
+        }
     }
 
     #[test]
