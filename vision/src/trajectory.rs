@@ -81,6 +81,12 @@ pub struct Features {
     /// between them (1 where no two such sides meet beyond it: a
     /// parallelogram's never do, a trapezoid's far away).
     pub corner_cut: f64,
+    /// [`Features::corner_cut`] over only the sides mostly unseen (seen beside
+    /// for at most [`ClassifierConfig::max_hidden_side_seen`] of their length;
+    /// 1 where none cuts). A pillar hiding a triangle's corner leaves a chord
+    /// the path was never seen on; a trapezoid's short side, a rectangle seen
+    /// askew, was seen.
+    pub hidden_corner_cut: f64,
     /// 90th percentile of the conic fit's normalised distance.
     pub ellipse_residual: f64,
     /// The axis-aligned Extent of the hull (the paper's feature, for reference).
@@ -147,6 +153,13 @@ pub struct ClassifierConfig {
     pub blunted_triangle: f64,
     /// ...if its [`Features::corner_cut`] is at most this.
     pub max_corner_cut: f64,
+    /// A straight-sided quadrilateral at least this triangular is a triangle
+    /// with a corner hidden...
+    pub hidden_corner_triangle: f64,
+    /// ...if a side seen for at most this share of its length...
+    pub max_hidden_side_seen: f64,
+    /// ...cuts at most this much off (its [`Features::hidden_corner_cut`]).
+    pub max_hidden_corner_cut: f64,
     /// A stretch cut out of a longer track must span this many body lengths,
     /// the body measured over the whole track (see [`classify_loop`]).
     pub min_stretch_body_lengths: f64,
@@ -194,6 +207,18 @@ impl Default for ClassifierConfig {
             // did (stretched by the flight onto its first corner) left out
             // 0.38 in a replay.
             max_corner_cut: 0.3,
+            // Not fitted to any seed (no development sequence has a triangle
+            // with a hidden corner read otherwise; synthetic ones are in
+            // `a_triangle_seen_askew_with_a_corner_hidden_is_a_triangle`). 0.6
+            // is where a shape starts to count as triangular at all: the 78
+            // rectangles read as such on field development seeds 1 and 2 (16
+            // and 32 a class, views to 55°) reach 0.60 at most. Half a side
+            // unseen is mostly hidden: those rectangles' most cut sides were
+            // seen for 0.69 of their length and more. A chord may cut half of
+            // the triangle away before `max_occluded` rejects the path.
+            hidden_corner_triangle: 0.6,
+            max_hidden_side_seen: 0.5,
+            max_hidden_corner_cut: 0.5,
             // A settling forager, half absorbed by the background model, shows
             // blobs a sixth of its size: its own stretch's median would let a
             // wobble pass as many body lengths.
@@ -607,7 +632,17 @@ fn classify_sized(track: &[TrackPoint], config: &ClassifierConfig, body: f64) ->
     f.quadrilaterality = quad_area / hull_area;
     f.triangle_residual = edge_residual(&smooth, &tri, tri_area);
     f.quad_residual = edge_residual(&smooth, &quad, quad_area);
-    f.corner_cut = corner_cut(&quad);
+    let cuts = corner_cuts(&quad);
+    f.corner_cut = cuts.iter().map(|c| c.0).fold(1.0, f64::min);
+    // Within a quarter body length of the side, or 4 % of the path's size (the
+    // side joins smoothed hull points, a few pixels inside sharp corners), so
+    // that the sides meeting it at its ends do not count along it.
+    let near = (0.25 * f.body).max(0.04 * f.size).max(3.0);
+    f.hidden_corner_cut = cuts
+        .iter()
+        .filter(|(_, side)| seen_along(&visible, *side, near) <= config.max_hidden_side_seen)
+        .map(|c| c.0)
+        .fold(1.0, f64::min);
     // Fit the conic to what was seen, not to chords drawn across occlusions.
     f.ellipse_residual = ellipse_residual(&smoothed(&resample(&visible, RESAMPLED), 2.0));
     let scaled = |v: f64, lo: f64, hi: f64| ((v - lo) / (hi - lo)).clamp(0.0, 1.0);
@@ -627,7 +662,14 @@ fn classify_sized(track: &[TrackPoint], config: &ClassifierConfig, body: f64) ->
         // triangularity under about 0.6 (a trapezoid's is its long side's share
         // of the two parallel ones); a triangle with a corner cut off (by a
         // pillar, or rounding) is a quadrilateral with a far higher one.
-        if f.triangularity >= config.blunted_triangle && f.corner_cut <= config.max_corner_cut {
+        // A triangle whose corner went unseen (behind a pillar) is closed across
+        // the gap by a chord: a quadrilateral too, cut deeper, along a side
+        // mostly not seen.
+        let flown_blunt =
+            f.triangularity >= config.blunted_triangle && f.corner_cut <= config.max_corner_cut;
+        let hidden_corner = f.triangularity >= config.hidden_corner_triangle
+            && f.hidden_corner_cut <= config.max_hidden_corner_cut;
+        if flown_blunt || hidden_corner {
             (Pattern::Triangle, scaled(f.triangularity, 0.6, 1.0))
         } else {
             (
@@ -889,9 +931,16 @@ fn max_inscribed_quad(hull: &[[f64; 2]]) -> (f64, Vec<[f64; 2]>) {
 }
 
 /// See [`Features::corner_cut`]; `quad` in order around it.
+#[cfg(test)]
 fn corner_cut(quad: &[[f64; 2]]) -> f64 {
+    corner_cuts(quad).iter().map(|c| c.0).fold(1.0, f64::min)
+}
+
+/// For each side of `quad` whose two neighbours, carried on past it, meet:
+/// the share of that triangle the quadrilateral leaves out, and the side.
+fn corner_cuts(quad: &[[f64; 2]]) -> Vec<(f64, [[f64; 2]; 2])> {
     if quad.len() != 4 {
-        return 1.0;
+        return Vec::new();
     }
     let area = polygon_area(quad).abs();
     let cross = |u: [f64; 2], v: [f64; 2]| u[0] * v[1] - u[1] * v[0];
@@ -913,9 +962,32 @@ fn corner_cut(quad: &[[f64; 2]]) -> f64 {
             }
             let apex = [b[0] + s * u[0], b[1] + s * u[1]];
             let left_out = triangle_area(b, apex, c);
-            Some(left_out / (area + left_out))
+            Some((left_out / (area + left_out), [b, c]))
         })
-        .fold(1.0, f64::min)
+        .collect()
+}
+
+/// The share of `side`'s length, in 16 equal stretches, that has a point of
+/// `path` within `near` of it.
+fn seen_along(path: &[[f64; 2]], [b, c]: [[f64; 2]; 2], near: f64) -> f64 {
+    const STRETCHES: usize = 16;
+    let (dx, dy) = (c[0] - b[0], c[1] - b[1]);
+    let length2 = dx * dx + dy * dy;
+    if length2 <= 0.0 {
+        return 1.0;
+    }
+    let mut seen = [false; STRETCHES];
+    for p in path {
+        let t = ((p[0] - b[0]) * dx + (p[1] - b[1]) * dy) / length2;
+        if !(0.0..=1.0).contains(&t) {
+            continue;
+        }
+        let off = ((p[0] - b[0]) * dy - (p[1] - b[1]) * dx).abs() / length2.sqrt();
+        if off <= near {
+            seen[((t * STRETCHES as f64) as usize).min(STRETCHES - 1)] = true;
+        }
+    }
+    seen.iter().filter(|&&s| s).count() as f64 / STRETCHES as f64
 }
 
 /// How far the path strays from a polygon's edges: the 90th percentile of each

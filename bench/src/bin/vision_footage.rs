@@ -10,17 +10,33 @@
 //! - `paper`: the paper's Algorithm 1 on RGB frames (MATLAB-compatible GMM, 7×7
 //!   majority, OR fusion, fill, Extent).
 //!
-//!   cargo run --release -p mrocs-bench --bin vision_footage -- FILE.mp4...
+//!   cargo run --release -p mrocs-bench --bin vision_footage -- [--only robust|paper] FILE.mp4...
 
 use mrocs_bench::{Footage, best_of_3, decode_video};
 use vision::{CameraPose, Method, Recognizer};
 
 fn main() {
-    let paths: Vec<String> = std::env::args().skip(1).collect();
-    assert!(!paths.is_empty(), "usage: vision_footage FILE...");
+    let mut paths: Vec<String> = std::env::args().skip(1).collect();
+    // `--only NAME`: one pipeline, for profiling it alone.
+    let only = match paths.iter().position(|a| a == "--only") {
+        Some(at) if at + 1 < paths.len() => {
+            let name = paths.remove(at + 1);
+            paths.remove(at);
+            Some(name)
+        }
+        _ => None,
+    };
+    assert!(
+        !paths.is_empty(),
+        "usage: vision_footage [--only robust|paper] FILE..."
+    );
     let footage: Vec<Footage> = paths.iter().map(|p| decode_video(p, true)).collect();
     let frames: usize = footage.iter().map(|f| f.luma.len()).sum();
-    for method in [Method::Robust, Method::Paper] {
+    let methods = [Method::Robust, Method::Paper];
+    for method in methods
+        .into_iter()
+        .filter(|m| only.as_deref().is_none_or(|o| o == m.name()))
+    {
         let seconds = best_of_3(|| {
             for f in &footage {
                 let mut r = Recognizer::new(method);

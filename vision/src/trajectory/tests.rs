@@ -567,6 +567,89 @@ fn corner_cut_measures_what_a_quadrilateral_leaves_of_a_triangle() {
 }
 
 #[test]
+fn a_corner_hidden_leaves_its_chord_unseen_and_a_flown_one_does_not() {
+    let t = outline(Shape::Triangle, 0.4);
+    let reach = 0.3 * dist(t[2], t[1]);
+    // The triangle flown whole, the tracker coasting near its third corner
+    // (a pillar there): the path seen jumps across a chord.
+    let hidden: Vec<TrackPoint> = along(&t, 300)
+        .into_iter()
+        .map(|p| {
+            if dist(p, t[2]) < reach {
+                TrackPoint::unseen(p[0], p[1])
+            } else {
+                TrackPoint::seen(p[0], p[1])
+            }
+        })
+        .collect();
+    let c = classify(&hidden, &ClassifierConfig::default());
+    assert!(c.features.corner_cut < 0.3, "{:#?}", c.features);
+    assert_eq!(
+        c.features.hidden_corner_cut, c.features.corner_cut,
+        "{:#?}",
+        c.features
+    );
+    // The same outline flown along the chord, every point seen.
+    let toward = |from: [f64; 2], to: [f64; 2]| {
+        let k = reach / dist(from, to);
+        [
+            from[0] + k * (to[0] - from[0]),
+            from[1] + k * (to[1] - from[1]),
+        ]
+    };
+    let blunted = [t[0], t[1], toward(t[2], t[1]), toward(t[2], t[0])];
+    let c = classify(&track(&along(&blunted, 300)), &ClassifierConfig::default());
+    assert!(c.features.corner_cut < 0.3, "{:#?}", c.features);
+    assert_eq!(c.features.hidden_corner_cut, 1.0, "{:#?}", c.features);
+    // Parallel sides cut nothing, seen or not.
+    let square = Shape::Rectangle.outline(CENTRE, 110.0, 0.0);
+    let c = classify(&track(&along(&square, 300)), &ClassifierConfig::default());
+    assert_eq!(c.features.hidden_corner_cut, 1.0, "{:#?}", c.features);
+}
+
+#[test]
+fn a_triangle_seen_askew_with_a_corner_hidden_is_a_triangle() {
+    // 53° off axis (squashed to 0.6), 0.6 of the shorter side hidden about a
+    // corner: cut too deep for a corner flown blunt, along a chord never seen.
+    let without_the_rule = ClassifierConfig {
+        max_hidden_side_seen: -1.0,
+        ..ClassifierConfig::default()
+    };
+    for (rotation, corner) in [(0.3, 2), (1.2, 1), (2.5, 1), (4.0, 1)] {
+        let t: Vec<[f64; 2]> = outline(Shape::Triangle, rotation)
+            .into_iter()
+            .map(|p| [p[0], CENTRE[1] + (p[1] - CENTRE[1]) * 0.6])
+            .collect();
+        let apex = t[corner];
+        let reach = 0.6 * dist(apex, t[(corner + 1) % 3]).min(dist(apex, t[(corner + 2) % 3]));
+        let hidden: Vec<TrackPoint> = along(&t, 300)
+            .into_iter()
+            .map(|p| {
+                if dist(p, apex) < reach {
+                    TrackPoint::unseen(p[0], p[1])
+                } else {
+                    TrackPoint::seen(p[0], p[1])
+                }
+            })
+            .collect();
+        let c = classify(&hidden, &ClassifierConfig::default());
+        assert_eq!(
+            c.pattern,
+            Pattern::Triangle,
+            "{rotation}: {:#?}",
+            c.features
+        );
+        let f = c.features;
+        assert!(f.hidden_corner_cut > 0.3, "{rotation}: {f:#?}");
+        assert_eq!(
+            classify(&hidden, &without_the_rule).pattern,
+            Pattern::Rectangle,
+            "{rotation}: the flown-blunt rule alone reads a quadrilateral"
+        );
+    }
+}
+
+#[test]
 fn a_quadrilateral_no_triangle_with_a_corner_cut_off_is_a_rectangle() {
     // Any convex quadrilateral is some view of a rectangle (a near, steep
     // camera's, or one whose first corner the arrival stretched out, live):
