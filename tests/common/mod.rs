@@ -79,9 +79,10 @@ pub fn event_trail(round_dir: &Path) -> String {
             Some("phase") => format!("{} {}", text_of(&event["drone"]), text_of(&event["phase"])),
             Some("verdict") => {
                 let (pattern, reason) = (text_of(&event["pattern"]), text_of(&event["reason"]));
-                let reading = match reason.is_empty() {
-                    true => pattern,
-                    false => format!("{pattern} ({reason})"),
+                let reading = if reason.is_empty() {
+                    pattern
+                } else {
+                    format!("{pattern} ({reason})")
                 };
                 // A reading repeated look after look is one line.
                 if last_reading.as_ref() == Some(&reading) {

@@ -976,13 +976,14 @@ fn seen_along(path: &[[f64; 2]], [b, c]: [[f64; 2]; 2], near: f64) -> f64 {
     if length2 <= 0.0 {
         return 1.0;
     }
+    let length = length2.sqrt();
     let mut seen = [false; STRETCHES];
     for p in path {
         let t = ((p[0] - b[0]) * dx + (p[1] - b[1]) * dy) / length2;
         if !(0.0..=1.0).contains(&t) {
             continue;
         }
-        let off = ((p[0] - b[0]) * dy - (p[1] - b[1]) * dx).abs() / length2.sqrt();
+        let off = ((p[0] - b[0]) * dy - (p[1] - b[1]) * dx).abs() / length;
         if off <= near {
             seen[((t * STRETCHES as f64) as usize).min(STRETCHES - 1)] = true;
         }

@@ -566,22 +566,28 @@ fn corner_cut_measures_what_a_quadrilateral_leaves_of_a_triangle() {
     assert!((corner_cut(&trapezoid) - 0.25).abs() < 1e-9);
 }
 
+/// `points` as tracked, coasted (unseen) within `reach` of `corner`: a pillar
+/// in front of that corner.
+fn hidden_about(points: &[[f64; 2]], corner: [f64; 2], reach: f64) -> Vec<TrackPoint> {
+    points
+        .iter()
+        .map(|&p| {
+            if dist(p, corner) < reach {
+                TrackPoint::unseen(p[0], p[1])
+            } else {
+                TrackPoint::seen(p[0], p[1])
+            }
+        })
+        .collect()
+}
+
 #[test]
 fn a_corner_hidden_leaves_its_chord_unseen_and_a_flown_one_does_not() {
     let t = outline(Shape::Triangle, 0.4);
     let reach = 0.3 * dist(t[2], t[1]);
     // The triangle flown whole, the tracker coasting near its third corner
     // (a pillar there): the path seen jumps across a chord.
-    let hidden: Vec<TrackPoint> = along(&t, 300)
-        .into_iter()
-        .map(|p| {
-            if dist(p, t[2]) < reach {
-                TrackPoint::unseen(p[0], p[1])
-            } else {
-                TrackPoint::seen(p[0], p[1])
-            }
-        })
-        .collect();
+    let hidden = hidden_about(&along(&t, 300), t[2], reach);
     let c = classify(&hidden, &ClassifierConfig::default());
     assert!(c.features.corner_cut < 0.3, "{:#?}", c.features);
     assert_eq!(
@@ -622,16 +628,7 @@ fn a_triangle_seen_askew_with_a_corner_hidden_is_a_triangle() {
             .collect();
         let apex = t[corner];
         let reach = 0.6 * dist(apex, t[(corner + 1) % 3]).min(dist(apex, t[(corner + 2) % 3]));
-        let hidden: Vec<TrackPoint> = along(&t, 300)
-            .into_iter()
-            .map(|p| {
-                if dist(p, apex) < reach {
-                    TrackPoint::unseen(p[0], p[1])
-                } else {
-                    TrackPoint::seen(p[0], p[1])
-                }
-            })
-            .collect();
+        let hidden = hidden_about(&along(&t, 300), apex, reach);
         let c = classify(&hidden, &ClassifierConfig::default());
         assert_eq!(
             c.pattern,
