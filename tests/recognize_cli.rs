@@ -83,17 +83,35 @@ fn a_waggle_dance_is_read_as_its_place() {
     assert!((stretched - 1.2).abs() < 0.05, "{}", v["waggle"]);
 }
 
-#[test]
-fn both_methods_recognise_a_rendered_flight() {
-    let video = pave_video(Dance::Circle, "circle.pave");
-    let debug = scratch("debug");
-    let v = json(&mrocs(&[
+/// `mrocs recognize VIDEO --json --debug-dir DEBUG` with `more` arguments: its
+/// verdict, and the size of a debug image by name.
+fn recognise_with_debug(
+    video: &Path,
+    debug: &Path,
+    more: &[&str],
+) -> (serde_json::Value, impl Fn(&str) -> (u32, u32)) {
+    let mut args = vec![
         "recognize",
         video.to_str().unwrap(),
         "--json",
         "--debug-dir",
         debug.to_str().unwrap(),
-    ]));
+    ];
+    args.extend_from_slice(more);
+    let v = json(&mrocs(&args));
+    let debug = debug.to_owned();
+    let size = move |png: &str| {
+        let img = image::open(debug.join(png)).unwrap();
+        (img.width(), img.height())
+    };
+    (v, size)
+}
+
+#[test]
+fn both_methods_recognise_a_rendered_flight() {
+    let video = pave_video(Dance::Circle, "circle.pave");
+    let debug = scratch("debug");
+    let (v, size) = recognise_with_debug(&video, &debug, &[]);
     assert_eq!(v["pattern"], "circle", "{v}");
     assert_eq!(v["method"], "robust");
     assert!(v["confidence"].as_f64().unwrap() >= 0.5);
@@ -102,8 +120,7 @@ fn both_methods_recognise_a_rendered_flight() {
     assert!(v["frames"].as_u64().unwrap() > 200);
     assert!(v["timing"]["fps"].as_f64().unwrap() > 0.0);
     for png in ["fused.png", "filled.png", "track.png"] {
-        let img = image::open(debug.join(png)).unwrap();
-        assert_eq!((img.width(), img.height()), (320, 180), "{png}");
+        assert_eq!(size(png), (320, 180), "{png}");
     }
     let v = json(&mrocs(&[
         "recognize",
@@ -127,6 +144,25 @@ fn both_methods_recognise_a_rendered_flight() {
 }
 
 #[test]
+fn a_reduced_detection_scale_reads_the_flight_in_the_frames_pixels() {
+    let video = pave_video(Dance::Triangle, "triangle.pave");
+    let half = ["--detect-scale", "2"];
+    let debug = scratch("debug-half");
+    let (v, size) = recognise_with_debug(&video, &debug, &half);
+    assert_eq!(v["pattern"], "triangle", "{v}");
+    assert_eq!(
+        size("fused.png"),
+        (160, 90),
+        "the mask at the detection scale"
+    );
+    assert_eq!(
+        size("track.png"),
+        (320, 180),
+        "the track in the frame's pixels"
+    );
+}
+
+#[test]
 fn human_output_and_none() {
     let video = pave_video(Dance::Hover, "hover.pave");
     let out = mrocs(&["recognize", video.to_str().unwrap()]);
@@ -143,6 +179,7 @@ fn bad_input_is_refused_in_one_line() {
         vec!["recognize", junk.to_str().unwrap()],
         vec!["recognize", "/nonexistent.mp4"],
         vec!["recognize", junk.to_str().unwrap(), "--method", "magic"],
+        vec!["recognize", junk.to_str().unwrap(), "--detect-scale", "3"],
     ] {
         one_line_error(&mrocs(&args));
     }

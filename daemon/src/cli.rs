@@ -86,6 +86,11 @@ pub enum Command {
         /// is judged as it was live with `0.5,0.5`). Robust method only.
         #[arg(long, value_name = "X,Y", value_parser = picture_point)]
         expect_at: Option<[f64; 2]>,
+        /// Detect on the frame reduced this many times each way: 1 (the
+        /// default) or 2 (about 2.4 times as fast, worse on dancers under ~30 px
+        /// wide; docs/vision.md). Robust method only.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
+        detect_scale: u8,
     },
     /// The paper's experiment reproduced on rendered flights: confusion matrices
     /// and sensitivity / precision for both methods, beside the paper's.
@@ -336,6 +341,10 @@ pub struct EvalArgs {
     /// Sequences evaluated at once (default: one per core).
     #[arg(long, value_parser = clap::value_parser!(u16).range(1..=16))]
     pub jobs: Option<u16>,
+    /// The robust method detects on the frame reduced this many times each way:
+    /// 1 (the default) or 2 (faster, worse on far dancers; docs/vision.md).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
+    pub detect_scale: u8,
 }
 
 /// A recogniser, as the command line names it.

@@ -11,14 +11,18 @@ const FOREGROUND: [u8; 3] = [235, 40, 40];
 const HIGHLIGHT: [u8; 3] = [255, 220, 0];
 const OTHER: [u8; 3] = [0, 200, 230];
 
-/// Draws into `out` (resized to the frame).
+/// Draws into `out` (resized to the frame). `frame` and `mask` may be the
+/// tracks' frames reduced `scale` times each way (the detection scale).
 pub fn draw(
     frame: &GrayImage,
     mask: Option<&Mask>,
     tracks: &[Track],
+    scale: usize,
     highlight: Option<u32>,
     out: &mut RgbImage,
 ) {
+    let s = scale.max(1) as f64;
+    let at = |x: f64, y: f64| [x, y].map(|v| (v - (s - 1.0) / 2.0) / s);
     if out.dimensions() != frame.dimensions() {
         *out = RgbImage::new(frame.width(), frame.height());
     }
@@ -50,10 +54,10 @@ pub fn draw(
             } else {
                 colour.map(|v| v / 2)
             };
-            line(out, [w[0].x, w[0].y], [w[1].x, w[1].y], c);
+            line(out, at(w[0].x, w[0].y), at(w[1].x, w[1].y), c);
         }
         if let (true, Some(p)) = (t.alive(), t.points.last()) {
-            ring(out, [p.x, p.y], 6.0, colour);
+            ring(out, at(p.x, p.y), 6.0, colour);
         }
     }
 }
@@ -113,10 +117,26 @@ mod tests {
             }]));
         }
         let id = tracker.tracks()[0].id;
-        let mut out = RgbImage::new(1, 1);
-        draw(&frame, Some(&mask), tracker.tracks(), Some(id), &mut out);
+        let drawn = |scale| {
+            let mut out = RgbImage::new(1, 1);
+            draw(
+                &frame,
+                Some(&mask),
+                tracker.tracks(),
+                scale,
+                Some(id),
+                &mut out,
+            );
+            out
+        };
+        let out = drawn(1);
         assert_eq!(out.get_pixel(5, 5).0, FOREGROUND);
         assert_eq!(out.get_pixel(25, 30).0, HIGHLIGHT);
         assert_eq!(out.get_pixel(50, 10).0, [75, 75, 75], "the picture, dimmed");
+        // The same tracks over a picture reduced twice each way: the path at
+        // x 20..31 of the frame is at 10..15 of the picture.
+        let out = drawn(2);
+        assert_eq!(out.get_pixel(12, 15).0, HIGHLIGHT);
+        assert_ne!(out.get_pixel(25, 30).0, HIGHLIGHT);
     }
 }

@@ -108,6 +108,8 @@ pub struct Recognizer {
     waggles: bool,
     /// The video's frames per second: a waggle's swing and period are timed.
     frame_rate: f64,
+    /// See `RobustConfig::detect_scale`.
+    detect_scale: usize,
     inner: Option<Inner>,
 }
 
@@ -118,6 +120,7 @@ impl Recognizer {
             expect_at: None,
             waggles: true,
             frame_rate: crate::waggle::WaggleConfig::default().frame_rate,
+            detect_scale: RobustConfig::default().detect_scale,
             inner: None,
         }
     }
@@ -132,6 +135,27 @@ impl Recognizer {
             self.frame_rate = fps;
         }
         self
+    }
+
+    /// The same, the robust method detecting on the frame reduced `scale` times
+    /// each way (1 or 2; see `RobustConfig::detect_scale`: faster, worse on far
+    /// dancers). Set before the first frame.
+    pub fn at_detect_scale(self, scale: usize) -> Self {
+        assert!((1..=2).contains(&scale), "detection scale {scale}: 1 or 2");
+        Self {
+            detect_scale: scale,
+            ..self
+        }
+    }
+
+    /// How many times each way the frames are reduced for detection: the fused
+    /// mask's pixels are this many frame pixels across (1 for the paper's
+    /// method).
+    pub fn detect_scale(&self) -> usize {
+        match self.method {
+            Method::Robust => self.detect_scale,
+            Method::Paper => 1,
+        }
     }
 
     /// The same, reading shapes only: for a follower whose mission has no waggle
@@ -155,6 +179,7 @@ impl Recognizer {
 
     fn inner(&mut self, w: usize, h: usize) -> &mut Inner {
         let (method, expect_at, waggles) = (self.method, self.expect_at, self.waggles);
+        let detect_scale = self.detect_scale;
         let frame_rate = self.frame_rate;
         self.inner.get_or_insert_with(|| match method {
             Method::Paper => Inner::Paper(Box::new(PaperPipeline::new(w, h))),
@@ -163,6 +188,7 @@ impl Recognizer {
                 h,
                 RobustConfig {
                     expect_at,
+                    detect_scale,
                     waggle: waggles.then(|| crate::waggle::WaggleConfig {
                         frame_rate,
                         ..crate::waggle::WaggleConfig::default()
@@ -217,12 +243,17 @@ impl Recognizer {
     /// its frames then come in through [`Recognizer::push_stabilised`]. `None`
     /// for the paper's method.
     pub fn front_end(&self) -> Option<FrontEnd> {
-        (self.method == Method::Robust).then(|| FrontEnd::new(RobustConfig::default().stabiliser))
+        (self.method == Method::Robust).then(|| {
+            FrontEnd::for_config(&RobustConfig {
+                detect_scale: self.detect_scale,
+                ..RobustConfig::default()
+            })
+        })
     }
 
     /// A frame from the front end [`Recognizer::front_end`] gave.
     pub fn push_stabilised(&mut self, frame: Stabilised) {
-        let (w, h) = frame.canvas.dimensions();
+        let (w, h) = frame.frame_size;
         if let Inner::Robust(r) = self.inner(w as usize, h as usize) {
             r.push_stabilised(frame);
         }
@@ -272,7 +303,15 @@ impl Recognizer {
             .filter(|t| t.alive())
             .max_by_key(|t| t.detections)
             .map(|t| t.id);
-        crate::overlay::draw(r.canvas(), Some(r.mask()), r.tracks(), highlight, out);
+        let scale = r.config().detect_scale;
+        crate::overlay::draw(
+            r.canvas(),
+            Some(r.mask()),
+            r.tracks(),
+            scale,
+            highlight,
+            out,
+        );
         true
     }
 
@@ -371,6 +410,34 @@ mod tests {
         }
         assert_eq!("robust".parse::<Method>(), Ok(Method::Robust));
         assert!("magic".parse::<Method>().is_err());
+    }
+
+    #[test]
+    fn a_detection_scale_reaches_the_pipeline_and_its_front_end() {
+        let video = synthetic_video(Shape::Triangle, 160, 120, 220, 9);
+        let mut direct = Recognizer::new(Method::Robust).at_detect_scale(2);
+        let half = Recognizer::new(Method::Robust).at_detect_scale(2);
+        let mut front = half.front_end().expect("the robust method has one");
+        let mut through_front = half;
+        for frame in &video {
+            direct.push(frame);
+            let mut gray = GrayImage::new(1, 1);
+            crate::background::mog2::to_gray(frame, &mut gray);
+            through_front.push_stabilised(front.process(&gray, CameraPose::default()));
+        }
+        for r in [&direct, &through_front] {
+            let Some(Inner::Robust(p)) = &r.inner else {
+                panic!("a robust pipeline")
+            };
+            assert_eq!(p.canvas().dimensions(), (80, 60));
+            assert_eq!(r.outcome().pattern, Pattern::Triangle);
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "detection scale 3")]
+    fn a_detection_scale_beyond_two_is_refused() {
+        let _ = Recognizer::new(Method::Robust).at_detect_scale(3);
     }
 
     #[test]

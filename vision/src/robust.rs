@@ -12,7 +12,8 @@ use crate::background::mog2::{Mog2, Mog2Config, Rect, Roles, to_gray};
 use crate::filter::MajorityFilter;
 use crate::mask::Mask;
 use crate::paths::{Decision, Detections, PathConfig, WaggleView, decide};
-use crate::stabilise::{Attitude, Stabiliser, StabiliserConfig, warp::warp_into};
+use crate::stabilise::warp::{halve_into, warp_into};
+use crate::stabilise::{Attitude, Stabiliser, StabiliserConfig};
 use crate::tracking::{MultiTracker, Track, TrackerConfig, blobs, mark_clipped};
 use crate::trajectory::{Classification, ClassifierConfig, TrackPoint};
 use crate::waggle::WaggleConfig;
@@ -24,8 +25,17 @@ pub struct RobustConfig {
     pub paths: PathConfig,
     /// Ego-motion compensation; `None` for a camera known to be fixed.
     pub stabiliser: Option<StabiliserConfig>,
-    /// The majority filter's radius: 2 (5×5) keeps a distant drone seen edge-on,
-    /// a few pixels tall, which the paper's 7×7 erases.
+    /// The background model and everything on its masks work on the frame
+    /// reduced by this factor each way (1 or 2). At 2 they see a quarter of
+    /// the pixels, each the mean of four: the pipeline runs about 2.4 times as
+    /// fast, but a dancer under ~30 px wide breaks up (field dev seeds 1 and 2:
+    /// 174/192 against 178/192; docs/vision.md), so 1 is the default.
+    /// Blobs are reported in the frame's own pixels either way: the tracks and
+    /// paths do not depend on it.
+    pub detect_scale: usize,
+    /// The majority filter's radius at the detection scale: 2 (5×5) keeps a
+    /// distant drone seen edge-on, a few pixels tall, which the paper's 7×7
+    /// erases.
     pub filter_radius: usize,
     pub classifier: ClassifierConfig,
     /// Where the dancer is expected, as fractions of the frame's width and height
@@ -47,6 +57,7 @@ impl Default for RobustConfig {
             paths: PathConfig::default(),
             stabiliser: Some(StabiliserConfig::default()),
             waggle: Some(WaggleConfig::default()),
+            detect_scale: 1,
             filter_radius: 2,
             classifier: ClassifierConfig::default(),
             expect_at: None,
@@ -84,13 +95,21 @@ pub struct FrontEnd {
     /// The frame size, fixed by the first frame.
     size: Option<(u32, u32)>,
     stabiliser: Option<Stabiliser>,
+    /// See [`RobustConfig::detect_scale`].
+    scale: usize,
+    /// The frame reduced to the detection scale (scratch).
+    reduced: GrayImage,
 }
 
 /// A frame as the background model sees it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Stabilised {
-    /// The frame warped into the canvas (the frame itself without stabilisation).
+    /// The frame warped into the canvas (the frame itself without stabilisation),
+    /// at the detection scale.
     pub canvas: GrayImage,
+    /// The frame's own size (the canvas's is this divided by the detection
+    /// scale, rounded down).
+    pub frame_size: (u32, u32),
     /// Which canvas pixels the frame covers (`None`: all).
     pub valid: Option<Vec<u8>>,
     /// The image alignment succeeded.
@@ -127,6 +146,7 @@ impl Stabilised {
     pub fn blank(width: u32, height: u32) -> Self {
         Self {
             canvas: GrayImage::new(width, height),
+            frame_size: (width, height),
             valid: None,
             aligned: false,
             rekeyed: false,
@@ -138,12 +158,21 @@ impl Stabilised {
 }
 
 impl FrontEnd {
-    /// A front end that stabilises with `config` (`None`: a fixed camera).
-    pub fn new(config: Option<StabiliserConfig>) -> Self {
+    /// A front end that stabilises with `config` (`None`: a fixed camera) into
+    /// a canvas reduced by `scale` each way (see [`RobustConfig::detect_scale`]).
+    pub fn new(config: Option<StabiliserConfig>, scale: usize) -> Self {
+        assert!((1..=2).contains(&scale), "detection scale {scale}: 1 or 2");
         Self {
             size: None,
             stabiliser: config.map(Stabiliser::new),
+            scale,
+            reduced: GrayImage::new(0, 0),
         }
+    }
+
+    /// A front end for a pipeline of `config`.
+    pub fn for_config(config: &RobustConfig) -> Self {
+        Self::new(config.stabiliser, config.detect_scale)
     }
 
     /// Stabilises one grey frame, taken from `pose`, into `out` (reusing its
@@ -155,11 +184,25 @@ impl FrontEnd {
             frame.dimensions(),
             "frame size changed"
         );
+        out.frame_size = frame.dimensions();
+        let reduced = if self.scale == 2 {
+            halve_into(frame, &mut self.reduced);
+            &self.reduced
+        } else {
+            frame
+        };
         match &mut self.stabiliser {
             Some(stabiliser) => {
+                // Aligned at the frame's own resolution (its pyramid), warped at
+                // the detection scale.
                 let motion = stabiliser.push(frame, attitude);
                 let valid = out.valid.get_or_insert_with(Vec::new);
-                warp_into(frame, &motion.frame_from_canvas, &mut out.canvas, valid);
+                let map = if self.scale == 1 {
+                    motion.frame_from_canvas
+                } else {
+                    motion.frame_from_canvas.rescaled(1.0 / self.scale as f64)
+                };
+                warp_into(reduced, &map, &mut out.canvas, valid);
                 out.aligned = motion.aligned;
                 out.rekeyed = motion.rekeyed;
                 let centre = [
@@ -169,7 +212,7 @@ impl FrontEnd {
                 out.turn = motion.frame_from_canvas.rotation_and_scale_at(centre).0;
             }
             None => {
-                out.canvas.clone_from(frame);
+                out.canvas.clone_from(reduced);
                 out.valid = None;
                 out.aligned = true;
                 out.rekeyed = false;
@@ -191,8 +234,14 @@ impl FrontEnd {
 #[derive(Debug, Clone)]
 pub struct RobustPipeline {
     config: RobustConfig,
+    /// The frames' size: tracks and paths are in their pixels.
     width: usize,
     height: usize,
+    /// The canvas's at the detection scale: the background model's and the
+    /// masks' (see [`RobustConfig::detect_scale`]).
+    detect_size: (usize, usize),
+    /// The tracker's blob rules at the detection scale.
+    blob_rules: TrackerConfig,
     front: FrontEnd,
     /// The last frame handed to the later stages.
     current: Stabilised,
@@ -242,20 +291,31 @@ impl RobustPipeline {
     }
 
     pub fn with_config(width: usize, height: usize, config: RobustConfig) -> Self {
+        // Refuses a detection scale other than 1 or 2.
+        let front = FrontEnd::for_config(&config);
+        let s = config.detect_scale;
+        let (dw, dh) = (width / s, height / s);
+        let blob_rules = TrackerConfig {
+            min_blob_area: config.tracker.min_blob_area.div_ceil(s * s),
+            merge_gap: config.tracker.merge_gap.div_ceil(s),
+            ..config.tracker
+        };
         Self {
             config,
             width,
             height,
-            front: FrontEnd::new(config.stabiliser),
-            current: Stabilised::blank(width as u32, height as u32),
-            background: Mog2::new(width, height, config.background),
+            detect_size: (dw, dh),
+            blob_rules,
+            front,
+            current: Stabilised::blank(dw as u32, dh as u32),
+            background: Mog2::new(dw, dh, config.background),
             filter: MajorityFilter::with_radius(config.filter_radius),
             gray: GrayImage::new(width as u32, height as u32),
-            raw: Mask::new(width, height),
-            filtered: Mask::new(width, height),
-            fused: Mask::new(width, height),
-            heat: vec![0; width * height],
-            absorb: vec![0; width * height],
+            raw: Mask::new(dw, dh),
+            filtered: Mask::new(dw, dh),
+            fused: Mask::new(dw, dh),
+            heat: vec![0; dw * dh],
+            absorb: vec![0; dw * dh],
             tracker: MultiTracker::new(config.tracker),
             detections: Detections::default(),
             stats: PipelineStats::default(),
@@ -269,7 +329,7 @@ impl RobustPipeline {
     /// A first stage like this pipeline's own, to run elsewhere (another
     /// thread) and feed [`RobustPipeline::push_stabilised`].
     pub fn front_end(&self) -> FrontEnd {
-        FrontEnd::new(self.config.stabiliser)
+        FrontEnd::for_config(&self.config)
     }
 
     pub fn push(&mut self, frame: &RgbImage) {
@@ -289,10 +349,14 @@ impl RobustPipeline {
 
     /// One frame stabilised by a [`FrontEnd`] (see [`RobustPipeline::front_end`]).
     pub fn push_stabilised(&mut self, frame: Stabilised) {
+        let (dw, dh) = self.detect_size;
         assert_eq!(
-            frame.canvas.dimensions(),
-            (self.width as u32, self.height as u32),
-            "frame size changed"
+            (frame.frame_size, frame.canvas.dimensions()),
+            (
+                (self.width as u32, self.height as u32),
+                (dw as u32, dh as u32)
+            ),
+            "frame size changed, or another detection scale"
         );
         self.detect(frame);
     }
@@ -331,6 +395,8 @@ impl RobustPipeline {
         self.stats.aligned += u64::from(self.current.aligned);
         self.stats.keyframes += u64::from(self.current.rekeyed);
         let frozen = self.tracker.freeze_regions(self.width, self.height);
+        let frozen = self.to_detection(&frozen);
+        let (dw, dh) = self.detect_size;
         let valid = self.current.valid.as_deref();
         let roles = Roles {
             valid,
@@ -346,9 +412,7 @@ impl RobustPipeline {
             return;
         }
         self.filter.apply(&self.raw, &mut self.filtered);
-        let seen = valid.map_or(self.width * self.height, |v| {
-            v.iter().map(|&b| usize::from(b)).sum()
-        });
+        let seen = valid.map_or(dw * dh, |v| v.iter().map(|&b| usize::from(b)).sum());
         if self.filtered.count() as f64 > self.config.max_foreground * seen as f64 {
             self.stats.flooded += 1;
             self.tracker.update(None);
@@ -357,14 +421,39 @@ impl RobustPipeline {
         }
         self.fused.or_assign(&self.filtered);
         self.update_heat(&frozen);
-        let mut found = blobs(&self.filtered, &self.config.tracker);
+        let mut found = blobs(&self.filtered, &self.blob_rules);
         let valid = self.current.valid.as_deref();
-        mark_clipped(&mut found, self.width, self.height, valid);
+        mark_clipped(&mut found, dw, dh, valid);
+        let s = self.config.detect_scale;
+        if s > 1 {
+            for blob in &mut found {
+                *blob = blob.scaled(s);
+            }
+        }
         let newest = |t: &MultiTracker| t.tracks().iter().map(|t| t.id).max().unwrap_or(0);
         let before = newest(&self.tracker);
         self.tracker.update(Some(&found));
         self.detections.push(Some(&found), &self.config.paths);
         self.stats.tracks += u64::from(newest(&self.tracker).saturating_sub(before));
+    }
+
+    /// Frame rectangles at the detection scale (each covering the pixels whose
+    /// area it touches).
+    fn to_detection(&self, frame: &[Rect]) -> Vec<Rect> {
+        let s = self.config.detect_scale;
+        let (last_x, last_y) = (
+            self.detect_size.0.saturating_sub(1),
+            self.detect_size.1.saturating_sub(1),
+        );
+        frame
+            .iter()
+            .map(|r| Rect {
+                x0: (r.x0 / s).min(last_x),
+                y0: (r.y0 / s).min(last_y),
+                x1: (r.x1 / s).min(last_x),
+                y1: (r.y1 / s).min(last_y),
+            })
+            .collect()
     }
 
     /// Ages the heat map by this frame's foreground; the hot pixels no moving
@@ -380,7 +469,7 @@ impl RobustPipeline {
             *h = *h - (*h >> 5) + u16::from(f) * 8;
             *a = u8::from(*h >= HOT);
         }
-        let w = self.width;
+        let w = self.detect_size.0;
         for r in frozen {
             for y in r.y0..=r.y1 {
                 self.absorb[y * w + r.x0..=y * w + r.x1].fill(0);
@@ -512,6 +601,48 @@ mod tests {
             );
             assert!(p.track().len() > 150);
         }
+    }
+
+    #[test]
+    fn detecting_at_half_scale_tracks_in_the_frames_pixels() {
+        let config = RobustConfig {
+            detect_scale: 2,
+            ..RobustConfig::default()
+        };
+        for shape in Shape::ALL {
+            let mut p = RobustPipeline::with_config(160, 120, config);
+            let mut full = RobustPipeline::new(160, 120);
+            for frame in synthetic_video(shape, 160, 120, 240, 3) {
+                p.push(&frame);
+                full.push(&frame);
+            }
+            assert_eq!(p.canvas().dimensions(), (80, 60));
+            let r = p.result();
+            assert_eq!(r.pattern, shape.pattern(), "{shape:?}: {:?}", r.reason);
+            // The same path as at full scale, within about a reduced pixel.
+            let (half, whole) = (p.track(), full.track());
+            let centre = |t: &[TrackPoint]| {
+                let n = t.len() as f64;
+                [
+                    t.iter().map(|q| q.x).sum::<f64>() / n,
+                    t.iter().map(|q| q.y).sum::<f64>() / n,
+                ]
+            };
+            let (a, b) = (centre(&half), centre(&whole));
+            assert!(
+                (a[0] - b[0]).hypot(a[1] - b[1]) < 2.0,
+                "{shape:?}: {a:?} against {b:?}"
+            );
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "another detection scale")]
+    fn a_front_end_of_another_scale_is_refused() {
+        let mut p = RobustPipeline::new(160, 120);
+        let mut front = FrontEnd::new(None, 2);
+        let frame = GrayImage::new(160, 120);
+        p.push_stabilised(front.process(&frame, CameraPose::default()));
     }
 
     #[test]

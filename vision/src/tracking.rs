@@ -84,6 +84,20 @@ impl Blob {
         }
     }
 
+    /// The blob of a mask reduced `s` times each way, in the full frame's
+    /// pixels: a reduced pixel `x` covers full pixels `s·x .. s·x + s − 1`.
+    pub(crate) fn scaled(&self, s: usize) -> Blob {
+        let sf = s as f64;
+        let offset = (sf - 1.0) / 2.0;
+        let [x0, y0, x1, y1] = self.bounds;
+        Blob {
+            centroid: self.centroid.map(|c| c * sf + offset),
+            area: self.area * s * s,
+            bounds: [x0 * s, y0 * s, x1 * s + s - 1, y1 * s + s - 1],
+            clipped: self.clipped,
+        }
+    }
+
     /// The larger side of its box.
     pub(crate) fn size(&self) -> usize {
         let [x0, y0, x1, y1] = self.bounds;
@@ -481,6 +495,24 @@ mod tests {
             bounds: [ix - 3, iy - 2, ix + 3, iy + 2],
             clipped: false,
         }
+    }
+
+    #[test]
+    fn a_blob_of_a_halved_mask_covers_its_pixels_in_the_frame() {
+        // Reduced pixels 4..=6 × 2..=3 are frame pixels 8..=13 × 4..=7, whose
+        // centre is 10.5, 5.5 (the reduced one's 5, 2.5).
+        let b = Blob {
+            centroid: [5.0, 2.5],
+            area: 6,
+            bounds: [4, 2, 6, 3],
+            clipped: true,
+        };
+        let s = b.scaled(2);
+        assert_eq!(s.bounds, [8, 4, 13, 7]);
+        assert_eq!(s.area, 24);
+        assert_eq!(s.centroid, [10.5, 5.5]);
+        assert!(s.clipped);
+        assert_eq!(b.scaled(1), b);
     }
 
     #[test]

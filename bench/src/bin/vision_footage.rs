@@ -7,13 +7,19 @@
 //! - `robust`: the default method whole, from the decoder's luma plane:
 //!   stabilisation, warp, background model, filter, blobs, tracking, paths and
 //!   the classifier;
+//! - `robust-half`: the same with its background model and masks at half the
+//!   frame's size each way (`RobustConfig::detect_scale` 2; not the default);
 //! - `paper`: the paper's Algorithm 1 on RGB frames (MATLAB-compatible GMM, 7×7
 //!   majority, OR fusion, fill, Extent).
 //!
-//!   cargo run --release -p mrocs-bench --bin vision_footage -- [--only robust|paper] FILE.mp4...
+//!   cargo run --release -p mrocs-bench --bin vision_footage -- [--only robust|robust-half|paper] FILE.mp4...
 
 use mrocs_bench::{Footage, best_of_3, decode_video};
+use vision::robust::{RobustConfig, RobustPipeline};
 use vision::{CameraPose, Method, Recognizer};
+
+/// The pipelines timed, by name.
+const PIPELINES: [&str; 3] = ["robust", "robust-half", "paper"];
 
 fn main() {
     let mut paths: Vec<String> = std::env::args().skip(1).collect();
@@ -28,31 +34,48 @@ fn main() {
     };
     assert!(
         !paths.is_empty(),
-        "usage: vision_footage [--only robust|paper] FILE..."
+        "usage: vision_footage [--only robust|robust-half|paper] FILE..."
     );
     let footage: Vec<Footage> = paths.iter().map(|p| decode_video(p, true)).collect();
     let frames: usize = footage.iter().map(|f| f.luma.len()).sum();
-    let methods = [Method::Robust, Method::Paper];
-    for method in methods
+    for name in PIPELINES
         .into_iter()
-        .filter(|m| only.as_deref().is_none_or(|o| o == m.name()))
+        .filter(|name| only.as_deref().is_none_or(|o| o == *name))
     {
         let seconds = best_of_3(|| {
             for f in &footage {
-                let mut r = Recognizer::new(method);
-                match method {
-                    Method::Robust => f
-                        .luma
-                        .iter()
-                        .for_each(|g| r.push_luma(g, CameraPose::default())),
-                    Method::Paper => f.rgb.iter().for_each(|c| r.push(c)),
+                match name {
+                    "robust-half" => {
+                        let Some((w, h)) = f.luma.first().map(|g| g.dimensions()) else {
+                            continue;
+                        };
+                        let config = RobustConfig {
+                            detect_scale: 2,
+                            ..RobustConfig::default()
+                        };
+                        let mut p = RobustPipeline::with_config(w as usize, h as usize, config);
+                        f.luma
+                            .iter()
+                            .for_each(|g| p.push_luma(g, CameraPose::default()));
+                        std::hint::black_box(p.decide());
+                    }
+                    "robust" => {
+                        let mut r = Recognizer::new(Method::Robust);
+                        f.luma
+                            .iter()
+                            .for_each(|g| r.push_luma(g, CameraPose::default()));
+                        std::hint::black_box(r.outcome());
+                    }
+                    _ => {
+                        let mut r = Recognizer::new(Method::Paper);
+                        f.rgb.iter().for_each(|c| r.push(c));
+                        std::hint::black_box(r.outcome());
+                    }
                 }
-                std::hint::black_box(r.outcome());
             }
         });
         println!(
-            "{{\"impl\": \"mrocs\", \"pipeline\": \"{}\", \"files\": {}, \"frames\": {frames}, \"fps\": {:.1}}}",
-            method.name(),
+            "{{\"impl\": \"mrocs\", \"pipeline\": \"{name}\", \"files\": {}, \"frames\": {frames}, \"fps\": {:.1}}}",
             paths.len(),
             frames as f64 / seconds
         );

@@ -36,7 +36,15 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
             json,
             debug_dir,
             expect_at,
-        } => recognize::run(&file, method, json, debug_dir.as_deref(), expect_at),
+            detect_scale,
+        } => recognize::run(
+            &file,
+            method,
+            json,
+            debug_dir.as_deref(),
+            expect_at,
+            detect_scale.into(),
+        ),
         Command::Video {
             command: VideoCommand::Decode { file, out, json },
         } => video::decode(&file, &out, json),

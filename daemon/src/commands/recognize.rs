@@ -1,5 +1,5 @@
 //! `mrocs recognize FILE [--method paper|robust] [--json] [--debug-dir DIR]
-//! [--expect-at X,Y]`.
+//! [--expect-at X,Y] [--detect-scale 1|2]`.
 
 use crate::commands::say;
 use std::io::IsTerminal;
@@ -21,12 +21,14 @@ pub fn run(
     as_json: bool,
     debug_dir: Option<&Path>,
     expect_at: Option<[f64; 2]>,
+    detect_scale: usize,
 ) -> anyhow::Result<()> {
     let mut recognizer = match expect_at {
         Some(at) => Recognizer::expecting(method, at),
         None => Recognizer::new(method),
     }
-    .at_frame_rate(media::frame_rate(file)?);
+    .at_frame_rate(media::frame_rate(file)?)
+    .at_detect_scale(detect_scale);
     let progress = std::io::stderr().is_terminal().then(|| {
         let bar = indicatif::ProgressBar::new_spinner();
         bar.set_style(

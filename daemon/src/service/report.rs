@@ -519,7 +519,9 @@ pub fn write_debug_images(dir: &Path, recognizer: &Recognizer) -> anyhow::Result
     };
     fused.to_image().save(dir.join("fused.png"))?;
     fill_holes(fused).to_image().save(dir.join("filled.png"))?;
-    let mut track = GrayImage::new(fused.width() as u32, fused.height() as u32);
+    // The track is in the frame's pixels, the mask maybe in fewer.
+    let scale = recognizer.detect_scale() as u32;
+    let mut track = GrayImage::new(fused.width() as u32 * scale, fused.height() as u32 * scale);
     for p in recognizer.track().1 {
         let (x, y) = (p.x.round() as i64, p.y.round() as i64);
         if x >= 0 && y >= 0 && (x as u32) < track.width() && (y as u32) < track.height() {

@@ -16,6 +16,29 @@ pub fn warp_into(
     warp_blocks(src, canvas_to_src, out, valid, true);
 }
 
+/// `src` reduced by two each way into `out`: each pixel the rounded mean of a
+/// 2×2 block (an odd last row or column is left out).
+pub fn halve_into(src: &GrayImage, out: &mut GrayImage) {
+    let (w, h) = (src.width() / 2, src.height() / 2);
+    if out.dimensions() != (w, h) {
+        *out = GrayImage::new(w, h);
+    }
+    let (w, sw) = (w as usize, src.width() as usize);
+    let pixels = src.as_raw();
+    for (y, row) in out.as_mut().chunks_exact_mut(w.max(1)).enumerate() {
+        let top = &pixels[2 * y * sw..2 * y * sw + 2 * w];
+        let bottom = &pixels[(2 * y + 1) * sw..(2 * y + 1) * sw + 2 * w];
+        for ((o, t), b) in row
+            .iter_mut()
+            .zip(top.chunks_exact(2))
+            .zip(bottom.chunks_exact(2))
+        {
+            let sum = u16::from(t[0]) + u16::from(t[1]) + u16::from(b[0]) + u16::from(b[1]);
+            *o = ((sum + 2) >> 2) as u8;
+        }
+    }
+}
+
 /// Source coordinates are 16.16 fixed point. The homography is evaluated exactly
 /// every `BLOCK` pixels and linearly between: over 16 pixels a camera sway's
 /// homography bends by far less than 1/100 px.
@@ -217,6 +240,19 @@ mod tests {
     use proptest::prelude::*;
 
     use super::*;
+
+    #[test]
+    fn halving_averages_each_two_by_two_block() {
+        let src = GrayImage::from_fn(5, 3, |x, y| image::Luma([(x * 10 + y * 100) as u8]));
+        let mut out = GrayImage::new(1, 1);
+        halve_into(&src, &mut out);
+        assert_eq!(out.dimensions(), (2, 1), "the odd column and row left out");
+        // (0 + 10 + 100 + 110) / 4 = 55; (20 + 30 + 120 + 130) / 4 = 75.
+        assert_eq!(out.as_raw(), &[55, 75]);
+        let odd = GrayImage::from_raw(2, 2, vec![0, 1, 1, 1]).unwrap_or_default();
+        halve_into(&odd, &mut out);
+        assert_eq!(out.as_raw(), &[1], "3/4 rounds to 1");
+    }
 
     #[test]
     fn a_shift_moves_pixels_and_marks_the_uncovered_border() {

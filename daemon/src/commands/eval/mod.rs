@@ -214,7 +214,11 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         Some(m) => vec![m.into()],
         None => vec![Method::Robust, Method::Paper],
     };
-    let trials = run_jobs(jobs, &scratch, &methods, args.jobs.map(usize::from))?;
+    let readers = Readers {
+        methods: &methods,
+        detect_scale: args.detect_scale.into(),
+    };
+    let trials = run_jobs(jobs, &scratch, &readers, args.jobs.map(usize::from))?;
     let elapsed = started.elapsed();
     if let Some(dir) = &args.save_videos {
         write_manifests(dir, &trials, args)?;
@@ -224,6 +228,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         seed: args.videos.is_none().then_some(args.seed),
         generator,
         seconds: elapsed.as_secs_f64(),
+        detect_scale: readers.detect_scale,
     };
     let text = report::markdown(&trials, &methods, &header);
     print!("{text}");
@@ -274,10 +279,17 @@ fn file_name(job: &Job, index: usize) -> String {
     format!("{}-{:03}-{}.mp4", job.set, index, job.entry.kind)
 }
 
+/// The recognisers each sequence is read by.
+struct Readers<'a> {
+    methods: &'a [Method],
+    /// See `RobustConfig::detect_scale`.
+    detect_scale: usize,
+}
+
 fn run_jobs(
     jobs: Vec<Job>,
     scratch: &Scratch,
-    methods: &[Method],
+    readers: &Readers<'_>,
     workers: Option<usize>,
 ) -> anyhow::Result<Vec<Trial>> {
     let total = jobs.len();
@@ -294,7 +306,7 @@ fn run_jobs(
                     let next = queue.lock().ok().and_then(|mut q| q.next());
                     let Some((index, job)) = next else { return };
                     let label = format!("{} {}", job.set, job.entry.kind);
-                    let result = run_job(index, job, scratch, methods);
+                    let result = run_job(index, job, scratch, readers);
                     progress.step(&label);
                     let failed = result.is_err();
                     if let Ok(mut r) = results.lock() {
@@ -316,8 +328,17 @@ fn run_jobs(
     results.into_iter().map(|(_, r)| r).collect()
 }
 
-fn run_job(index: usize, job: Job, scratch: &Scratch, methods: &[Method]) -> anyhow::Result<Trial> {
-    let mut recognisers: Vec<Recognizer> = methods.iter().map(|&m| Recognizer::new(m)).collect();
+fn run_job(
+    index: usize,
+    job: Job,
+    scratch: &Scratch,
+    readers: &Readers<'_>,
+) -> anyhow::Result<Trial> {
+    let methods = readers.methods;
+    let mut recognisers: Vec<Recognizer> = methods
+        .iter()
+        .map(|&m| Recognizer::new(m).at_detect_scale(readers.detect_scale))
+        .collect();
     let mut entry = job.entry.clone();
     let mut truth = Vec::new();
     match &job.source {

@@ -44,6 +44,8 @@ pub struct Header {
     pub seed: Option<u64>,
     pub generator: Option<String>,
     pub seconds: f64,
+    /// The robust method's (see `RobustConfig::detect_scale`).
+    pub detect_scale: usize,
 }
 
 pub type Matrix = BTreeMap<(Pattern, Pattern), u32>;
@@ -183,6 +185,14 @@ pub fn markdown(trials: &[Trial], methods: &[Method], header: &Header) -> String
     }
     if let Some(g) = header.generator.as_deref().filter(|g| !g.is_empty()) {
         let _ = writeln!(s, "Made by: {g}\n");
+    }
+    if header.detect_scale != 1 {
+        let _ = writeln!(
+            s,
+            "The robust method detected on frames reduced {} times each way \
+             (`--detect-scale`; not the default).\n",
+            header.detect_scale
+        );
     }
     for set in sets(trials) {
         let these: Vec<&Trial> = trials.iter().filter(|t| t.set == set).collect();
