@@ -41,6 +41,9 @@ impl MajorityFilter {
         let majority = (side * side).div_ceil(2) as u16;
         let (w, h) = (input.width(), input.height());
         output.fit(w, h);
+        if w == 0 || h == 0 {
+            return;
+        }
         // columns[x] = ones in column x over rows y-r..=y+r (zero outside).
         self.columns.clear();
         self.columns.resize(w, 0);

@@ -637,6 +637,30 @@ mod tests {
     }
 
     #[test]
+    fn frames_of_a_few_pixels_are_read_as_nothing() {
+        // A hostile file's 1×1 frames: at half scale not one pixel is left.
+        for (w, h, detect_scale) in [(1, 1, 1), (3, 3, 1), (1, 1, 2), (3, 1, 2), (3, 3, 2)] {
+            let config = RobustConfig {
+                detect_scale,
+                ..RobustConfig::default()
+            };
+            let mut p = RobustPipeline::with_config(w, h, config);
+            for t in 0..40u8 {
+                p.push(&RgbImage::from_pixel(
+                    w as u32,
+                    h as u32,
+                    image::Rgb([t, t, t]),
+                ));
+            }
+            assert_eq!(
+                p.result().pattern,
+                Pattern::None,
+                "{w}x{h} at {detect_scale}"
+            );
+        }
+    }
+
+    #[test]
     #[should_panic(expected = "another detection scale")]
     fn a_front_end_of_another_scale_is_refused() {
         let mut p = RobustPipeline::new(160, 120);

@@ -157,9 +157,9 @@ fn select(level: &Level, cell: usize, min_gradient: f32) -> TemplateLevel {
     let min2 = min_gradient * min_gradient;
     let border = 2;
     let mut y0 = border;
-    while y0 + cell <= h - border {
+    while y0 + cell <= h.saturating_sub(border) {
         let mut x0 = border;
-        while x0 + cell <= w - border {
+        while x0 + cell <= w.saturating_sub(border) {
             let mut best = (min2, None);
             for y in y0..y0 + cell {
                 for x in x0..x0 + cell {
