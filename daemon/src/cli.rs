@@ -87,8 +87,8 @@ pub enum Command {
         #[arg(long, value_name = "X,Y", value_parser = picture_point)]
         expect_at: Option<[f64; 2]>,
         /// Detect on the frame reduced this many times each way: 1 (the
-        /// default) or 2 (about 2.4 times as fast, worse on dancers under ~30 px
-        /// wide; docs/vision.md). Robust method only.
+        /// default) or 2 (about 2.4 times as fast, worse on far dancers and on
+        /// waggles; docs/vision.md). Robust method only.
         #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=2))]
         detect_scale: u8,
     },

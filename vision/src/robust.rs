@@ -29,7 +29,8 @@ pub struct RobustConfig {
     /// reduced by this factor each way (1 or 2). At 2 they see a quarter of
     /// the pixels, each the mean of four: the pipeline runs about 2.4 times as
     /// fast, but a dancer under ~30 px wide breaks up (field dev seeds 1 and 2:
-    /// 174/192 against 178/192; docs/vision.md), so 1 is the default.
+    /// 174/192 against 178/192) and a waggle beside a pillar goes unread (test
+    /// seed 26: 57/72 against 69/72; docs/vision.md), so 1 is the default.
     /// Blobs are reported in the frame's own pixels either way: the tracks and
     /// paths do not depend on it.
     pub detect_scale: usize,
