@@ -177,25 +177,24 @@ impl Recognizer {
         }
     }
 
+    /// The robust method's configuration, as this recogniser was set up.
+    fn robust_config(&self) -> RobustConfig {
+        RobustConfig {
+            expect_at: self.expect_at,
+            detect_scale: self.detect_scale,
+            waggle: self.waggles.then(|| crate::waggle::WaggleConfig {
+                frame_rate: self.frame_rate,
+                ..crate::waggle::WaggleConfig::default()
+            }),
+            ..RobustConfig::default()
+        }
+    }
+
     fn inner(&mut self, w: usize, h: usize) -> &mut Inner {
-        let (method, expect_at, waggles) = (self.method, self.expect_at, self.waggles);
-        let detect_scale = self.detect_scale;
-        let frame_rate = self.frame_rate;
+        let (method, config) = (self.method, self.robust_config());
         self.inner.get_or_insert_with(|| match method {
             Method::Paper => Inner::Paper(Box::new(PaperPipeline::new(w, h))),
-            Method::Robust => Inner::Robust(Box::new(RobustPipeline::with_config(
-                w,
-                h,
-                RobustConfig {
-                    expect_at,
-                    detect_scale,
-                    waggle: waggles.then(|| crate::waggle::WaggleConfig {
-                        frame_rate,
-                        ..crate::waggle::WaggleConfig::default()
-                    }),
-                    ..RobustConfig::default()
-                },
-            ))),
+            Method::Robust => Inner::Robust(Box::new(RobustPipeline::with_config(w, h, config))),
         })
     }
 
@@ -243,12 +242,7 @@ impl Recognizer {
     /// its frames then come in through [`Recognizer::push_stabilised`]. `None`
     /// for the paper's method.
     pub fn front_end(&self) -> Option<FrontEnd> {
-        (self.method == Method::Robust).then(|| {
-            FrontEnd::for_config(&RobustConfig {
-                detect_scale: self.detect_scale,
-                ..RobustConfig::default()
-            })
-        })
+        (self.method == Method::Robust).then(|| FrontEnd::for_config(&self.robust_config()))
     }
 
     /// A frame from the front end [`Recognizer::front_end`] gave.

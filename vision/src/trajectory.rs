@@ -633,16 +633,16 @@ fn classify_sized(track: &[TrackPoint], config: &ClassifierConfig, body: f64) ->
     f.triangle_residual = edge_residual(&smooth, &tri, tri_area);
     f.quad_residual = edge_residual(&smooth, &quad, quad_area);
     let cuts = corner_cuts(&quad);
-    f.corner_cut = cuts.iter().map(|c| c.0).fold(1.0, f64::min);
+    f.corner_cut = least_cut(&cuts);
     // Within a quarter body length of the side, or 4 % of the path's size (the
     // side joins smoothed hull points, a few pixels inside sharp corners), so
     // that the sides meeting it at its ends do not count along it.
     let near = (0.25 * f.body).max(0.04 * f.size).max(3.0);
-    f.hidden_corner_cut = cuts
-        .iter()
+    let hidden: Vec<_> = cuts
+        .into_iter()
         .filter(|(_, side)| seen_along(&visible, *side, near) <= config.max_hidden_side_seen)
-        .map(|c| c.0)
-        .fold(1.0, f64::min);
+        .collect();
+    f.hidden_corner_cut = least_cut(&hidden);
     // Fit the conic to what was seen, not to chords drawn across occlusions.
     f.ellipse_residual = ellipse_residual(&smoothed(&resample(&visible, RESAMPLED), 2.0));
     let scaled = |v: f64, lo: f64, hi: f64| ((v - lo) / (hi - lo)).clamp(0.0, 1.0);
@@ -933,7 +933,12 @@ fn max_inscribed_quad(hull: &[[f64; 2]]) -> (f64, Vec<[f64; 2]>) {
 /// See [`Features::corner_cut`]; `quad` in order around it.
 #[cfg(test)]
 fn corner_cut(quad: &[[f64; 2]]) -> f64 {
-    corner_cuts(quad).iter().map(|c| c.0).fold(1.0, f64::min)
+    least_cut(&corner_cuts(quad))
+}
+
+/// The least of [`corner_cuts`]' shares, 1 where there are none.
+fn least_cut(cuts: &[(f64, [[f64; 2]; 2])]) -> f64 {
+    cuts.iter().map(|c| c.0).fold(1.0, f64::min)
 }
 
 /// For each side of `quad` whose two neighbours, carried on past it, meet:

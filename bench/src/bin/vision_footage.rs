@@ -15,7 +15,6 @@
 //!   cargo run --release -p mrocs-bench --bin vision_footage -- [--only robust|robust-half|paper] FILE.mp4...
 
 use mrocs_bench::{Footage, best_of_3, decode_video};
-use vision::robust::{RobustConfig, RobustPipeline};
 use vision::{CameraPose, Method, Recognizer};
 
 /// The pipelines timed, by name.
@@ -44,34 +43,19 @@ fn main() {
     {
         let seconds = best_of_3(|| {
             for f in &footage {
-                match name {
-                    "robust-half" => {
-                        let Some((w, h)) = f.luma.first().map(|g| g.dimensions()) else {
-                            continue;
-                        };
-                        let config = RobustConfig {
-                            detect_scale: 2,
-                            ..RobustConfig::default()
-                        };
-                        let mut p = RobustPipeline::with_config(w as usize, h as usize, config);
-                        f.luma
-                            .iter()
-                            .for_each(|g| p.push_luma(g, CameraPose::default()));
-                        std::hint::black_box(p.decide());
-                    }
-                    "robust" => {
-                        let mut r = Recognizer::new(Method::Robust);
-                        f.luma
-                            .iter()
-                            .for_each(|g| r.push_luma(g, CameraPose::default()));
-                        std::hint::black_box(r.outcome());
-                    }
-                    _ => {
-                        let mut r = Recognizer::new(Method::Paper);
-                        f.rgb.iter().for_each(|c| r.push(c));
-                        std::hint::black_box(r.outcome());
-                    }
+                let mut r = match name {
+                    "paper" => Recognizer::new(Method::Paper),
+                    "robust-half" => Recognizer::new(Method::Robust).at_detect_scale(2),
+                    _ => Recognizer::new(Method::Robust),
+                };
+                if name == "paper" {
+                    f.rgb.iter().for_each(|c| r.push(c));
+                } else {
+                    f.luma
+                        .iter()
+                        .for_each(|g| r.push_luma(g, CameraPose::default()));
                 }
+                std::hint::black_box(r.outcome());
             }
         });
         println!(
