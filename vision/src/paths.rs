@@ -243,7 +243,16 @@ fn seen(points: &[TrackPoint]) -> usize {
 }
 
 /// Where two paths met closely enough to have swapped objects: the frame of
-/// closest approach in every run of frames they spent within `radius` pixels.
+/// closest approach in every run of frames they spent within `radius` pixels,
+/// or within half a blob's larger side beyond it.
+///
+/// Two drones overlapping in the picture are one blob for as long as they
+/// overlap: one path takes it, its centroid between the two, while the other
+/// coasts along its own line a drone's half-width or more away, and the two
+/// paths need not come within `radius` at all. A blob's half-span counts up to
+/// [`MEETING_SPAN_REACH`] times `radius`: one larger than that is the picture
+/// flooding, not two drones touching. (Field development seeds 1 and 2: four
+/// dances 26 to 55 px wide that a passer crossed are read since, none lost.)
 fn meetings(a: &Path, b: &Path, radius: f64) -> Vec<u64> {
     let mut out = Vec::new();
     let mut closest: Option<(f64, u64)> = None;
@@ -252,7 +261,8 @@ fn meetings(a: &Path, b: &Path, radius: f64) -> Vec<u64> {
             continue;
         };
         let d = (p.x - q.x).hypot(p.y - q.y);
-        if d <= radius {
+        let merged = (0.5 * p.span.max(q.span)).min(MEETING_SPAN_REACH * radius);
+        if d <= radius + merged {
             if closest.is_none_or(|(best, _)| d < best) {
                 closest = Some((d, f));
             }
@@ -263,6 +273,9 @@ fn meetings(a: &Path, b: &Path, radius: f64) -> Vec<u64> {
     out.extend(closest.map(|(_, at)| at));
     out
 }
+
+/// See [`meetings`].
+const MEETING_SPAN_REACH: f64 = 2.0;
 
 /// Where two objects cross (a second drone through the dance), the search may
 /// follow one up to the crossing and the other after it: every pair of paths
@@ -579,9 +592,57 @@ impl WaggleView<'_> {
     }
 }
 
+/// One dance as [`preference`] weighs it.
+struct Dance<'a> {
+    classification: &'a Classification,
+    waggle: Option<&'a crate::waggle::Reading>,
+    /// The frames it was seen in: a waggle's, its path's (its runs and loops
+    /// are all of it); a shape's, the stretch it was read from.
+    seen: usize,
+}
+
+impl<'a> Dance<'a> {
+    fn of(
+        path: &Path,
+        classification: &'a Classification,
+        waggle: Option<&'a crate::waggle::Reading>,
+    ) -> Self {
+        let seen = match classification.pattern {
+            Pattern::Waggle => path.seen(),
+            _ => classification.features.points,
+        };
+        Self {
+            classification,
+            waggle,
+            seen,
+        }
+    }
+}
+
+/// How two dances compare, the better greater (see [`decide`]).
+fn preference(a: &Dance, b: &Dance) -> std::cmp::Ordering {
+    // A waggle read from three runs or more is the most specific evidence there
+    // is (a swing at its rate, runs repeating in one direction): a
+    // figure-eight's outline can pass for a polygon, its runs cannot happen by
+    // chance. Two runs may; they compete as shapes do.
+    let three_runs = |d: &Dance| d.waggle.is_some_and(|r| r.runs_seen >= 3);
+    three_runs(a)
+        .cmp(&three_runs(b))
+        // Then the one seen in more frames. A path's own count would favour
+        // one that read a shape from a stretch of itself and went on after a
+        // passer over the splice that read the whole dance.
+        .then(a.seen.cmp(&b.seen))
+        .then(
+            a.classification
+                .confidence
+                .total_cmp(&b.classification.confidence),
+        )
+}
+
 /// Classifies every path and picks: one that forms a dance beats one that does
 /// not; a waggle dance read from three runs or more beats a shape; among the
-/// rest, the one seen in more frames, then the more confident.
+/// rest, the one seen in more frames (a shape: the stretch it was read from),
+/// then the more confident.
 /// With no dance anywhere, the verdict is the first path's `none`.
 ///
 /// `expected` (a point and a radius, pixels) is where a follower facing the
@@ -724,15 +785,10 @@ pub fn decide(
         .enumerate()
         .filter(|(_, (p, c))| c.pattern != Pattern::None && away(p) == 0.0 && !vetoed(p, c))
         .max_by(|(ia, (pa, a)), (ib, (pb, b))| {
-            // A waggle read from three runs or more is the most specific
-            // evidence there is (a swing at its rate, runs repeating in one
-            // direction): a figure-eight's outline can pass for a polygon, its
-            // runs cannot happen by chance. Two runs may; they compete as shapes do.
-            let waggle = |i: usize| readings[i].as_ref().is_some_and(|r| r.runs_seen >= 3);
-            waggle(*ia)
-                .cmp(&waggle(*ib))
-                .then(pa.seen().cmp(&pb.seen()))
-                .then(a.confidence.total_cmp(&b.confidence))
+            preference(
+                &Dance::of(pa, a, readings[*ia].as_ref()),
+                &Dance::of(pb, b, readings[*ib].as_ref()),
+            )
         })
         .map(|(i, _)| i);
     let chosen = best.unwrap_or(0);
@@ -932,11 +988,16 @@ mod tests {
     }
 
     fn blob(p: [f64; 2]) -> Blob {
+        sized_blob(p, [3, 2], 30)
+    }
+
+    /// A blob of `area` pixels at `p`, `half` its box's half-width and half-height.
+    fn sized_blob(p: [f64; 2], [w, h]: [usize; 2], area: usize) -> Blob {
         let (x, y) = (p[0] as usize, p[1] as usize);
         Blob {
             centroid: p,
-            area: 30,
-            bounds: [x - 3, y - 2, x + 3, y + 2],
+            area,
+            bounds: [x - w, y - h, x + w, y + h],
             clipped: false,
         }
     }
@@ -1328,6 +1389,113 @@ mod tests {
         let a = path_of(0, 0, (0..100).map(|i| [i as f64, 10.0]));
         let b = path_of(1, 0, (0..100).map(|i| [i as f64, 100.0]));
         assert!(swaps(&[a, b], 20.0, 8).is_empty());
+    }
+
+    #[test]
+    fn a_path_coasting_beside_the_blob_of_two_drones_met_the_one_that_took_it() {
+        // For frames 40 to 59 a passer overlaps the dancer: one path takes
+        // their blob, `span` wide, while the other coasts `off` px from its
+        // centroid; elsewhere they are far apart.
+        let met = |span: f64, off: f64| {
+            let mut a = path_of(0, 0, (0..100).map(|i| [f64::from(i), 100.0]));
+            for p in &mut a.points[40..60] {
+                p.span = span;
+            }
+            let b = Path {
+                points: (0..100)
+                    .map(|i| match i {
+                        40..60 => TrackPoint::unseen(f64::from(i), 100.0 + off),
+                        _ => TrackPoint::seen(f64::from(i), 300.0),
+                    })
+                    .collect(),
+                ..path_of(1, 0, std::iter::empty())
+            };
+            meetings(&a, &b, 20.0)
+        };
+        // Two drones' blob: its half-span reaches the coasting path.
+        assert_eq!(met(50.0, 28.0), vec![40]);
+        // One drone's: it does not.
+        assert!(met(12.0, 28.0).is_empty());
+        // A flooded picture's blob reaches no farther than twice the radius.
+        assert!(met(400.0, 70.0).is_empty());
+        assert_eq!(met(400.0, 55.0), vec![40]);
+    }
+
+    #[test]
+    fn the_dance_seen_longer_is_preferred() {
+        let read = |pattern, points, confidence| Classification {
+            pattern,
+            confidence,
+            margin: confidence,
+            features: crate::trajectory::Features {
+                points,
+                ..Default::default()
+            },
+            reason: None,
+        };
+        let seen_for = |frames: usize| path_of(0, 0, (0..frames).map(|i| [i as f64, 0.0]));
+        // The first path read a triangle from a stretch of itself (and went on
+        // after a passer: 417 frames); a splice read a rectangle from 382.
+        let (long, splice) = (seen_for(417), seen_for(397));
+        let stretch = read(Pattern::Triangle, 220, 0.99);
+        let whole = read(Pattern::Rectangle, 382, 0.95);
+        let order = |(p, c): (&Path, &Classification), (q, d): (&Path, &Classification)| {
+            preference(&Dance::of(p, c, None), &Dance::of(q, d, None))
+        };
+        assert_eq!(
+            order((&splice, &whole), (&long, &stretch)),
+            std::cmp::Ordering::Greater
+        );
+        // Seen as long: the more confident.
+        let sure = read(Pattern::Triangle, 382, 0.99);
+        assert_eq!(
+            order((&splice, &whole), (&splice, &sure)),
+            std::cmp::Ordering::Less
+        );
+        // A waggle (of two runs: it competes as a shape does) is seen for all
+        // of its path, whatever stretch its outline was measured on: 1 147
+        // frames against a triangle spliced from its last 225 (field test
+        // seed 26).
+        let dance = seen_for(1147);
+        let waggle = read(Pattern::Waggle, 111, 0.66);
+        let lobe = read(Pattern::Triangle, 195, 0.98);
+        assert_eq!(
+            order((&dance, &waggle), (&seen_for(225), &lobe)),
+            std::cmp::Ordering::Greater
+        );
+    }
+
+    #[test]
+    fn a_dance_a_passer_merged_with_for_a_while_is_read() {
+        // A passer slowly overtakes the dancer along the square's bottom
+        // side (2.5 px a frame to its 2): for as long as their boxes overlap,
+        // the mask holds one blob around both, and the path that coasts the
+        // dancer's side of it never comes within the meeting radius of the
+        // one that takes it.
+        let n = 240;
+        let config = PathConfig::default();
+        let drone = |p| sized_blob(p, [10, 6], 200);
+        let mut det = Detections::default();
+        for i in 0..n {
+            let dancer = drone(square(i, n));
+            let passer_x = 160.0 - 2.5 * (i as f64 - 150.0);
+            let mut frame = vec![dancer];
+            if (10.0..630.0).contains(&passer_x) {
+                let passer = drone([passer_x, 224.0]);
+                if (dancer.centroid[0] - passer_x).abs() < 20.0 {
+                    let both = dancer.merge(&passer);
+                    let [x0, y0, x1, y1] = both.bounds;
+                    frame = vec![Blob {
+                        centroid: [0.5 * (x0 + x1) as f64, 0.5 * (y0 + y1) as f64],
+                        ..both
+                    }];
+                } else {
+                    frame.push(passer);
+                }
+            }
+            det.push(Some(&frame), &config);
+        }
+        decided(&det, Pattern::Rectangle);
     }
 
     #[test]
