@@ -511,6 +511,8 @@ pub struct Candidate {
     pub swap: Option<(usize, u64)>,
     pub start: u64,
     pub frames: usize,
+    /// The frames it was seen in: a shape's, those of the stretch it was read
+    /// from; otherwise its path's (see [`decide`]).
     pub seen: usize,
     pub pattern: Pattern,
     pub confidence: f64,
@@ -596,9 +598,18 @@ impl WaggleView<'_> {
 struct Dance<'a> {
     classification: &'a Classification,
     waggle: Option<&'a crate::waggle::Reading>,
-    /// The frames it was seen in: a waggle's, its path's (its runs and loops
-    /// are all of it); a shape's, the stretch it was read from.
+    /// See [`seen_as_read`].
     seen: usize,
+}
+
+/// The frames a path's reading saw it in: a shape's, those of the stretch it
+/// was read from; a waggle's (its runs and loops are all of it) and a `none`'s,
+/// the path's.
+fn seen_as_read(path: &Path, c: &Classification) -> usize {
+    match c.pattern {
+        Pattern::Waggle | Pattern::None => path.seen(),
+        _ => c.features.points,
+    }
 }
 
 impl<'a> Dance<'a> {
@@ -607,14 +618,10 @@ impl<'a> Dance<'a> {
         classification: &'a Classification,
         waggle: Option<&'a crate::waggle::Reading>,
     ) -> Self {
-        let seen = match classification.pattern {
-            Pattern::Waggle => path.seen(),
-            _ => classification.features.points,
-        };
         Self {
             classification,
             waggle,
-            seen,
+            seen: seen_as_read(path, classification),
         }
     }
 }
@@ -763,7 +770,7 @@ pub fn decide(
             swap: p.swap,
             start: p.start,
             frames: p.points.len(),
-            seen: p.seen(),
+            seen: seen_as_read(p, c),
             pattern: c.pattern,
             confidence: c.confidence,
             reason: c.reason,
