@@ -602,16 +602,6 @@ struct Dance<'a> {
     seen: usize,
 }
 
-/// The frames a path's reading saw it in: a shape's, those of the stretch it
-/// was read from; a waggle's (its runs and loops are all of it) and a `none`'s,
-/// the path's.
-fn seen_as_read(path: &Path, c: &Classification) -> usize {
-    match c.pattern {
-        Pattern::Waggle | Pattern::None => path.seen(),
-        _ => c.features.points,
-    }
-}
-
 impl<'a> Dance<'a> {
     fn of(
         path: &Path,
@@ -623,6 +613,16 @@ impl<'a> Dance<'a> {
             waggle,
             seen: seen_as_read(path, classification),
         }
+    }
+}
+
+/// The frames a path's reading saw it in: a shape's, those of the stretch it
+/// was read from; a waggle's (its runs and loops are all of it) and a `none`'s,
+/// the path's.
+fn seen_as_read(path: &Path, c: &Classification) -> usize {
+    match c.pattern {
+        Pattern::Waggle | Pattern::None => path.seen(),
+        _ => c.features.points,
     }
 }
 
@@ -998,7 +998,7 @@ mod tests {
         sized_blob(p, [3, 2], 30)
     }
 
-    /// A blob of `area` pixels at `p`, `half` its box's half-width and half-height.
+    /// A blob of `area` pixels at `p`, its box `w` wide and `h` tall either side.
     fn sized_blob(p: [f64; 2], [w, h]: [usize; 2], area: usize) -> Blob {
         let (x, y) = (p[0] as usize, p[1] as usize);
         Blob {
