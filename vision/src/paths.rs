@@ -602,20 +602,6 @@ struct Dance<'a> {
     seen: usize,
 }
 
-impl<'a> Dance<'a> {
-    fn of(
-        path: &Path,
-        classification: &'a Classification,
-        waggle: Option<&'a crate::waggle::Reading>,
-    ) -> Self {
-        Self {
-            classification,
-            waggle,
-            seen: seen_as_read(path, classification),
-        }
-    }
-}
-
 /// The frames a path's reading saw it in: a shape's, those of the stretch it
 /// was read from; a waggle's (its runs and loops are all of it) and a `none`'s,
 /// the path's.
@@ -763,7 +749,7 @@ pub fn decide(
         }
         None => 0.0,
     };
-    let candidates = judged
+    let candidates: Vec<Candidate> = judged
         .iter()
         .map(|(p, c)| Candidate {
             rank: p.rank,
@@ -791,11 +777,14 @@ pub fn decide(
         .iter()
         .enumerate()
         .filter(|(_, (p, c))| c.pattern != Pattern::None && away(p) == 0.0 && !vetoed(p, c))
-        .max_by(|(ia, (pa, a)), (ib, (pb, b))| {
-            preference(
-                &Dance::of(pa, a, readings[*ia].as_ref()),
-                &Dance::of(pb, b, readings[*ib].as_ref()),
-            )
+        .max_by(|(ia, (_, a)), (ib, (_, b))| {
+            // Weighed by what each candidate reports it was seen in.
+            let dance = |i: usize, classification| Dance {
+                classification,
+                waggle: readings[i].as_ref(),
+                seen: candidates[i].seen,
+            };
+            preference(&dance(*ia, a), &dance(*ib, b))
         })
         .map(|(i, _)| i);
     let chosen = best.unwrap_or(0);
@@ -1447,7 +1436,12 @@ mod tests {
         let stretch = read(Pattern::Triangle, 220, 0.99);
         let whole = read(Pattern::Rectangle, 382, 0.95);
         let order = |(p, c): (&Path, &Classification), (q, d): (&Path, &Classification)| {
-            preference(&Dance::of(p, c, None), &Dance::of(q, d, None))
+            let dance = |path, classification| Dance {
+                classification,
+                waggle: None,
+                seen: seen_as_read(path, classification),
+            };
+            preference(&dance(p, c), &dance(q, d))
         };
         assert_eq!(
             order((&splice, &whole), (&long, &stretch)),
