@@ -154,7 +154,7 @@ pub fn read(points: &[TrackPoint], tilt: f64, config: &WaggleConfig) -> Result<R
     if runs.len() < config.min_runs {
         return Err(NotRead::NoRuns);
     }
-    drop_outliers(&mut runs, config.outlier_deg, config.loop_seconds);
+    keep_the_largest_agreement(&mut runs, config.outlier_deg, config.loop_seconds);
     let kept: Vec<Run> = runs.iter().filter(|r| !r.outlier).copied().collect();
     if kept.len() < config.min_runs {
         // Two stretches that merely look like runs happen by chance on a
@@ -204,8 +204,8 @@ const MAX_RUN_SPEED: f64 = 1.4;
 /// The median speed of the slow path between the first stretch's start and the
 /// last one's end (the dance, without the hovering before and after it), pixels
 /// per frame; 0 with no stretch.
-fn dance_speed(runs: &[Run], slow: &[[f64; 2]]) -> f64 {
-    let (Some(first), Some(last)) = (runs.first(), runs.last()) else {
+fn dance_speed(stretches: &[Stretch], slow: &[[f64; 2]]) -> f64 {
+    let (Some(first), Some(last)) = (stretches.first(), stretches.last()) else {
         return 0.0;
     };
     let dance = &slow[first.first..=last.last.min(slow.len() - 1)];
@@ -214,6 +214,41 @@ fn dance_speed(runs: &[Run], slow: &[[f64; 2]]) -> f64 {
             .windows(2)
             .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1])),
     )
+}
+
+/// [`drop_outliers`], from each run's point of view in turn: the runs pointing
+/// or swinging unlike that run are dropped before the rest are judged. Of those
+/// outcomes, and of [`drop_outliers`] on all the runs, the one that keeps the
+/// most runs is taken (then the most weight). The medians that judge outliers
+/// are only as good as the runs they are taken over: beside a pillar and a
+/// crossing drone, stretches that are no runs can outnumber the runs, and their
+/// medians then drop every true one (field development seed 6).
+fn keep_the_largest_agreement(runs: &mut [Run], outlier_deg: f64, loop_seconds: f64) {
+    let outcome = |seed: Option<&Run>| {
+        let mut trial = runs.to_vec();
+        if let Some(s) = seed {
+            for r in &mut trial {
+                let ratio = r.amplitude_px.max(s.amplitude_px) / r.amplitude_px.min(s.amplitude_px);
+                r.outlier |= angle_between(r.direction_deg, s.direction_deg) > outlier_deg
+                    || ratio > SWING_RATIO;
+            }
+        }
+        drop_outliers(&mut trial, outlier_deg, loop_seconds);
+        let score = (
+            kept(&trial).count(),
+            kept(&trial).map(|r| r.weight).sum::<f64>(),
+        );
+        (score, trial)
+    };
+    let better = |a: &(usize, f64), b: &(usize, f64)| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1));
+    let mut best = outcome(None);
+    for seed in runs.iter() {
+        let trial = outcome(Some(seed));
+        if better(&trial.0, &best.0).is_gt() {
+            best = trial;
+        }
+    }
+    runs.copy_from_slice(&best.1);
 }
 
 /// Marks the runs a recruit would ignore: of two passing the middle within a
@@ -229,11 +264,22 @@ fn dance_speed(runs: &[Run], slow: &[[f64; 2]]) -> f64 {
 fn drop_outliers(runs: &mut [Run], outlier_deg: f64, loop_seconds: f64) {
     // Two runs cannot pass the middle within a loop's time of each other: one
     // is a loop's stretch (or a piece of the other); keep the better seen.
-    for i in 1..runs.len() {
-        let (a, b) = (runs[i - 1], runs[i]);
-        if b.crossing_s - a.crossing_s < loop_seconds {
-            let weaker = if a.weight < b.weight { i - 1 } else { i };
-            runs[weaker].outlier = true;
+    // (Among the runs not dropped already.)
+    let mut previous: Option<usize> = None;
+    for i in 0..runs.len() {
+        if runs[i].outlier {
+            continue;
+        }
+        match previous {
+            Some(p) if runs[i].crossing_s - runs[p].crossing_s < loop_seconds => {
+                if runs[p].weight < runs[i].weight {
+                    runs[p].outlier = true;
+                    previous = Some(i);
+                } else {
+                    runs[i].outlier = true;
+                }
+            }
+            _ => previous = Some(i),
         }
     }
     drop_unlike_swings(runs);
@@ -459,7 +505,8 @@ fn main_amplitude(in_phase: [f64; 2], quadrature: [f64; 2]) -> f64 {
 }
 
 /// The stretches of waggling: the lock-in's amplitude above `floor` for at
-/// least half a period, each then fitted with a run's model (see [`fit_run`]).
+/// least half a period, each then fitted with a run's model (see [`fit_run`]),
+/// and the pieces of one run joined (see [`joined_across_gaps`]).
 fn find_runs(
     wobble: &[f64],
     fine: &[[f64; 2]],
@@ -470,7 +517,7 @@ fn find_runs(
     fps: f64,
 ) -> Vec<Run> {
     let n = fine.len();
-    let (mut runs, mut fits) = (Vec::new(), Vec::new());
+    let mut stretches = Vec::new();
     let mut i = 0;
     while i < n {
         if wobble[i] < floor {
@@ -505,35 +552,139 @@ fn find_runs(
         if ((last - first) as f64) < 0.8 * period {
             continue;
         }
-        runs.push(Run {
-            first,
-            last,
-            // Image y grows downwards: clockwise from up is atan2(x, -y).
-            direction_deg: fit.velocity[0]
-                .atan2(-fit.velocity[1])
-                .to_degrees()
-                .rem_euclid(360.0),
-            crossing_s: 0.0,
-            amplitude_px: fit.waggle,
-            middle_px: fit.middle,
-            speed_px: fit.velocity[0].hypot(fit.velocity[1]),
-            residual_px: fit.rms,
-            // The ratio capped: a short stretch fitted almost exactly (few
-            // points) must not outweigh whole runs.
-            weight: fit.frames * (fit.waggle / fit.rms.max(0.1)).powi(2).min(25.0),
-            outlier: false,
-        });
-        fits.push(fit);
+        stretches.push(Stretch { first, last, fit });
     }
-    // Stretches flown faster than `MAX_RUN_SPEED` times the dance are no runs.
-    let fastest = MAX_RUN_SPEED * dance_speed(&runs, slow);
-    let (mut runs, fits): (Vec<Run>, Vec<RunLine>) = runs
+    // Stretches flown faster than `MAX_RUN_SPEED` times the dance are no runs
+    // (nor pieces of one).
+    let fastest = MAX_RUN_SPEED * dance_speed(&stretches, slow);
+    stretches.retain(|s| s.fit.velocity[0].hypot(s.fit.velocity[1]) <= fastest);
+    let stretches = joined_across_gaps(stretches, slow, seen);
+    let (mut runs, fits): (Vec<Run>, Vec<RunLine>) = stretches
         .into_iter()
-        .zip(fits)
-        .filter(|(r, _)| r.speed_px <= fastest)
+        .map(|Stretch { first, last, fit }| {
+            let run = Run {
+                first,
+                last,
+                // Image y grows downwards: clockwise from up is atan2(x, -y).
+                direction_deg: fit.velocity[0]
+                    .atan2(-fit.velocity[1])
+                    .to_degrees()
+                    .rem_euclid(360.0),
+                crossing_s: 0.0,
+                amplitude_px: fit.waggle,
+                middle_px: fit.middle,
+                speed_px: fit.velocity[0].hypot(fit.velocity[1]),
+                residual_px: fit.rms,
+                // The ratio capped: a short stretch fitted almost exactly (few
+                // points) must not outweigh whole runs.
+                weight: fit.frames * (fit.waggle / fit.rms.max(0.1)).powi(2).min(25.0),
+                outlier: false,
+            };
+            (run, fit)
+        })
         .unzip();
     set_crossings(&mut runs, &fits, fps);
     runs
+}
+
+/// A stretch of waggling fitted as a run: frames from the path's start.
+struct Stretch {
+    first: usize,
+    last: usize,
+    fit: RunLine,
+}
+
+/// How far off the line two pieces of a run make the dancer may be seen
+/// between them, in swings (the swing's amplitude): on the line, swinging (or
+/// its swing hidden in noise or cut by a pillar), it is still flying the run;
+/// a return loop takes it a loop's width to the side.
+const OFF_THE_LINE_SWINGS: f64 = 2.5;
+
+/// How far a piece of a run may point from the line it makes with the other
+/// piece, radians. A piece seen beside a pillar is short and its ends turn into
+/// the loops, so its own direction is rough; the pieces of a run and the next
+/// one's start, either side of a return loop, point back along the line they
+/// make (the loop returns the dancer to where the runs start).
+const JOIN_ANGLE: f64 = std::f64::consts::FRAC_PI_3;
+
+/// How much faster or slower than its pieces the line between them may be
+/// flown: a run's two pieces are one flight at one speed; the start of a run
+/// and the end of the next one are a loop and a run more apart in time.
+const JOIN_SPEED_RATIO: f64 = 2.0;
+
+/// The stretches with each pair that are pieces of one run joined: cut by a
+/// pillar, or by a swing lost in noise. They swing alike, each heads along the
+/// line from the first to the second at about its speed, and wherever the
+/// dancer was seen between them it was on that line. Their line is then that
+/// chord, better read than either piece's: on the development seeds a far
+/// dancer's runs seen only either side of a pillar, 2 s each, pointed up to 45°
+/// off their line.
+fn joined_across_gaps(stretches: Vec<Stretch>, slow: &[[f64; 2]], seen: &[bool]) -> Vec<Stretch> {
+    let mut out: Vec<Stretch> = Vec::with_capacity(stretches.len());
+    for b in stretches {
+        let Some(a) = out.last() else {
+            out.push(b);
+            continue;
+        };
+        match joined(a, &b, slow, seen) {
+            Some(j) => *out.last_mut().expect("a stretch was there") = j,
+            None => out.push(b),
+        }
+    }
+    out
+}
+
+fn joined(a: &Stretch, b: &Stretch, slow: &[[f64; 2]], seen: &[bool]) -> Option<Stretch> {
+    let (fa, fb) = (&a.fit, &b.fit);
+    if fa.waggle.max(fb.waggle) > SWING_RATIO * fa.waggle.min(fb.waggle) {
+        return None;
+    }
+    let frames = fb.centre - fa.centre;
+    if frames <= 0.0 {
+        return None;
+    }
+    let chord = [
+        (fb.middle[0] - fa.middle[0]) / frames,
+        (fb.middle[1] - fa.middle[1]) / frames,
+    ];
+    let speed = chord[0].hypot(chord[1]);
+    let along = |v: [f64; 2]| {
+        let own = v[0].hypot(v[1]);
+        let cos = (v[0] * chord[0] + v[1] * chord[1]) / (own * speed);
+        cos >= JOIN_ANGLE.cos()
+            && own <= JOIN_SPEED_RATIO * speed
+            && speed <= JOIN_SPEED_RATIO * own
+    };
+    if !(speed > 0.0 && along(fa.velocity) && along(fb.velocity)) {
+        return None;
+    }
+    let reach = OFF_THE_LINE_SWINGS * fa.waggle.max(fb.waggle);
+    let off_the_line = (a.last + 1..b.first).any(|k| {
+        seen.get(k).copied().unwrap_or(false) && {
+            let p = slow[k];
+            let d = [p[0] - fa.middle[0], p[1] - fa.middle[1]];
+            (d[0] * chord[1] - d[1] * chord[0]).abs() / speed > reach
+        }
+    });
+    if off_the_line {
+        return None;
+    }
+    let total = fa.frames + fb.frames;
+    let mean = |x: f64, y: f64| (x * fa.frames + y * fb.frames) / total;
+    let centre = mean(fa.centre, fb.centre);
+    let t = centre - fa.centre;
+    Some(Stretch {
+        first: a.first,
+        last: b.last,
+        fit: RunLine {
+            centre,
+            middle: [fa.middle[0] + chord[0] * t, fa.middle[1] + chord[1] * t],
+            velocity: chord,
+            waggle: mean(fa.waggle, fb.waggle),
+            rms: mean(fa.rms, fb.rms),
+            frames: total,
+        },
+    })
 }
 
 /// A run as a whole: the straight line it was flown along.
@@ -1346,6 +1497,111 @@ pub(crate) mod tests {
         assert!(angle_between(r.bearing_deg, bearing) < 3.0, "{r:?}");
         assert!((r.run_seconds - run_s).abs() < 0.2, "{r:?}");
         assert!(r.runs_seen >= 3, "{r:?}");
+    }
+
+    #[test]
+    fn a_far_run_seen_only_either_side_of_a_pillar_is_read_along_its_chord() {
+        // 9 m away, runs of 12 s (a place 27 m off) slanting down to the right
+        // across a pillar that hides their middles: each is seen as two pieces,
+        // short, slow and bent by the pillar's edge (as on field development
+        // seed 6).
+        let (bearing, run_s, width) = (140.0, 12.0, 28.0);
+        let whole: Vec<TrackPoint> = dance(bearing, run_s, 4, 50.0, 0.5)
+            .into_iter()
+            .map(|p| TrackPoint { span: width, ..p })
+            .collect();
+        let cut = behind_a_pillar(&whole, width, 315.0, 325.0);
+        let r = decode(&cut, 0.0, &WaggleConfig::default()).expect("a reading");
+        assert!((r.run_seconds - run_s).abs() < 0.5, "{r:?}");
+        // The first run is read whole, across the pillar, along its chord;
+        // its pieces alone point 14° off.
+        let frames = (run_s * 30.0) as usize;
+        let first = r.runs[0];
+        assert!(first.last - first.first > frames * 3 / 4, "{first:?}");
+        assert!(
+            angle_between(first.direction_deg, bearing) < 5.0,
+            "{first:?}"
+        );
+        assert!(angle_between(r.bearing_deg, bearing) < 7.0, "{r:?}");
+    }
+
+    /// A piece of a run: its line at `middle` at frame `centre`, heading
+    /// `velocity` (pixels a frame), swinging `waggle` pixels, seen 60 frames
+    /// around that.
+    fn piece(centre: usize, middle: [f64; 2], velocity: [f64; 2], waggle: f64) -> Stretch {
+        Stretch {
+            first: centre - 30,
+            last: centre + 30,
+            fit: RunLine {
+                centre: centre as f64,
+                middle,
+                velocity,
+                waggle,
+                rms: 0.5,
+                frames: 40.0,
+            },
+        }
+    }
+
+    #[test]
+    fn only_pieces_of_one_run_are_joined() {
+        // A run down the picture at 0.2 px a frame, seen 60 frames either side
+        // of 200 frames hidden, then the loop's 120 and the next run's start.
+        let (v, at) = ([0.0, 0.2], |k: usize| [320.0, 100.0 + 0.2 * k as f64]);
+        let first = piece(30, at(30), v, 5.0);
+        let second = piece(290, at(290), v, 5.0);
+        let frames = 600;
+        let slow: Vec<[f64; 2]> = (0..frames).map(at).collect();
+        let hidden = |from: usize, to: usize| -> Vec<bool> {
+            (0..frames).map(|k| !(from..to).contains(&k)).collect()
+        };
+        let seen = hidden(61, 260);
+        let j = joined(&first, &second, &slow, &seen).expect("one run");
+        assert_eq!((j.first, j.last), (0, 320));
+        assert!((j.fit.velocity[1] - 0.2).abs() < 1e-9, "{:?}", j.fit);
+        // Seen between them, on the line: one run whose swing faded.
+        assert!(joined(&first, &second, &slow, &vec![true; frames]).is_some());
+        // Seen between them a loop's width to the side: a loop, two runs.
+        let mut looped = slow.clone();
+        looped[150][0] += 40.0;
+        assert!(joined(&first, &second, &looped, &vec![true; frames]).is_none());
+        // The run's end and the next one's start, the loop between them
+        // hidden: the line between them heads back up the picture.
+        let next = piece(470, at(40), v, 5.0);
+        assert!(joined(&second, &next, &slow, &hidden(321, 440)).is_none());
+        // Swinging unlike each other: another dancer's, or a loop's stretch.
+        let wide = piece(290, at(290), v, 5.0 * 1.8);
+        assert!(joined(&first, &wide, &slow, &seen).is_none());
+    }
+
+    #[test]
+    fn runs_outnumbered_by_stretches_that_are_no_runs_are_kept() {
+        // Two runs of a dance (95° and 100°, swinging 12 px, on one line 8.2 s
+        // apart) among three stretches that are none: a loop's turn and two
+        // pieces of a crossing drone swinging 31 px, the first of those better
+        // fitted than the run beside it (as on field development seed 6).
+        let fps = 30.0;
+        let at = |crossing: f64, direction_deg: f64, amplitude_px: f64, middle_px, weight| Run {
+            amplitude_px,
+            middle_px,
+            weight,
+            ..run_at(crossing, 2.0, direction_deg, fps)
+        };
+        let mut runs = [
+            at(1.8, 122.0, 18.5, [368.0, 149.0], 580.0),
+            at(16.6, 91.0, 12.7, [395.0, 160.0], 950.0),
+            at(22.0, 344.0, 31.4, [299.0, 168.0], 1104.0),
+            at(24.8, 100.0, 12.3, [375.0, 155.0], 775.0),
+            at(34.1, 340.0, 32.5, [394.0, 163.0], 875.0),
+        ];
+        let config = WaggleConfig::default();
+        let kept_of = |runs: &[Run]| runs.iter().map(|r| !r.outlier).collect::<Vec<_>>();
+        // Judged by the medians of all five, the runs go.
+        let mut by_medians = runs;
+        drop_outliers(&mut by_medians, config.outlier_deg, config.loop_seconds);
+        assert!(by_medians[1].outlier && by_medians[3].outlier);
+        keep_the_largest_agreement(&mut runs, config.outlier_deg, config.loop_seconds);
+        assert_eq!(kept_of(&runs), [false, true, false, true, false]);
     }
 
     #[test]
