@@ -7,7 +7,9 @@
 //! swings long (blind to the constant and linear residues the loops leave),
 //! which finds the stretches of swinging. Each stretch is fitted in pieces with
 //! a line flown at constant speed plus a sinusoid, and the pieces that fit are
-//! joined into the run's line: its direction is the run's.
+//! joined into the run's line: its direction is the run's. Two stretches that
+//! are pieces of one run (a pillar hid its middle) are joined along the chord
+//! between them.
 //!
 //! Each run's moment is when its line passes the dance's centre. Runs repeat
 //! every `run + loop` seconds and the loop's duration is the protocol's, so the
