@@ -619,7 +619,7 @@ const JOIN_SPEED_RATIO: f64 = 2.0;
 /// line from the first to the second at about its speed, and wherever the
 /// dancer was seen between them it was on that line. Their line is then that
 /// chord, better read than either piece's: on the development seeds a far
-/// dancer's runs seen only either side of a pillar, 2 s each, pointed up to 45°
+/// dancer's runs seen only either side of a pillar, 2 s each, pointed up to 50°
 /// off their line.
 fn joined_across_gaps(stretches: Vec<Stretch>, slow: &[[f64; 2]], seen: &[bool]) -> Vec<Stretch> {
     let mut out: Vec<Stretch> = Vec::with_capacity(stretches.len());
