@@ -230,9 +230,8 @@ fn keep_the_largest_agreement(runs: &mut [Run], outlier_deg: f64, loop_seconds: 
         let mut trial = runs.to_vec();
         if let Some(s) = seed {
             for r in &mut trial {
-                let ratio = r.amplitude_px.max(s.amplitude_px) / r.amplitude_px.min(s.amplitude_px);
                 r.outlier |= angle_between(r.direction_deg, s.direction_deg) > outlier_deg
-                    || ratio > SWING_RATIO;
+                    || swing_unlike(r.amplitude_px, s.amplitude_px);
             }
         }
         drop_outliers(&mut trial, outlier_deg, loop_seconds);
@@ -364,8 +363,7 @@ fn drop_unlike_swings(runs: &mut [Run]) {
         return;
     }
     if amplitudes.len() == 2 {
-        let ratio = amplitudes[0].max(amplitudes[1]) / amplitudes[0].min(amplitudes[1]);
-        if ratio > SWING_RATIO {
+        if swing_unlike(amplitudes[0], amplitudes[1]) {
             runs.iter_mut().for_each(|r| r.outlier = true);
         }
         return;
@@ -374,6 +372,11 @@ fn drop_unlike_swings(runs: &mut [Run]) {
     for r in runs.iter_mut().filter(|r| !r.outlier) {
         r.outlier = (r.amplitude_px / median).ln().abs() > SWING_RATIO.ln();
     }
+}
+
+/// Whether two swings, pixels, are more than `SWING_RATIO` apart.
+fn swing_unlike(a: f64, b: f64) -> bool {
+    a.max(b) / a.min(b) > SWING_RATIO
 }
 
 fn kept(runs: &[Run]) -> impl Iterator<Item = &Run> {
@@ -638,7 +641,7 @@ fn joined_across_gaps(stretches: Vec<Stretch>, slow: &[[f64; 2]], seen: &[bool])
 
 fn joined(a: &Stretch, b: &Stretch, slow: &[[f64; 2]], seen: &[bool]) -> Option<Stretch> {
     let (fa, fb) = (&a.fit, &b.fit);
-    if fa.waggle.max(fb.waggle) > SWING_RATIO * fa.waggle.min(fb.waggle) {
+    if swing_unlike(fa.waggle, fb.waggle) {
         return None;
     }
     let frames = fb.centre - fa.centre;
